@@ -1,0 +1,99 @@
+"""Runtime budgets (DESIGN section 9), printed as a table; never asserted.
+
+1. the simulated full cycle (plant, cascade PID, filters, safety, publish) in-process:
+   microseconds per cycle and the real-time factor at 1 kHz;
+2. a headless as-fast-as-possible run end to end (loop process + forwarder + .rrd);
+3. loop lateness at 1 kHz in real-time mode for `--rt-seconds` (default 30 s).
+
+Run: python benchmarks/bench_runtime.py [--rt-seconds 30] [--cycles 200000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import tempfile
+import time
+from multiprocessing import Pipe
+from pathlib import Path
+
+from runtime.backends import make_backend
+from runtime.channels import CHANNELS
+from runtime.config.load import load_preset
+from runtime.headless import run_headless
+from runtime.loop.control import ControlBlock
+from runtime.loop.cycle import Loop
+from runtime.telemetry.events import EventRing
+from runtime.telemetry.ring import SignalRing
+
+
+def cycle_cost(preset: str, cycles: int, repeats: int = 5) -> list[float]:
+    """µs per call of Loop.cycle with a running experiment; the ring is drained between repeats."""
+    exp = load_preset(preset, overrides=("duration_s=3600",))
+    ring = SignalRing.create(CHANNELS, 1 << 18)
+    events, control = EventRing.create(256), ControlBlock.create()
+    parent, child = Pipe()
+    loop = Loop(make_backend(exp.rig), exp.rig, ring, events, control, child, True, False)
+    loop.backend.open()
+    loop._cmd_start(exp)  # noqa: SLF001 - the benchmark drives the cycle directly
+    results = []
+    try:
+        for _ in range(repeats):
+            ring.read_available(ring.capacity)
+            n = min(cycles, ring.capacity - 1)
+            t0 = time.perf_counter_ns()
+            for _ in range(n):
+                loop.cycle(0, 0.0)
+            results.append((time.perf_counter_ns() - t0) / n / 1000.0)
+    finally:
+        for shm in (ring, events):
+            shm.close()
+            shm.unlink()
+        control.close()
+    return results
+
+
+def headless_factor(preset: str, seconds: float) -> tuple[float, float]:
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        _, summary = run_headless(preset, save=Path(tmp) / "b.rrd", as_fast_as_possible=True,
+                                  overrides=(f"duration_s={seconds}",), out=open(os.devnull, "w"))
+        wall = time.perf_counter() - t0
+    return summary["duration_s"] / wall, wall
+
+
+def realtime_lateness(preset: str, seconds: float) -> dict:
+    _, summary = run_headless(preset, overrides=(f"duration_s={seconds}",), out=open(os.devnull, "w"))
+    return summary["timing"] | {"dropped": summary["dropped_rows"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--rt-seconds", type=float, default=30.0)
+    parser.add_argument("--cycles", type=int, default=100_000)
+    parser.add_argument("--afap-seconds", type=float, default=60.0)
+    args = parser.parse_args()
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
+          f"{platform.python_version()}, {platform.platform()}")
+    print()
+    print(f"{'measure':58s} {'value':>14s}  budget")
+    for preset in ("velocity-pi", "position-cascade"):
+        costs = cycle_cost(preset, args.cycles)
+        best, med = min(costs), statistics.median(costs)
+        print(f"{'full cycle, in process, ' + preset + ' (best / median)':58s} {best:6.2f} / {med:5.2f} us  <= 5 us")
+        print(f"{'  real-time factor at 1 kHz (best)':58s} {1000.0 / best:13.0f}x  >= 200x")
+    factor, wall = headless_factor("velocity-pi", args.afap_seconds)
+    print(f"{'headless run as fast as possible, end to end (+ .rrd)':58s} {factor:13.0f}x  ({args.afap_seconds:g} s simulated in {wall:.1f} s)")
+    timing = realtime_lateness("velocity-pi", args.rt_seconds)
+    print(f"{f'1 kHz real-time loop, {args.rt_seconds:g} s: lateness p50':58s} {timing['lateness_p50_us']:11.1f} us")
+    print(f"{'  lateness p99':58s} {timing['lateness_p99_us']:11.1f} us  <= 50 us")
+    print(f"{'  lateness max':58s} {timing['lateness_max_us']:11.1f} us")
+    print(f"{'  compute p50 / p99':58s} {timing['compute_p50_us']:5.1f} / {timing['compute_p99_us']:4.1f} us")
+    print(f"{'  overruns (period > 1.5 T) / dropped rows':58s} {timing['overruns']:>8d} / {timing['dropped']}  0")
+    print(f"{'  real-time mode':58s} {timing['realtime_mode']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,292 @@
+"""The linear two-mass plant of the simulator, discretised exactly at the loop period.
+
+Continuous model, eq. (1) of the paper plus viscous friction on each side (DESIGN 5):
+
+    Im * dw_m/dt = tau_m - k*(phi_m - phi_l) - b*(w_m - w_l) - c_m*w_m + extra_m
+    Il * dw_l/dt = tau_l + k*(phi_m - phi_l) + b*(w_m - w_l) - c_l*w_l + extra_l
+    tau2 * dtau_x/dt = u_x(t - delay) - tau_x        (current loop, model (7); tau2 = 0: none)
+
+The commands u are zero-order held over a period and reach the drives after the network
+delay d = n*T + frac. Over one period the previous delayed command acts for `frac`, the new
+one for T - frac, so the exact step is
+
+    x[k+1] = Phi x[k] + G_old u[k-n-1] + G_new u[k-n] + G_extra extra[k]
+
+with Phi, G_old, G_new, G_extra from matrix exponentials of augmented matrices (modified
+z-transform). The extra torques (the simulator's nonlinear terms) act on the masses directly
+and are held over the step.
+
+CPython evaluates the step every cycle, so `TwoMassPlant` compiles it at construction into
+one function of plain float arithmetic: coefficients are literals, structurally zero terms
+are not written, the load drive's and the extra torques' terms are skipped while they are
+zero. `step_source` holds the generated code.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from runtime.config.schema import PlantParams
+from runtime.errors import BackendError
+
+# The continuous state. The twist th = phi_m - phi_l is redundant with the two positions;
+# keeping it as a state lets every velocity row use it instead of the absolute positions,
+# which the dynamics do not depend on (the positions' columns of Phi are unit vectors).
+_STATE_LAG = ("pm", "pl", "th", "wm", "wl", "tm", "tl")
+_STATE_NO_LAG = ("pm", "pl", "th", "wm", "wl")
+_ATTRIBUTE = {  # generated-code name -> TwoMassPlant attribute
+    "pm": "motor_position_rad", "pl": "load_position_rad",
+    "wm": "motor_velocity_rad_s", "wl": "load_velocity_rad_s",
+    "tm": "motor_torque_nm", "tl": "load_torque_nm",
+}
+_DELAY_ROUNDING = 1e-9  # delays within this share of a period of a whole number are whole
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    """The exact step of the linear plant; rows and columns follow `states`."""
+
+    states: tuple[str, ...]
+    phi: np.ndarray  # (n, n)
+    gamma_old: np.ndarray  # (n, 2): previous delayed command (motor, load), acts for frac_s
+    gamma_new: np.ndarray  # (n, 2): current delayed command, acts for period_s - frac_s
+    gamma_extra: np.ndarray  # (n, 2): extra torques on the masses, held over the period
+    whole_delay_periods: int
+    frac_delay_s: float
+
+
+def split_delay(delay_s: float, period_s: float) -> tuple[int, float]:
+    """Network delay as whole periods plus a fraction of a period in [0, period_s)."""
+    periods = delay_s / period_s
+    whole = round(periods)
+    if abs(periods - whole) <= _DELAY_ROUNDING:
+        return whole, 0.0
+    whole = math.floor(periods)
+    return whole, delay_s - whole * period_s
+
+
+def continuous_model(plant: PlantParams) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+    """(states, A, B_cmd, B_extra) of eq. (1) with viscous friction and the current lag."""
+    lag_s = plant.current_loop_lag_s
+    states = _STATE_LAG if lag_s > 0.0 else _STATE_NO_LAG
+    i = {name: n for n, name in enumerate(states)}
+    a = _mechanics(plant, i)
+    im, il = plant.motor_inertia_kg_m2, plant.total_load_inertia_kg_m2
+    b_extra = np.zeros((len(states), 2))
+    b_extra[i["wm"], 0], b_extra[i["wl"], 1] = 1.0 / im, 1.0 / il
+    if lag_s == 0.0:  # no current loop: the commands are the torques on the masses
+        return states, a, b_extra.copy(), b_extra
+    a[i["wm"], i["tm"]], a[i["wl"], i["tl"]] = 1.0 / im, 1.0 / il
+    a[i["tm"], i["tm"]] = a[i["tl"], i["tl"]] = -1.0 / lag_s  # first-order current loop, eq. (7)
+    b_cmd = np.zeros((len(states), 2))
+    b_cmd[i["tm"], 0] = b_cmd[i["tl"], 1] = 1.0 / lag_s
+    return states, a, b_cmd, b_extra
+
+
+def _mechanics(plant: PlantParams, i: dict[str, int]) -> np.ndarray:
+    """A of the two masses and the shaft, eq. (1) plus viscous friction c_m, c_l."""
+    im, il = plant.motor_inertia_kg_m2, plant.total_load_inertia_kg_m2  # Il with the flywheel
+    k, b = plant.shaft_stiffness_nm_per_rad, plant.shaft_damping_nm_s_per_rad
+    cm, cl = plant.motor_viscous_friction_nm_s_per_rad, plant.load_viscous_friction_nm_s_per_rad
+    a = np.zeros((len(i), len(i)))
+    a[i["pm"], i["wm"]] = a[i["th"], i["wm"]] = a[i["pl"], i["wl"]] = 1.0
+    a[i["th"], i["wl"]] = -1.0
+    a[i["wm"], [i["th"], i["wm"], i["wl"]]] = np.array([-k, -(b + cm), b]) / im
+    a[i["wl"], [i["th"], i["wm"], i["wl"]]] = np.array([k, b, -(b + cl)]) / il
+    return a
+
+
+def _hold_integrals(a: np.ndarray, b: np.ndarray, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{A t}, int_0^t e^{A s} ds B) for t = duration_s, from one augmented expm."""
+    n, m = b.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n], augmented[:n, n:] = a * duration_s, b * duration_s
+    e = expm(augmented)
+    return e[:n, :n], e[:n, n:]
+
+
+def _reach(a: np.ndarray) -> np.ndarray:
+    """0/1 matrix of the entries of e^{A t} that can be non-zero: the closure of A's pattern."""
+    reach = ((a != 0.0) | np.eye(len(a), dtype=bool)).astype(int)
+    while True:
+        grown = ((reach @ reach) > 0).astype(int)
+        if (grown == reach).all():
+            return reach
+        reach = grown
+
+
+def _drop_structural_zeros(matrix: np.ndarray, reach: np.ndarray, pattern: np.ndarray) -> None:
+    """Zero the round-off in entries that are zero in exact arithmetic, so none is compiled."""
+    matrix[(reach @ (pattern != 0.0).astype(int)) == 0] = 0.0
+
+
+def discretise(plant: PlantParams, period_s: float) -> DiscreteModel:
+    """Exact ZOH discretisation with the fractional network delay (modified z-transform)."""
+    states, a, b_cmd, b_extra = continuous_model(plant)
+    whole, frac_s = split_delay(plant.network_delay_s, period_s)
+    phi, gamma_extra = _hold_integrals(a, b_extra, period_s)
+    phi_late, gamma_new = _hold_integrals(a, b_cmd, period_s - frac_s)  # new command: the end
+    gamma_old = np.zeros_like(gamma_new)
+    if frac_s > 0.0:  # previous command: the first frac_s, then carried over the rest
+        gamma_old = phi_late @ _hold_integrals(a, b_cmd, frac_s)[1]
+    reach = _reach(a)
+    _drop_structural_zeros(phi, reach, np.eye(len(a)))
+    for gamma, b in ((gamma_old, b_cmd), (gamma_new, b_cmd), (gamma_extra, b_extra)):
+        _drop_structural_zeros(gamma, reach, b)
+    phi[:2, :2] = np.eye(2)  # positions integrate velocities: their columns are unit vectors
+    return DiscreteModel(states, phi, gamma_old, gamma_new, gamma_extra, whole, frac_s)
+
+
+# ----------------------------------------------------------------- compiled step
+
+_OPTIONAL_GROUPS = (  # terms skipped while all their variables are zero (see `step_source`)
+    ("tl", "ul_o", "ul_n"),  # the load drive, idle in most experiments
+    ("motor_extra_nm", "load_extra_nm"),  # the nonlinear torques, none on an ideal rig
+)
+
+
+def compile_function(source: str, name: str, namespace: dict[str, Any]) -> Callable[..., Any]:
+    """Compile generated `source` and return its function `name`; `namespace` is its globals."""
+    exec(compile(source, f"<motionbench generated {name}>", "exec"), namespace)  # noqa: S102
+    return namespace[name]
+
+
+def linear_sum(terms: list[tuple[float, str]], first: str = "") -> str:
+    """Source of first + c1*v1 + c2*v2 + ... with the coefficients as exact literals."""
+    text = first
+    for coefficient, variable in terms:
+        sign = "-" if coefficient < 0.0 else "+"
+        text += f" {sign} {abs(coefficient)!r}*{variable}" if text else f"{coefficient!r}*{variable}"
+    return text or "0.0"
+
+
+def _columns(model: DiscreteModel) -> list[tuple[np.ndarray, str]]:
+    """(column of the step matrix, source name of the variable it multiplies)."""
+    i = {name: n for n, name in enumerate(model.states)}
+    columns = [(model.phi[:, i[s]], s) for s in model.states[2:]]  # th, velocities, torques
+    columns += [(model.gamma_old[:, 0], "um_o"), (model.gamma_old[:, 1], "ul_o")]
+    columns += [(model.gamma_new[:, 0], "um_n"), (model.gamma_new[:, 1], "ul_n")]
+    columns += [(model.gamma_extra[:, 0], "motor_extra_nm"), (model.gamma_extra[:, 1], "load_extra_nm")]
+    return columns
+
+
+def _row_lines(model: DiscreteModel, rows: list[str]) -> list[str]:
+    """x_next = Phi x + G u, one line per row and group, structural zeros left out."""
+    i = {name: n for n, name in enumerate(model.states)}
+    columns = _columns(model)
+    optional = {v for group in _OPTIONAL_GROUPS for v in group}
+    lines = []
+    for row in rows:
+        base = [(float(c[i[row]]), v) for c, v in columns if c[i[row]] != 0.0 and v not in optional]
+        lines.append(f"{row}_ = {linear_sum(base, row if row in ('pm', 'pl') else '')}")
+    for group in _OPTIONAL_GROUPS:
+        guarded, used = [], set()
+        for row in rows:
+            terms = [(float(c[i[row]]), v) for c, v in columns if c[i[row]] != 0.0 and v in group]
+            guarded += [f"    {row}_ += {linear_sum(terms)}"] if terms else []
+            used |= {v for _, v in terms}
+        if guarded:  # all of them zero: every guarded term is zero
+            lines += [f"if {' or '.join(v for v in group if v in used)}:"] + guarded
+    return lines
+
+
+def _delay_lines(model: DiscreteModel) -> tuple[list[str], list[str]]:
+    """Lines before and after the update that run the delay line of both commands."""
+    before = ["um_n = motor_torque_cmd_nm", "ul_n = load_torque_cmd_nm"]
+    if model.whole_delay_periods > 0:  # ring of the last n commands, written in place
+        before = ["j = p._ring_index",
+                  "um_n = rm[j]", "rm[j] = motor_torque_cmd_nm",
+                  "ul_n = rl[j]", "rl[j] = load_torque_cmd_nm",
+                  f"p._ring_index = 0 if j == {model.whole_delay_periods - 1} else j + 1"]
+    after = []
+    if model.frac_delay_s > 0.0:  # the command that acts over the first frac_s of the period
+        before += ["um_o = p._motor_cmd_old", "ul_o = p._load_cmd_old"]
+        after = ["p._motor_cmd_old = um_n", "p._load_cmd_old = ul_n"]
+    return before, after
+
+
+def step_source(model: DiscreteModel) -> str:
+    """Source of `step(motor_torque_cmd_nm, load_torque_cmd_nm, motor_extra_nm, load_extra_nm)`."""
+    lag = "tm" in model.states
+    before, after = _delay_lines(model)
+    load = ["pm = p.motor_position_rad", "pl = p.load_position_rad", "th = pm - pl",
+            "wm = p.motor_velocity_rad_s", "wl = p.load_velocity_rad_s"]
+    load += ["tm = p.motor_torque_nm", "tl = p.load_torque_nm"] if lag else []
+    rows = ["pm", "pl", "wm", "wl"] + (["tm", "tl"] if lag else [])
+    store = [f"p.{_ATTRIBUTE[r]} = {r}_" for r in rows]
+    store += [] if lag else ["p.motor_torque_nm = um_n", "p.load_torque_nm = ul_n"]
+    body = before + load + _row_lines(model, rows) + store + after
+    return ("def step(motor_torque_cmd_nm, load_torque_cmd_nm, motor_extra_nm=0.0, load_extra_nm=0.0):\n"
+            + "".join(f"    {line}\n" for line in body))
+
+
+class TwoMassPlant:
+    """Exact discretisation of the linear two-mass plant at period_s.
+
+    The state is read from plain float attributes: `motor_position_rad`,
+    `motor_velocity_rad_s`, `load_position_rad`, `load_velocity_rad_s`, and
+    `motor_torque_nm`, `load_torque_nm`, the torques the drives apply after the network
+    delay and the current-loop lag. Tests and fault injection may also set them between
+    steps.
+
+    `step(motor_torque_cmd_nm, load_torque_cmd_nm, motor_extra_nm=0.0, load_extra_nm=0.0)`
+    advances the plant by one period: the commands enter the delay line, the extra torques
+    act on the masses directly over this period. It is compiled per instance (see the
+    module docstring); its source is `step_source`.
+    """
+
+    __slots__ = (
+        "_load_cmd_old",
+        "_motor_cmd_old",
+        "_ring_index",
+        "_ring_load",
+        "_ring_motor",
+        "load_position_rad",
+        "load_torque_nm",
+        "load_velocity_rad_s",
+        "model",
+        "motor_position_rad",
+        "motor_torque_nm",
+        "motor_velocity_rad_s",
+        "period_s",
+        "step",
+        "step_source",
+    )
+
+    def __init__(self, plant: PlantParams, period_s: float) -> None:
+        if not (math.isfinite(period_s) and period_s > 0.0):
+            raise BackendError(f"simulator period must be a positive number of seconds, got {period_s!r}")
+        self.period_s = period_s
+        self.model = discretise(plant, period_s)
+        self._ring_motor = [0.0] * self.model.whole_delay_periods
+        self._ring_load = [0.0] * self.model.whole_delay_periods
+        self.step_source = step_source(self.model)
+        namespace = {"p": self, "rm": self._ring_motor, "rl": self._ring_load}
+        self.step: Callable[..., None] = compile_function(self.step_source, "step", namespace)
+        self.reset()
+
+    def reset(self, motor_position_rad: float = 0.0, load_position_rad: float = 0.0) -> None:
+        """At rest at the given positions; no torque, the delay line cleared."""
+        self.motor_position_rad = float(motor_position_rad)
+        self.load_position_rad = float(load_position_rad)
+        self.motor_velocity_rad_s = self.load_velocity_rad_s = 0.0
+        self.cut_torque()
+
+    def cut_torque(self) -> None:
+        """Torque off at once (STO): applied torques zero, commands in flight dropped."""
+        self.motor_torque_nm = self.load_torque_nm = 0.0
+        self._motor_cmd_old = self._load_cmd_old = 0.0
+        self._ring_motor[:] = [0.0] * len(self._ring_motor)  # in place: `step` holds the lists
+        self._ring_load[:] = [0.0] * len(self._ring_load)
+        self._ring_index = 0
+
+    @property
+    def twist_rad(self) -> float:
+        """Shaft twist phi_m - phi_l, the spring's deflection in eq. (1)."""
+        return self.motor_position_rad - self.load_position_rad

@@ -1,0 +1,174 @@
+"""The conventional cascade of the paper (Fig. 5): position P loop over a velocity PID,
+both on the motor side, with feedback and torque (current reference) filters.
+
+    velocity_ref = position_kp (x_ref - x) + velocity_feedforward * rate_ref      [rad/s]
+    torque_ff    = accel_feedforward * J * accel_ref                              [N*m]
+    torque       = torque_filter(Pid(velocity_ref, feedback_filter(w), torque_ff))
+
+The torque feedforward enters the Pid inside its clamp, so anti-windup sees the whole
+command; the torque filter then acts on the whole command, feedforward included, and
+its output is clamped again because an underdamped LowPass2 can overshoot the limit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, make_filter
+from runtime.blocks.pid import Pid
+from runtime.config import schema
+
+Filter = LowPass1 | LowPass2 | Passthrough
+
+
+def _bound_update(block: Filter | None) -> Callable[[float], float] | None:
+    """The filter's update, or None for no filter so that the hot path skips the call."""
+    return None if block is None or isinstance(block, Passthrough) else block.update
+
+
+class VelocityLoop:
+    """Motor-side velocity PID [N*m from rad/s] between its two optional filters."""
+
+    __slots__ = ("pid", "feedback_filter", "torque_filter", "_feedback", "_torque", "_pid")
+
+    def __init__(
+        self, pid: Pid, feedback_filter: Filter | None, torque_filter: Filter | None
+    ) -> None:
+        self.pid = pid
+        self.feedback_filter = feedback_filter or Passthrough()
+        self.torque_filter = torque_filter or Passthrough()
+        self._feedback = _bound_update(feedback_filter)
+        self._torque = _bound_update(torque_filter)
+        self._pid = pid.update
+
+    def update(self, velocity_ref: float, velocity_meas: float, torque_ff: float = 0.0) -> float:
+        """Torque command [N*m], within +-pid.output_limit."""
+        if self._feedback is not None:
+            velocity_meas = self._feedback(velocity_meas)
+        torque = self._pid(velocity_ref, velocity_meas, torque_ff)
+        if self._torque is None:
+            return torque
+        torque = self._torque(torque)
+        limit = self.pid.output_limit
+        return limit if torque > limit else -limit if torque < -limit else torque
+
+    def reset(self, velocity_meas: float, integral: float = 0.0) -> None:
+        """Re-enable without a jump: integrator to `integral`, the feedback filter settled
+        on the measured velocity, the torque filter at zero torque (drive was off)."""
+        self.pid.reset(integral)
+        self.feedback_filter.reset(velocity_meas)
+        self.torque_filter.reset(0.0)
+
+
+class CascadeController:
+    """Position P loop -> velocity reference -> VelocityLoop, with rate and accel feedforward.
+
+    After each update `velocity_ref` holds the inner reference [rad/s], and `pid`
+    (the velocity loop's) its p_term, i_term, d_term, output and saturated.
+    """
+
+    __slots__ = (
+        "position_kp", "velocity_feedforward", "velocity_loop", "pid", "velocity_ref",
+        "_accel_feedforward", "_inertia", "_torque_per_accel", "_velocity_update",
+    )  # fmt: skip
+
+    def __init__(
+        self,
+        position_kp: float,
+        velocity_loop: VelocityLoop,
+        velocity_feedforward: float,
+        accel_feedforward: float,
+        inertia_kg_m2: float,
+    ) -> None:
+        if not inertia_kg_m2 > 0.0:
+            raise ValueError(f"inertia_kg_m2 must be > 0, got {inertia_kg_m2!r}")
+        self.position_kp = position_kp  # 1/s
+        self.velocity_feedforward = velocity_feedforward  # share of the profile rate
+        self.velocity_loop = velocity_loop
+        self.pid = velocity_loop.pid
+        self.velocity_ref = 0.0
+        self._inertia = inertia_kg_m2
+        self.accel_feedforward = accel_feedforward
+        self._velocity_update = velocity_loop.update
+
+    @property
+    def accel_feedforward(self) -> float:
+        """Share of J * profile accel fed forward as torque."""
+        return self._accel_feedforward
+
+    @accel_feedforward.setter
+    def accel_feedforward(self, share: float) -> None:
+        self._accel_feedforward = share
+        self._torque_per_accel = share * self._inertia  # N*m per rad/s^2
+
+    def update(
+        self,
+        position_ref: float,
+        rate_ref: float,
+        accel_ref: float,
+        position_meas: float,
+        velocity_meas: float,
+    ) -> float:
+        """Torque command [N*m] for this cycle."""
+        velocity_ref = (
+            self.position_kp * (position_ref - position_meas) + self.velocity_feedforward * rate_ref
+        )
+        self.velocity_ref = velocity_ref
+        return self._velocity_update(
+            velocity_ref, velocity_meas, self._torque_per_accel * accel_ref
+        )
+
+    def reset(self, position_meas: float, velocity_meas: float) -> None:
+        """Re-enable without a jump: integrator at zero, filters settled on the measured
+        state, so that with the reference started at the measured state (x_ref = x,
+        rate_ref = w, velocity_feedforward = 1, accel_ref = 0) the first command is 0.
+
+        The P loop holds no state; `position_meas` is taken for the caller's symmetry
+        with the estimators and the reference, which restart from it.
+        """
+        del position_meas
+        self.velocity_ref = velocity_meas
+        self.velocity_loop.reset(velocity_meas)
+
+
+def _limit(params: schema.PidParams, torque_limit_nm: float) -> float:
+    """The preset's output limit, never above the applied torque limit: anti-windup only
+    works if the Pid clamps no later than the drive does."""
+    wanted = params.output_limit_nm if params.output_limit_nm is not None else torque_limit_nm
+    return min(wanted, torque_limit_nm)
+
+
+def _velocity_loop(
+    params: schema.PidParams,
+    feedback: schema.Filter | None,
+    torque: schema.Filter | None,
+    dt_s: float,
+    torque_limit_nm: float,
+) -> VelocityLoop:
+    pid = Pid.from_params(params, dt_s, torque_limit_nm)
+    pid.output_limit = _limit(params, torque_limit_nm)
+    return VelocityLoop(pid, make_filter(feedback, dt_s), make_filter(torque, dt_s))
+
+
+def build_velocity_loop(
+    spec: schema.VelocityPid, dt_s: float, torque_limit_nm: float
+) -> VelocityLoop:
+    """The velocity loop a preset describes (the velocity source is built separately,
+    see estimators.make_velocity_estimator)."""
+    return _velocity_loop(
+        spec.velocity, spec.feedback_filter, spec.torque_filter, dt_s, torque_limit_nm
+    )
+
+
+def build_cascade(
+    spec: schema.Cascade, dt_s: float, torque_limit_nm: float, inertia_kg_m2: float
+) -> CascadeController:
+    """The cascade a preset describes; inertia_kg_m2 is the J of the accel feedforward
+    (motor plus load side for the rigid-body motion)."""
+    loop = _velocity_loop(
+        spec.velocity, spec.feedback_filter, spec.torque_filter, dt_s, torque_limit_nm
+    )
+    position = spec.position
+    return CascadeController(
+        position.kp, loop, position.velocity_feedforward, position.accel_feedforward, inertia_kg_m2
+    )

@@ -1,0 +1,105 @@
+"""The `motionbench` command line: presets, check, run, serve."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from runtime.errors import ConfigError, MotionbenchError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="motionbench", description="Motion-control experiments on a two-mass servo bench.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("presets", help="list the presets with a line each")
+    check = sub.add_parser("check", help="validate a preset (and its rig)")
+    check.add_argument("preset", help="preset file or name")
+    check.add_argument("--rig", help="rig file or name instead of the preset's own")
+    check.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="overrides")
+    run = sub.add_parser("run", help="run a preset")
+    run.add_argument("preset", help="preset file or name")
+    run.add_argument("--headless", action="store_true", help="run here, without a console (required for now)")
+    run.add_argument("--rig", help="rig file or name instead of the preset's own")
+    run.add_argument("--save", type=Path, metavar="FILE.rrd", help="write the recording to this file")
+    run.add_argument("--summary", type=Path, metavar="FILE.json", help="write the run's summary as JSON")
+    run.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="overrides",
+                     help="override a preset value, e.g. controller.velocity.kp=0.05 (repeatable)")
+    run.add_argument("--as-fast-as-possible", action="store_true",
+                     help="simulator only: step the cycle without waiting for deadlines (deterministic)")
+    run.add_argument("--connect", nargs="?", const="", default=None, metavar="URL",
+                     help="stream to a running rerun viewer (default URL when none is given)")
+    serve = sub.add_parser("serve", help="run the runtime server for consoles")
+    serve.add_argument("--rig", default="sim-paper", help="rig file or name (default: sim-paper)")
+    serve.add_argument("--socket", type=Path, help="Unix socket path (default: $MOTIONBENCH_SOCKET or per user)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except ConfigError as exc:
+        print("motionbench: invalid configuration, nothing started:", file=sys.stderr)
+        for line in exc.problems:
+            print(f"  {line}", file=sys.stderr)
+        return 2
+    except MotionbenchError as exc:
+        print(f"motionbench: {exc}", file=sys.stderr)
+        return 1
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "presets":
+        return _presets()
+    if args.command == "check":
+        return _check(args)
+    if args.command == "run":
+        return _run(args)
+    if args.command == "serve":
+        import asyncio
+
+        from runtime.serve import serve
+
+        asyncio.run(serve(args.rig, args.socket))
+        return 0
+    raise AssertionError(args.command)
+
+
+def _presets() -> int:
+    from runtime.config.load import list_presets, presets_dir
+
+    found = list_presets()
+    if not found:
+        print(f"no presets in {presets_dir()}", file=sys.stderr)
+        return 1
+    width = max(len(name) for _, name, _ in found)
+    for _path, name, description in found:
+        print(f"{name:<{width}}  {description}")
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from runtime.config.load import load_preset
+
+    exp = load_preset(args.preset, args.rig, tuple(args.overrides))
+    print(f"{exp.preset_path}: ok ({exp.preset.kind} experiment on rig {exp.rig.name}, "
+          f"{exp.preset.duration_s} s at {1 / exp.rig.period_s:g} Hz)")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    if not args.headless:
+        print("motionbench run: add --headless (the console, `motionbench console`, runs presets interactively)",
+              file=sys.stderr)
+        return 2
+    from runtime.headless import run_headless
+
+    code, _summary = run_headless(args.preset, rig=args.rig, overrides=tuple(args.overrides), save=args.save,
+                                  summary_path=args.summary, as_fast_as_possible=args.as_fast_as_possible,
+                                  connect_url=args.connect)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,294 @@
+"""Reading rigs and presets: YAML (safe loader only) -> validated schema objects.
+
+A bad file never starts anything: every problem becomes one line of a ConfigError
+naming the file, the field path and what is allowed.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from runtime.config.schema import Preset, Rig
+from runtime.errors import ConfigError
+
+_PACKAGE_PRESETS = Path(__file__).resolve().parents[2] / "presets"
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats such as `1e-3` (PyYAML reads
+    them as strings, which a strict schema would then refuse confusingly)."""
+
+
+_Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A preset resolved against its rig, with where both came from."""
+
+    preset: Preset
+    rig: Rig
+    preset_path: Path
+    rig_path: Path
+    preset_text: str  # the file as read, for the recording
+    rig_text: str
+    overrides: tuple[tuple[str, Any], ...] = ()  # the --set values applied
+
+
+def presets_dir() -> Path:
+    """Where presets live: $MOTIONBENCH_PRESETS, else the checkout's `presets/`."""
+    return Path(os.environ.get("MOTIONBENCH_PRESETS", _PACKAGE_PRESETS))
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """Parse YAML text with the safe loader; a syntax error names the file and line."""
+    try:
+        return yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}:{mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError([f"{source}{where}: not valid YAML: {problem}"]) from None
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError([f"{path}: no such file"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError([f"{path}: cannot be read: {exc}"]) from None
+
+
+def format_errors(exc: ValidationError, source: str) -> list[str]:
+    """One line per pydantic error: `file: field.path: what is wrong (got X)`."""
+    lines = []
+    for err in exc.errors(include_url=False):
+        loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p)) or "(top level)"
+        msg = err["msg"].removeprefix("Value error, ")
+        got = err.get("input")
+        shown = "" if isinstance(got, (dict, list)) or err["type"] == "missing" else f" (got {got!r})"
+        lines.append(f"{source}: {loc}: {msg}{shown}")
+    return lines
+
+
+def _is_union_tag(part: Any) -> bool:
+    # pydantic puts the discriminator value ('step', 'cascade', ...) into the location
+    return isinstance(part, str) and part in _UNION_TAGS
+
+
+_UNION_TAGS = frozenset(
+    {"step", "ramp", "trapezoid", "scurve", "sequence", "lowpass1", "lowpass2",
+     "encoder", "drive", "velocity_pid", "cascade"}
+)
+
+
+def validate(model: type[BaseModel], data: Any, source: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError([f"{source}: the file must hold a mapping of fields, got {type(data).__name__}"])
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_errors(exc, source)) from None
+
+
+def resolve_path(name_or_path: str, folder: Path) -> Path:
+    """A path as given, or a bare name looked up as `folder/NAME.yaml`."""
+    given = Path(name_or_path)
+    if given.suffix in (".yaml", ".yml") or given.parent != Path("."):
+        return given
+    return folder / f"{name_or_path}.yaml"
+
+
+def load_rig(name_or_path: str | Path) -> tuple[Rig, Path, str]:
+    path = resolve_path(str(name_or_path), presets_dir() / "rigs")
+    if not path.exists():
+        known = ", ".join(sorted(p.stem for p in (presets_dir() / "rigs").glob("*.yaml")))
+        raise ConfigError([f"{path}: no such rig file (rigs in {presets_dir() / 'rigs'}: {known})"])
+    text = _read(path)
+    return validate(Rig, parse_yaml(text, str(path)), str(path)), path, text
+
+
+# Parameters the loop can change between two cycles without rebuilding the chain.
+LIVE_TUNABLE = frozenset(
+    {
+        "controller.velocity.kp",
+        "controller.velocity.ki",
+        "controller.velocity.kd",
+        "controller.position.kp",
+        "controller.position.velocity_feedforward",
+        "controller.position.accel_feedforward",
+    }
+)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """`path=value` from the command line; the value is read as a YAML scalar."""
+    path, sep, raw = text.partition("=")
+    if not sep or not path.strip():
+        raise ConfigError([f"--set {text!r}: expected PATH=VALUE, e.g. controller.velocity.kp=0.05"])
+    value = parse_yaml(raw, f"--set {path}")
+    if isinstance(value, (dict, list)):
+        raise ConfigError([f"--set {path}: give a single value, not a {type(value).__name__}"])
+    return path.strip(), value
+
+
+def apply_assignment(data: dict[str, Any], path: str, value: Any) -> None:
+    """Set `a.b.0.c` in nested dicts/lists; missing mappings are created (the schema
+    then refuses names it does not know)."""
+    parts = path.split(".")
+    node: Any = data
+    for i, part in enumerate(parts[:-1]):
+        node = _child(node, part, path, create=True)
+    last = parts[-1]
+    if isinstance(node, list):
+        node[_index(node, last, path)] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ConfigError([f"--set {path}: {'.'.join(parts[:-1])} is a value, not a section"])
+
+
+def _child(node: Any, part: str, path: str, create: bool) -> Any:
+    if isinstance(node, list):
+        return node[_index(node, part, path)]
+    if not isinstance(node, dict):
+        raise ConfigError([f"--set {path}: {part!r} is below a value, not a section"])
+    if part not in node or node[part] is None:
+        if not create:
+            raise ConfigError([f"--set {path}: no field {part!r}"])
+        node[part] = {}
+    return node[part]
+
+
+def _index(node: list[Any], part: str, path: str) -> int:
+    if not part.isdigit() or int(part) >= len(node):
+        raise ConfigError([f"--set {path}: {part!r} is not an index of a list of {len(node)} items"])
+    return int(part)
+
+
+def get_path(data: Any, path: str) -> Any:
+    """Value at a dotted path of a model or dict, KeyError if absent."""
+    node = data
+    for part in path.split("."):
+        if isinstance(node, BaseModel):
+            if part not in type(node).model_fields:
+                raise KeyError(path)
+            node = getattr(node, part)
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        else:
+            raise KeyError(path)
+    return node
+
+
+def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
+    """Problems of a preset that only show against its rig: safety settings beyond
+    the rig's hard limits, tunables that cannot be tuned or start out of bounds."""
+    problems = []
+    limits = rig.limits
+    for field in ("torque_limit_nm", "overspeed_rad_s", "twist_limit_rad", "heartbeat_timeout_s"):
+        wanted = getattr(preset.safety, field)
+        hard = getattr(limits, field)
+        if wanted is not None and wanted > hard:
+            problems.append(f"{source}: safety.{field}: {wanted} exceeds the rig's hard limit {hard} ({rig.name})")
+    if rig.on_console_loss == "continue" and not preset.allow_console_loss:
+        problems.append(
+            f"{source}: rig {rig.name} runs on after console loss (on_console_loss: continue); "
+            "the preset must declare allow_console_loss: true"
+        )
+    problems += _check_tunables(preset, source)
+    return problems
+
+
+def _check_tunables(preset: Preset, source: str) -> list[str]:
+    problems = []
+    for path, bounds in preset.tunable.items():
+        if path not in LIVE_TUNABLE:
+            allowed = ", ".join(sorted(LIVE_TUNABLE))
+            problems.append(f"{source}: tunable.{path}: cannot be tuned live (allowed: {allowed})")
+            continue
+        try:
+            value = get_path(preset, path)
+        except KeyError:
+            problems.append(f"{source}: tunable.{path}: the controller of this preset has no such parameter")
+            continue
+        if value is None or not bounds.min <= value <= bounds.max:
+            problems.append(f"{source}: tunable.{path}: current value {value} is outside [{bounds.min}, {bounds.max}]")
+    return problems
+
+
+def load_preset(
+    name_or_path: str | Path,
+    rig: str | Path | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
+) -> Experiment:
+    """Read, override and validate a preset and its rig.
+
+    Args:
+        name_or_path: a preset file, or a name under presets_dir().
+        rig: a rig file or name that replaces the preset's own rig.
+        overrides: `path=value` assignments applied to the preset before validation.
+
+    Raises:
+        ConfigError: any problem in either file, the overrides or their combination.
+    """
+    path = resolve_path(str(name_or_path), presets_dir())
+    if not path.exists():
+        raise ConfigError([f"{path}: no such preset (see `motionbench presets`)"])
+    text = _read(path)
+    data = parse_yaml(text, str(path))
+    if not isinstance(data, dict):
+        raise ConfigError([f"{path}: the file must hold a mapping of fields"])
+    data = copy.deepcopy(data)
+    applied = tuple(parse_assignment(a) for a in overrides)
+    for key, value in applied:
+        apply_assignment(data, key, value)
+    preset = validate(Preset, data, str(path) + (" (with --set)" if applied else ""))
+    rig_obj, rig_path, rig_text = load_rig(rig if rig is not None else _rig_ref(preset, path))
+    problems = check_against_rig(preset, rig_obj, str(path))
+    if problems:
+        raise ConfigError(problems)
+    return Experiment(preset, rig_obj, path, rig_path, text, rig_text, applied)
+
+
+def _rig_ref(preset: Preset, preset_path: Path) -> str | Path:
+    # a relative rig path is relative to the preset's folder; a bare name is looked up in rigs/
+    ref = Path(preset.rig)
+    if ref.suffix in (".yaml", ".yml") and not ref.is_absolute():
+        return preset_path.parent / ref
+    return preset.rig
+
+
+def list_presets(folder: Path | None = None) -> list[tuple[Path, str, str]]:
+    """(path, name or error, description or the first problem) of every preset file."""
+    found = []
+    for path in sorted((folder or presets_dir()).glob("*.yaml")):
+        try:
+            data = parse_yaml(_read(path), str(path))
+            preset = validate(Preset, data, str(path))
+            found.append((path, preset.name, preset.description))
+        except ConfigError as exc:
+            found.append((path, path.stem, f"INVALID: {exc.problems[0]}"))
+    return found

@@ -1,0 +1,319 @@
+"""Validated schema of rigs (hardware) and presets (experiments).
+
+Every model is strict: unknown keys, wrong types and non-finite numbers are refused,
+and every number carries its unit in its name. `runtime.config.load` turns pydantic's
+errors into lines naming the file, the field path and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Finite = float  # finiteness is enforced by allow_inf_nan=False on every model
+
+
+class Strict(BaseModel):
+    """Base of every schema model: no unknown keys, no coercion, no NaN or infinity."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+# --------------------------------------------------------------------------- rig
+
+
+class PlantParams(Strict):
+    """Physical two-mass model, equations (1) of the paper plus viscous friction."""
+
+    motor_inertia_kg_m2: Annotated[float, Field(gt=0, le=1.0)]
+    load_inertia_kg_m2: Annotated[float, Field(gt=0, le=1.0)]
+    shaft_stiffness_nm_per_rad: Annotated[float, Field(gt=0, le=1e6)]
+    shaft_damping_nm_s_per_rad: Annotated[float, Field(ge=0, le=1e3)]
+    motor_viscous_friction_nm_s_per_rad: Annotated[float, Field(ge=0, le=1e3)] = 0.0
+    load_viscous_friction_nm_s_per_rad: Annotated[float, Field(ge=0, le=1e3)] = 0.0
+    current_loop_lag_s: Annotated[float, Field(ge=0, le=0.1)] = 0.0  # first-order torque lag tau2
+    network_delay_s: Annotated[float, Field(ge=0, le=0.1)] = 0.0  # command-to-torque dead time
+    flywheels_kg_m2: dict[str, NonNegative] = Field(default_factory=dict)  # extra load inertia
+    flywheel: str | None = None  # which of `flywheels_kg_m2` is mounted, None for none
+
+    @model_validator(mode="after")
+    def _known_flywheel(self) -> PlantParams:
+        if self.flywheel is not None and self.flywheel not in self.flywheels_kg_m2:
+            allowed = ", ".join(sorted(self.flywheels_kg_m2)) or "none defined"
+            raise ValueError(f"flywheel {self.flywheel!r} is not in flywheels_kg_m2 ({allowed})")
+        return self
+
+    @property
+    def total_load_inertia_kg_m2(self) -> float:
+        extra = self.flywheels_kg_m2.get(self.flywheel, 0.0) if self.flywheel else 0.0
+        return self.load_inertia_kg_m2 + extra
+
+    @property
+    def resonance_ratio(self) -> float:
+        """r = sqrt(1 + Il/Im), eq. (4)."""
+        return math.sqrt(1.0 + self.total_load_inertia_kg_m2 / self.motor_inertia_kg_m2)
+
+
+class Harmonic(Strict):
+    """One periodic torque term: amplitude * sin(order * angle + phase)."""
+
+    order: Annotated[int, Field(ge=1, le=1000)]  # periods per revolution
+    amplitude_nm: Annotated[float, Field(ge=0, le=10)]
+    phase_rad: float = 0.0
+
+
+class CoulombFriction(Strict):
+    motor_nm: Annotated[float, Field(ge=0, le=10)] = 0.0
+    load_nm: Annotated[float, Field(ge=0, le=10)] = 0.0
+    # below this speed the friction torque is scaled linearly, so that the stepped
+    # model does not chatter around zero speed
+    smoothing_rad_s: Annotated[float, Field(gt=0, le=100)] = 0.5
+
+
+class Imbalance(Strict):
+    """Gravity torque of an off-centre mass on the load: amplitude * sin(load angle + phase)."""
+
+    amplitude_nm: Annotated[float, Field(ge=0, le=10)]
+    phase_rad: float = 0.0
+
+
+class Noise(Strict):
+    """White Gaussian measurement noise (standard deviations)."""
+
+    position_rad: Annotated[float, Field(ge=0, le=1)] = 0.0
+    velocity_rad_s: Annotated[float, Field(ge=0, le=100)] = 0.0
+    torque_nm: Annotated[float, Field(ge=0, le=10)] = 0.0
+
+
+class SimOptions(Strict):
+    """Switchable non-idealities of the simulator; each is off when absent or disabled."""
+
+    torque_saturation: bool = False  # clamp each drive's torque at limits.torque_limit_nm
+    coulomb_friction: CoulombFriction | None = None
+    torque_ripple: list[Harmonic] = Field(default_factory=list)  # periodic in motor angle
+    cogging: list[Harmonic] = Field(default_factory=list)  # periodic in motor angle
+    load_imbalance: Imbalance | None = None  # periodic in load angle
+    encoder_quantization: bool = False
+    encoder_counts_per_rev: Annotated[int, Field(ge=4, le=1 << 30)] = 20000
+    noise: Noise | None = None
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+
+
+class Limits(Strict):
+    """Hard limits of the rig; a preset may only tighten them."""
+
+    torque_limit_nm: Annotated[float, Field(gt=0, le=100)]
+    torque_saturation_trip_s: Annotated[float, Field(gt=0, le=60)] = 0.5
+    overspeed_rad_s: Annotated[float, Field(gt=0, le=10000)]
+    twist_limit_rad: Annotated[float, Field(gt=0, le=10)]
+    standstill_rad_s: Annotated[float, Field(gt=0, le=100)] = 1.0
+    safe_stop_decel_rad_s2: Annotated[float, Field(gt=0, le=1e6)] = 300.0
+    safe_stop_timeout_s: Annotated[float, Field(gt=0, le=60)] = 2.0
+    safe_stop_gain_nm_s_per_rad: Annotated[float, Field(gt=0, le=100)] = 0.02
+    heartbeat_timeout_s: Annotated[float, Field(gt=0, le=60)] = 0.5
+
+
+class Rig(Strict):
+    """A bench: which backend, its physics, its limits and its loop period."""
+
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
+    description: Annotated[str, Field(max_length=200)] = ""
+    backend: Literal["sim"]
+    period_s: Annotated[float, Field(ge=1e-4, le=0.1)]
+    plant: PlantParams
+    sim: SimOptions = Field(default_factory=SimOptions)
+    limits: Limits
+    on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
+
+
+# ------------------------------------------------------------------- references
+
+
+class StepRef(Strict):
+    type: Literal["step"]
+    at_s: NonNegative = 0.0
+    value: Annotated[float, Field(ge=-1e4, le=1e4)]
+
+
+class RampRef(Strict):
+    type: Literal["ramp"]
+    at_s: NonNegative = 0.0
+    slope_per_s: Annotated[float, Field(ge=-1e5, le=1e5)]
+    duration_s: Annotated[float, Field(gt=0, le=1e5)]  # then holds its end value
+
+
+class TrapezoidRef(Strict):
+    """Point-to-point move with limited rate and acceleration (rate means velocity
+    for a position reference)."""
+
+    type: Literal["trapezoid"]
+    at_s: NonNegative = 0.0
+    distance: Annotated[float, Field(ge=-1e4, le=1e4)]
+    max_rate: Annotated[float, Field(gt=0, le=1e4)]
+    max_accel: Annotated[float, Field(gt=0, le=1e7)]
+
+
+class SCurveRef(Strict):
+    """Point-to-point move with limited rate, acceleration and jerk."""
+
+    type: Literal["scurve"]
+    at_s: NonNegative = 0.0
+    distance: Annotated[float, Field(ge=-1e4, le=1e4)]
+    max_rate: Annotated[float, Field(gt=0, le=1e4)]
+    max_accel: Annotated[float, Field(gt=0, le=1e7)]
+    max_jerk: Annotated[float, Field(gt=0, le=1e10)]
+
+
+SimpleRef = Annotated[Union[StepRef, RampRef, TrapezoidRef, SCurveRef], Field(discriminator="type")]
+
+
+class SequenceRef(Strict):
+    """The sum of its items, each starting at its own `at_s`."""
+
+    type: Literal["sequence"]
+    items: Annotated[list[SimpleRef], Field(min_length=1, max_length=100)]
+
+
+Reference = Annotated[
+    Union[StepRef, RampRef, TrapezoidRef, SCurveRef, SequenceRef], Field(discriminator="type")
+]
+
+
+# ------------------------------------------------------------------- controllers
+
+
+class PidParams(Strict):
+    """Velocity-loop PID: torque [N*m] from velocity error [rad/s].
+
+    kp in N*m*s/rad, ki in N*m/rad, kd in N*m*s^2/rad; the derivative acts on the
+    measurement through a first-order filter of time constant derivative_filter_s.
+    """
+
+    kp: Annotated[float, Field(ge=0, le=100)]
+    ki: Annotated[float, Field(ge=0, le=1e5)] = 0.0
+    kd: Annotated[float, Field(ge=0, le=10)] = 0.0
+    derivative_filter_s: Annotated[float, Field(gt=0, le=1)] = 0.0005
+    output_limit_nm: Annotated[float, Field(gt=0, le=100)] | None = None  # default: rig limit
+
+
+class PositionParams(Strict):
+    """Position loop of the cascade: velocity reference [rad/s] = kp * position error [rad]."""
+
+    kp: Annotated[float, Field(ge=0, le=1e4)]  # 1/s
+    velocity_feedforward: Annotated[float, Field(ge=0, le=1.5)] = 1.0  # share of the profile rate
+    accel_feedforward: Annotated[float, Field(ge=0, le=1.5)] = 0.0  # share of J_total * profile accel
+
+
+class LowPass1(Strict):
+    type: Literal["lowpass1"]
+    cutoff_hz: Annotated[float, Field(gt=0, le=1e5)]
+
+
+class LowPass2(Strict):
+    type: Literal["lowpass2"]
+    cutoff_hz: Annotated[float, Field(gt=0, le=1e5)]
+    damping: Annotated[float, Field(gt=0, le=10)] = 0.7071
+
+
+Filter = Annotated[Union[LowPass1, LowPass2], Field(discriminator="type")]
+
+
+class EncoderVelocity(Strict):
+    """Velocity estimated from encoder positions: backward difference + first-order low-pass."""
+
+    type: Literal["encoder"]
+    cutoff_hz: Annotated[float, Field(gt=0, le=1e5)] = 1000.0
+
+
+class DriveVelocity(Strict):
+    """Velocity as reported by the drive (0x606C) or the simulator."""
+
+    type: Literal["drive"]
+
+
+VelocitySource = Annotated[Union[EncoderVelocity, DriveVelocity], Field(discriminator="type")]
+
+
+class VelocityPid(Strict):
+    """Single velocity loop on the motor side (collocated)."""
+
+    type: Literal["velocity_pid"]
+    velocity: PidParams
+    velocity_source: VelocitySource = Field(default_factory=lambda: DriveVelocity(type="drive"))
+    feedback_filter: Filter | None = None  # on the measured velocity
+    torque_filter: Filter | None = None  # on the torque command (current reference)
+
+
+class Cascade(Strict):
+    """Position P loop over a velocity PID loop, both on the motor side."""
+
+    type: Literal["cascade"]
+    position: PositionParams
+    velocity: PidParams
+    velocity_source: VelocitySource = Field(default_factory=lambda: DriveVelocity(type="drive"))
+    feedback_filter: Filter | None = None
+    torque_filter: Filter | None = None
+
+
+Controller = Annotated[Union[VelocityPid, Cascade], Field(discriminator="type")]
+
+
+# ------------------------------------------------------------------------ preset
+
+
+class Bounds(Strict):
+    min: float
+    max: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Bounds:
+        if not self.min <= self.max:
+            raise ValueError(f"min ({self.min}) must not exceed max ({self.max})")
+        return self
+
+
+class SafetySettings(Strict):
+    """Per-experiment interlock settings; each must lie within the rig's hard limits."""
+
+    torque_limit_nm: Positive | None = None
+    overspeed_rad_s: Positive | None = None
+    twist_limit_rad: Positive | None = None
+    heartbeat_timeout_s: Positive | None = None
+
+
+class MetricsSettings(Strict):
+    """Window over which the step metrics are judged, and the settling band."""
+
+    from_s: NonNegative = 0.0
+    to_s: Positive | None = None  # default: end of the run
+    settle_band: Annotated[float, Field(gt=0, lt=1)] = 0.02  # share of the step size
+
+
+class Preset(Strict):
+    """One experiment: which rig, which chain, which reference, what may be tuned."""
+
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
+    description: Annotated[str, Field(min_length=1, max_length=200)]
+    rig: Annotated[str, Field(min_length=1, max_length=256)]
+    kind: Literal["velocity", "position"]  # what the reference commands, on the motor side
+    duration_s: Annotated[float, Field(gt=0, le=3600)]
+    reference: Reference
+    load_torque: Reference | None = None  # second motor's torque [N*m], the disturbance
+    controller: Controller
+    tunable: dict[str, Bounds] = Field(default_factory=dict)
+    safety: SafetySettings = Field(default_factory=SafetySettings)
+    metrics: MetricsSettings = Field(default_factory=MetricsSettings)
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None  # overrides the rig's sim seed
+    allow_console_loss: bool = False  # may run on with on_console_loss: continue
+
+    @model_validator(mode="after")
+    def _kind_matches_controller(self) -> Preset:
+        if self.kind == "position" and self.controller.type != "cascade":
+            raise ValueError("kind 'position' needs controller type 'cascade'")
+        if self.kind == "velocity" and self.controller.type != "velocity_pid":
+            raise ValueError("kind 'velocity' needs controller type 'velocity_pid'")
+        return self

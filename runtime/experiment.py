@@ -1,0 +1,103 @@
+"""An experiment's block chain, built from a validated preset and run once per cycle.
+
+One cycle (DESIGN section 4): estimators -> reference -> controller -> filters ->
++ feedforward; the safety supervisor comes after, in the loop. Positions of a
+position experiment are relative to where the motor stood at the start.
+"""
+
+from __future__ import annotations
+
+from array import array
+
+from runtime import channels as ch
+from runtime.backends.base import Sensors
+from runtime.blocks.cascade import build_cascade, build_velocity_loop
+from runtime.blocks.estimators import EncoderVelocity
+from runtime.blocks.references import make_reference
+from runtime.config.load import LIVE_TUNABLE, Experiment
+from runtime.errors import CommandRefused
+
+
+class _Zero:
+    """The reference of an absent signal."""
+
+    def at(self, t_s: float) -> tuple[float, float, float]:
+        return 0.0, 0.0, 0.0
+
+
+class ExperimentChain:
+    """Reference, velocity estimate and controller of one experiment."""
+
+    def __init__(self, experiment: Experiment) -> None:
+        preset, rig = experiment.preset, experiment.rig
+        self.preset = preset
+        self.duration_s = preset.duration_s
+        self.period_s = rig.period_s
+        spec = preset.controller
+        limit = min(rig.limits.torque_limit_nm, preset.safety.torque_limit_nm or rig.limits.torque_limit_nm)
+        self.is_position = preset.kind == "position"
+        inertia = rig.plant.motor_inertia_kg_m2 + rig.plant.total_load_inertia_kg_m2
+        if self.is_position:
+            self.controller = build_cascade(spec, rig.period_s, limit, inertia)
+            self.pid = self.controller.velocity_loop.pid
+        else:
+            self.controller = build_velocity_loop(spec, rig.period_s, limit)
+            self.pid = self.controller.pid
+        self.reference = make_reference(preset.reference)
+        self.load_torque = make_reference(preset.load_torque) if preset.load_torque else _Zero()
+        source = spec.velocity_source
+        self.estimator = EncoderVelocity(source.cutoff_hz, rig.period_s) if source.type == "encoder" else None
+        self.origin_rad = 0.0
+
+    def start(self, sensors: Sensors) -> None:
+        """Initialise every block from the measured state, so nothing jumps."""
+        self.origin_rad = sensors.motor_position_rad
+        if self.estimator is not None:
+            self.estimator.reset(sensors.motor_position_rad)
+        if self.is_position:
+            self.controller.reset(sensors.motor_position_rad, sensors.motor_velocity_rad_s)
+        else:
+            self.pid.reset(0.0)
+
+    def step(self, t_s: float, s: Sensors, row: array) -> tuple[float, float]:
+        """Motor and load torque requests for this cycle; writes the chain's signals."""
+        velocity = s.motor_velocity_rad_s if self.estimator is None else self.estimator.update(s.motor_position_rad)
+        value, rate, accel = self.reference.at(t_s)
+        if self.is_position:
+            position_ref = self.origin_rad + value
+            torque = self.controller.update(position_ref, rate, accel, s.motor_position_rad, velocity)
+            velocity_ref = self.controller.velocity_ref
+            row[ch.REF_POS] = position_ref
+            row[ch.REF_VEL] = rate
+            row[ch.ERR_POS] = position_ref - s.motor_position_rad
+        else:
+            torque = self.controller.update(value, velocity)
+            velocity_ref = value
+            row[ch.REF_VEL] = value
+        pid = self.pid
+        row[ch.ERR_VEL] = velocity_ref - velocity
+        row[ch.CTRL_VREF] = velocity_ref
+        row[ch.CTRL_VEST] = velocity
+        row[ch.CTRL_P] = pid.p_term
+        row[ch.CTRL_I] = pid.i_term
+        row[ch.CTRL_D] = pid.d_term
+        row[ch.CTRL_OUT] = torque
+        disturbance = self.load_torque.at(t_s)[0]
+        row[ch.DIST] = disturbance
+        return torque, disturbance
+
+    def set_param(self, path: str, value: float) -> None:
+        """Change a live-tunable parameter between two cycles, without a bump.
+
+        Raises:
+            CommandRefused: the path is not tunable in this experiment.
+        """
+        if path not in LIVE_TUNABLE:
+            raise CommandRefused(f"{path} cannot be tuned live")
+        section, name = path.split(".")[1:]
+        if section == "velocity":
+            self.pid.set_gain(name, value)
+        elif self.is_position:
+            self.controller.set_position_param(name, value)
+        else:
+            raise CommandRefused(f"{path}: this experiment has no position loop")

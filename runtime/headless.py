@@ -1,0 +1,129 @@
+"""Headless runs: one preset through the same runtime, a progress bar, a summary."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+from runtime.config.load import Experiment, load_preset
+from runtime.errors import MotionbenchError
+from runtime.metrics import experiment_metrics, timing_stats
+from runtime.server import Runtime, RunRecord
+
+
+def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, ...] = (),
+                 save: Path | None = None, summary_path: Path | None = None,
+                 as_fast_as_possible: bool = False, connect_url: str | None = None,
+                 out: TextIO = sys.stderr) -> tuple[int, dict[str, Any]]:
+    """Run one preset to its end; returns (exit code, summary).
+
+    Exit code 0 on success, 2 when an interlock tripped, 130 when interrupted.
+    Raises:
+        ConfigError: the preset, rig or overrides are not valid (nothing started).
+    """
+    experiment = load_preset(preset, rig, overrides)
+    runtime = Runtime(experiment.rig, as_fast_as_possible=as_fast_as_possible,
+                      exit_when_idle=True, seed=experiment.preset.seed)
+    interrupted = False
+    try:
+        runtime.start()
+        print(f"motionbench: {experiment.preset.name} on {experiment.rig.name}, "
+              f"real-time: {runtime.realtime_report.get('mode')}", file=out)
+        run = runtime.start_run(experiment, save, connect_url)
+        interrupted = _follow(runtime, run, out)
+    finally:
+        runtime.close()
+    summary = build_summary(experiment, run, runtime.realtime_report)
+    if summary_path is not None:
+        summary_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    print(format_summary(summary), file=out)
+    return (130 if interrupted else 2 if summary["tripped"] else 0), summary
+
+
+def _follow(runtime: Runtime, run: RunRecord, out: TextIO) -> bool:
+    """Show progress until the run ends; Ctrl-C asks for a safe stop, twice aborts."""
+    interrupts = 0
+    duration = run.experiment.preset.duration_s
+    show = out.isatty()
+    while not run.ended.is_set():
+        try:
+            if show:
+                _progress(out, runtime.control["run_time_s"], duration)
+            run.ended.wait(0.2)
+            if not runtime.process.is_alive():
+                runtime.wait_run(timeout_s=5.0)
+        except KeyboardInterrupt:
+            interrupts += 1
+            _interrupt(runtime, interrupts, out)
+    if show:
+        _progress(out, duration, duration)
+        print(file=out)
+    return interrupts > 0
+
+
+def _interrupt(runtime: Runtime, count: int, out: TextIO) -> None:
+    try:
+        if count == 1:
+            print("\ninterrupted: safe stop (Ctrl-C again to cut torque)", file=out)
+            runtime.call("stop")
+        else:
+            runtime.call("abort")
+    except MotionbenchError as exc:
+        print(f"  ({exc})", file=out)
+
+
+def _progress(out: TextIO, done_s: float, total_s: float) -> None:
+    share = min(1.0, max(0.0, done_s / total_s)) if total_s else 1.0
+    bar = "#" * int(share * 30)
+    out.write(f"\r  [{bar:<30}] {done_s:6.2f} / {total_s:.2f} s")
+    out.flush()
+
+
+def build_summary(experiment: Experiment, run: RunRecord, realtime: dict[str, Any]) -> dict[str, Any]:
+    """The run's account: trips, step metrics per axis, loop timing."""
+    signals = run.signals()
+    info = run.info
+    preset = experiment.preset
+    cycles = len(signals["cycle"])
+    metrics = experiment_metrics(preset.kind, signals, preset.metrics, preset.duration_s) if cycles else {}
+    timing = timing_stats(signals["timing.lateness_us"], signals["timing.compute_us"]) if cycles else {}
+    timing.update({"overruns": int(info.get("overruns", 0)), "realtime_mode": realtime.get("mode"),
+                   "realtime": realtime})
+    trips = [{"interlock": t["interlock"], "time_s": t["time_s"], "value": t["value"],
+              "threshold": t["threshold"], "cycle": t["cycle"]} for t in info.get("trips", [])]
+    return {"preset": preset.name, "rig": experiment.rig.name, "kind": preset.kind,
+            "cycles": cycles, "duration_s": cycles * experiment.rig.period_s,
+            "tripped": bool(info.get("tripped", False)), "trips": trips,
+            "fault": info.get("fault"), "metrics": metrics, "timing": timing,
+            "dropped_rows": int(info.get("dropped", 0)),
+            "recording": str(run.save_path) if run.save_path else None,
+            "overrides": {k: v for k, v in experiment.overrides}, "finished_at": time.time()}
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """A few lines for a person at the terminal."""
+    lines = [f"{summary['preset']} on {summary['rig']}: {summary['cycles']} cycles, "
+             f"{summary['duration_s']:.3f} s, " + ("TRIPPED" if summary["tripped"] else "ok")]
+    for trip in summary["trips"]:
+        lines.append(f"  trip {trip['interlock']}: {trip['value']:.4g} (limit {trip['threshold']:.4g}) "
+                     f"at t={trip['time_s']:.3f} s")
+    if summary.get("fault"):
+        lines.append(f"  fault: {summary['fault']}")
+    for axis, m in summary["metrics"].items():
+        lines.append(f"  {axis:5s} rise {_fmt(m['rise_time_s'], 's')}  overshoot {_fmt(m['overshoot_pct'], '%')}"
+                     f"  settling {_fmt(m['settling_time_s'], 's')}  rms error {m['rms_error']:.4g}")
+    t = summary["timing"]
+    if "lateness_p99_us" in t:
+        lines.append(f"  timing: lateness p50 {t['lateness_p50_us']:.1f} us, p99 {t['lateness_p99_us']:.1f} us, "
+                     f"max {t['lateness_max_us']:.1f} us, overruns {t['overruns']}, "
+                     f"compute p50 {t['compute_p50_us']:.1f} us; real-time: {t['realtime_mode']}")
+    if summary["recording"]:
+        lines.append(f"  recording: {summary['recording']} (open with: rerun {summary['recording']})")
+    return "\n".join(lines)
+
+
+def _fmt(value: float | None, unit: str) -> str:
+    return "-" if value is None else f"{value:.4g} {unit}"

@@ -1,0 +1,309 @@
+"""The cycle: read -> chain -> safety supervisor -> write -> publish, at absolute deadlines.
+
+This module runs inside the loop process. It never imports textual or rerun, never
+blocks on IPC (the command pipe is polled, replies are a few bytes) or disk, and
+allocates nothing per cycle beyond CPython's float boxes. Its `run` is the loop's
+error boundary: any exception becomes a latched fault with torque off.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import asdict
+from multiprocessing.connection import Connection
+from typing import Any
+
+from runtime import channels as ch
+from runtime.backends.base import PlantBackend, Sensors
+from runtime.config.load import Experiment
+from runtime.config.schema import Rig
+from runtime.errors import CommandRefused
+from runtime.experiment import ExperimentChain
+from runtime.loop.control import ControlBlock
+from runtime.loop.realtime import now_ns, sleep_until
+from runtime.safety.supervisor import IDLE, RUNNING, TRIPPED, EffectiveLimits, Supervisor
+from runtime.telemetry.events import Event, EventRing
+from runtime.telemetry.ring import SignalRing
+
+SNAPSHOT_EVERY = 20  # cycles between live snapshots in the control block
+
+
+class Loop:
+    """Owns the backend and the supervisor; runs experiments one after another."""
+
+    def __init__(self, backend: PlantBackend, rig: Rig, ring: SignalRing, events: EventRing,
+                 control: ControlBlock, conn: Connection, as_fast_as_possible: bool,
+                 exit_when_idle: bool) -> None:
+        self.backend, self.rig, self.ring, self.events = backend, rig, ring, events
+        self.control, self.conn = control, conn
+        self.afap, self.exit_when_idle = as_fast_as_possible, exit_when_idle
+        self.period_s = rig.period_s
+        self.period_ns = round(rig.period_s * 1e9)
+        self.sensors = Sensors()
+        self.row = ring.new_row()
+        self.supervisor = Supervisor(EffectiveLimits.of(rig.limits), rig.period_s)
+        self.chain: ExperimentChain | None = None
+        self.run_cycle = 0  # cycles since the current run started
+        self.loop_cycle = 0
+        self.overruns = 0
+        self.quit = False
+        self.enabled = False
+        self.recording = False
+        self.heartbeat_timeout_s = rig.limits.heartbeat_timeout_s
+        self.run_info: dict[str, Any] = {}
+
+    # -- commands -------------------------------------------------------------------
+
+    def handle(self, message: tuple) -> None:
+        """Apply one command between two cycles and send its reply."""
+        kind, *args = message
+        try:
+            result = getattr(self, f"_cmd_{kind}")(*args)
+            self.conn.send(("reply", True, result))
+        except CommandRefused as exc:
+            self.conn.send(("reply", False, str(exc)))
+
+    def _cmd_start(self, experiment: Experiment) -> dict[str, Any]:
+        chain = ExperimentChain(experiment)  # may raise on a bad spec: before anything moves
+        self.supervisor.limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
+        self.supervisor.__post_init__()
+        refusal = self.supervisor.arm()
+        if refusal:
+            raise CommandRefused(refusal)
+        self.backend.read(self.sensors)
+        chain.start(self.sensors)
+        self.chain, self.run_cycle, self.overruns, self.recording = chain, 0, 0, True
+        self.heartbeat_timeout_s = self.supervisor.limits.heartbeat_timeout_s
+        self.run_info = {"preset": experiment.preset.name, "started_cycle": self.loop_cycle}
+        self._event("start", f"{experiment.preset.name} on {experiment.rig.name}",
+                    {"preset": experiment.preset.name, "rig": experiment.rig.name})
+        return {"started": experiment.preset.name}
+
+    def _cmd_stop(self) -> dict[str, Any]:
+        if self.supervisor.state != RUNNING:
+            raise CommandRefused("no experiment is running")
+        self._stop("stop requested")
+        return {}
+
+    def _cmd_abort(self) -> dict[str, Any]:
+        """Torque off at once (STO-like), the run ends without braking."""
+        if self.supervisor.state == IDLE and not self.recording:
+            raise CommandRefused("nothing to abort")
+        self._event("abort", "torque off at once", {})
+        if self.supervisor.state != TRIPPED:
+            self.supervisor.state = IDLE
+        self.supervisor.torque_on = False
+        return {}
+
+    def _cmd_estop(self, reason: str) -> dict[str, Any]:
+        trip = self.supervisor.trip("estop", 1.0, 0.0, self.run_time(), self.run_cycle)
+        self._event("estop", reason or "operator", asdict(trip))
+        return {}
+
+    def _cmd_reset(self) -> dict[str, Any]:
+        s = self.sensors
+        causes = self._causes_present()
+        refusal = self.supervisor.reset_refusal(s.motor_velocity_rad_s, s.load_velocity_rad_s,
+                                                s.motor_position_rad - s.load_position_rad, causes)
+        if refusal:
+            raise CommandRefused(f"reset refused: {refusal}")
+        self.supervisor.reset()
+        self._event("reset", "latch cleared", {})
+        return {}
+
+    def _cmd_set(self, path: str, value: float) -> dict[str, Any]:
+        if self.chain is None or self.supervisor.state != RUNNING:
+            raise CommandRefused("no experiment is running")
+        bounds = self.chain.preset.tunable.get(path)
+        if bounds is None:
+            raise CommandRefused(f"{path} is not tunable in {self.chain.preset.name}")
+        if not (isinstance(value, (int, float)) and bounds.min <= value <= bounds.max):
+            raise CommandRefused(f"{path}={value!r} refused: allowed [{bounds.min}, {bounds.max}]")
+        self.chain.set_param(path, float(value))
+        self._event("parameter", f"{path} = {value:g}", {"path": path, "value": float(value)})
+        return {"path": path, "value": float(value), "cycle": self.run_cycle}
+
+    def _cmd_quit(self) -> dict[str, Any]:
+        self.quit = True
+        return {}
+
+    def _causes_present(self) -> list[str]:
+        causes = []
+        if self.control["heartbeat_required"] and self._heartbeat_age() > self.heartbeat_timeout_s:
+            causes.append("console heartbeat still missing")
+        return causes
+
+    # -- the cycle ----------------------------------------------------------------------
+
+    def run(self) -> None:
+        """Cycle until told to quit; the loop's error boundary."""
+        try:
+            self.backend.open()
+            self._cycles()
+        except BaseException as exc:  # noqa: BLE001 - the loop's one catch-all boundary
+            self._fault(exc)
+            raise
+        finally:
+            self._torque_off()
+            self.backend.close()
+
+    def _cycles(self) -> None:
+        poll_every = 64 if self.afap else 1
+        deadline = now_ns() + self.period_ns
+        previous_wake = deadline - self.period_ns
+        lateness_us = 0.0
+        while not self.quit:
+            if self.afap and not self.recording:
+                # nothing to simulate between runs: wait for a command instead of
+                # stepping the plant, so that a run starts from the same state every time
+                if self.conn.poll(0.01):
+                    self.handle(self.conn.recv())
+                continue
+            if not self.afap:
+                sleep_until(deadline)
+            wake = now_ns()
+            if not self.afap:
+                lateness_us = (wake - deadline) / 1000.0
+                if wake - previous_wake > 1.5 * self.period_ns:
+                    self.overruns += 1
+                previous_wake = wake
+            self.cycle(wake, lateness_us)
+            if self.loop_cycle % poll_every == 0 and self.conn.poll():
+                self.handle(self.conn.recv())
+            deadline += self.period_ns
+            if not self.afap and now_ns() > deadline:  # more than a period behind: skip, count
+                self.overruns += 1
+                deadline = now_ns() + self.period_ns
+
+    def cycle(self, wake_ns: int, lateness_us: float) -> None:
+        """One cycle of the bench."""
+        s, row, sup = self.sensors, self.row, self.supervisor
+        self.backend.read(s)
+        twist = s.motor_position_rad - s.load_position_rad
+        t = self.run_cycle * self.period_s
+        if sup.state == RUNNING:
+            tau_m, tau_l = self.chain.step(t, s, row)
+            if t >= self.chain.duration_s:
+                self._stop("duration reached")
+        else:
+            tau_m = tau_l = 0.0
+        if not self.afap and self.control.slots[1] and self._heartbeat_age() > self.heartbeat_timeout_s:
+            self._heartbeat_lost(t)
+        first = sup.first_trip
+        tau_m, tau_l = sup.apply(self.run_cycle, t, s.motor_velocity_rad_s, s.load_velocity_rad_s,
+                                 twist, tau_m, tau_l)
+        if sup.first_trip is not first:
+            self._event("trip", sup.first_trip.describe(), asdict(sup.first_trip))
+        if sup.torque_on != self.enabled:
+            self._set_enabled(sup.torque_on)
+        self.backend.write(tau_m, tau_l)
+        if self.recording:
+            self._publish(row, s, twist, tau_m, tau_l, t, lateness_us, wake_ns)
+        self.loop_cycle += 1
+        if self.loop_cycle % SNAPSHOT_EVERY == 0:
+            self._snapshot(s, twist, t)
+
+    def _publish(self, row, s: Sensors, twist: float, tau_m: float, tau_l: float, t: float,
+                 lateness_us: float, wake_ns: int) -> None:
+        row[ch.CYCLE] = self.run_cycle
+        row[ch.TIME] = t
+        row[ch.MOTOR_POS] = s.motor_position_rad
+        row[ch.MOTOR_VEL] = s.motor_velocity_rad_s
+        row[ch.MOTOR_CMD] = tau_m
+        row[ch.MOTOR_TQ] = s.motor_torque_nm
+        row[ch.LOAD_POS] = s.load_position_rad
+        row[ch.LOAD_VEL] = s.load_velocity_rad_s
+        row[ch.LOAD_CMD] = tau_l
+        row[ch.LOAD_TQ] = s.load_torque_nm
+        row[ch.TWIST] = twist
+        row[ch.SAFETY_STATE] = self.supervisor.state
+        row[ch.LATENESS] = lateness_us
+        row[ch.OVERRUNS] = self.overruns
+        row[ch.BUS_OK] = 1.0 if s.bus_ok else 0.0
+        row[ch.COMPUTE] = (now_ns() - wake_ns) / 1000.0
+        if not self.ring.push(row):
+            self._ring_full()
+        self.run_cycle += 1
+        if self.supervisor.state == IDLE or (self.supervisor.state == TRIPPED and not self.supervisor.torque_on):
+            self._run_ended()
+
+    def _ring_full(self) -> None:
+        if self.afap:  # no deadline to keep: wait for the forwarder, drop nothing
+            while not self.ring.push(self.row):
+                time.sleep(0.0005)
+        else:
+            self.ring.note_dropped()
+
+    # -- helpers (not per cycle) ---------------------------------------------------------
+
+    def run_time(self) -> float:
+        return self.run_cycle * self.period_s
+
+    def _heartbeat_age(self) -> float:
+        return time.monotonic() - self.control.slots[0]
+
+    def _heartbeat_lost(self, t: float) -> None:
+        if self.supervisor.state == IDLE or self.supervisor.state == TRIPPED:
+            return
+        if self.rig.on_console_loss == "continue" and self.chain and self.chain.preset.allow_console_loss:
+            return
+        age = self._heartbeat_age()
+        self.supervisor.trip("console_heartbeat", age, self.heartbeat_timeout_s, t, self.run_cycle)
+
+    def _stop(self, why: str) -> None:
+        s = self.sensors
+        self.supervisor.request_stop(s.motor_velocity_rad_s, s.load_velocity_rad_s)
+        self._event("stop", why, {})
+
+    def _run_ended(self) -> None:
+        sup = self.supervisor
+        self.recording = False
+        trips = [asdict(t) for t in ([sup.first_trip] if sup.first_trip else []) + sup.consequential]
+        info = {**self.run_info, "cycles": self.run_cycle, "duration_s": self.run_time(),
+                "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
+                "dropped": self.ring.dropped()}
+        self._event("end", "run ended" + (" (tripped)" if info["tripped"] else ""), {"tripped": info["tripped"]})
+        self.conn.send(("ended", info))
+        if self.exit_when_idle:
+            self.quit = True
+
+    def _event(self, kind: str, text: str, data: dict[str, Any]) -> None:
+        self.events.push(Event(self.run_cycle, self.run_time(), kind, text, data))
+
+    def _set_enabled(self, on: bool) -> None:
+        (self.backend.enable if on else self.backend.disable)()
+        self.enabled = on
+
+    def _torque_off(self) -> None:
+        try:
+            self.backend.disable()
+        finally:
+            self.enabled = False
+
+    def _snapshot(self, s: Sensors, twist: float, t: float) -> None:
+        c = self.control
+        c["state"] = self.supervisor.state
+        c["loop_cycle"] = self.loop_cycle
+        c["run_time_s"] = t
+        c["run_duration_s"] = self.chain.duration_s if self.chain else 0.0
+        c["motor_position_rad"] = s.motor_position_rad
+        c["motor_velocity_rad_s"] = s.motor_velocity_rad_s
+        c["load_position_rad"] = s.load_position_rad
+        c["load_velocity_rad_s"] = s.load_velocity_rad_s
+        c["twist_rad"] = twist
+        c["torque_on"] = 1.0 if self.supervisor.torque_on else 0.0
+        c["alive_s"] = time.monotonic()
+
+    def _fault(self, exc: BaseException) -> None:
+        """Exception in the loop: torque off first, then tell everyone."""
+        try:
+            self._torque_off()
+        finally:
+            text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+            self.supervisor.trip("internal_fault", 1.0, 0.0, self.run_time(), self.run_cycle)
+            self._event("fault", f"torque off: {text}", {"error": text})
+            try:
+                self.conn.send(("fault", text))
+            except OSError:
+                pass

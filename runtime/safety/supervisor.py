@@ -1,0 +1,236 @@
+"""The safety supervisor: always the last writer of both torque commands.
+
+It owns the run state of the loop (idle, running, stopping, tripped), clamps the
+torque, watches the first layer of interlocks (torque saturation, overspeed of each
+axis, shaft twist, E-stop, console heartbeat) and brakes the bench on a safe stop.
+
+The latch follows LinuxCNC's `estop_latch`: a trip is kept, with its first fault,
+until an explicit reset arrives at standstill with the cause gone. Safe stop is
+SS1-like: both axes brake on a velocity ramp, then torque off below the standstill
+speed or after a time limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from runtime.config.schema import Limits, SafetySettings
+
+# run states, also recorded as the channel `safety.state`
+IDLE = 0  # torque off, nothing latched
+RUNNING = 1  # an experiment writes the torques
+STOPPING = 2  # a normal stop: braking, not latched
+TRIPPED = 3  # latched: braking, then torque off until reset
+STATE_NAMES = {IDLE: "idle", RUNNING: "running", STOPPING: "stopping", TRIPPED: "tripped"}
+
+
+@dataclass(frozen=True, slots=True)
+class Trip:
+    """One interlock firing: what, how far over its threshold, and when."""
+
+    interlock: str
+    value: float
+    threshold: float
+    time_s: float
+    cycle: int
+
+    def describe(self) -> str:
+        return (f"{self.interlock}: {self.value:.4g} beyond {self.threshold:.4g} "
+                f"at t={self.time_s:.3f} s (cycle {self.cycle})")
+
+
+@dataclass(frozen=True, slots=True)
+class EffectiveLimits:
+    """The rig's hard limits tightened by the preset's safety settings."""
+
+    torque_limit_nm: float
+    torque_saturation_trip_s: float
+    overspeed_rad_s: float
+    twist_limit_rad: float
+    standstill_rad_s: float
+    decel_rad_s2: float
+    stop_timeout_s: float
+    brake_gain_nm_s_per_rad: float
+    heartbeat_timeout_s: float
+
+    @classmethod
+    def of(cls, limits: Limits, settings: SafetySettings | None = None) -> EffectiveLimits:
+        s = settings or SafetySettings()
+
+        def tight(name: str) -> float:
+            wanted = getattr(s, name)
+            return getattr(limits, name) if wanted is None else min(wanted, getattr(limits, name))
+
+        return cls(tight("torque_limit_nm"), limits.torque_saturation_trip_s, tight("overspeed_rad_s"),
+                   tight("twist_limit_rad"), limits.standstill_rad_s, limits.safe_stop_decel_rad_s2,
+                   limits.safe_stop_timeout_s, limits.safe_stop_gain_nm_s_per_rad,
+                   tight("heartbeat_timeout_s"))
+
+
+@dataclass
+class SafeStop:
+    """Braking of both axes along velocity ramps towards zero (SS1-like)."""
+
+    limits: EffectiveLimits
+    dt_s: float
+    motor_ramp_rad_s: float = 0.0
+    load_ramp_rad_s: float = 0.0
+    elapsed_s: float = 0.0
+
+    still_s: float = 0.0  # how long both axes have been below the standstill speed
+    dwell_s: float = 0.1  # keep braking this long at standstill, so the bench is at rest, not coasting
+
+    def begin(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> None:
+        self.motor_ramp_rad_s = motor_velocity_rad_s
+        self.load_ramp_rad_s = load_velocity_rad_s
+        self.elapsed_s = self.still_s = 0.0
+
+    def torques(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> tuple[float, float]:
+        step = self.limits.decel_rad_s2 * self.dt_s
+        self.motor_ramp_rad_s = _towards_zero(self.motor_ramp_rad_s, step)
+        self.load_ramp_rad_s = _towards_zero(self.load_ramp_rad_s, step)
+        self.elapsed_s += self.dt_s
+        gain = self.limits.brake_gain_nm_s_per_rad
+        return (gain * (self.motor_ramp_rad_s - motor_velocity_rad_s),
+                gain * (self.load_ramp_rad_s - load_velocity_rad_s))
+
+    def done(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> bool:
+        still = self.limits.standstill_rad_s
+        at_rest = abs(motor_velocity_rad_s) < still and abs(load_velocity_rad_s) < still
+        ramps_done = self.motor_ramp_rad_s == 0.0 and self.load_ramp_rad_s == 0.0
+        self.still_s = self.still_s + self.dt_s if at_rest and ramps_done else 0.0
+        return self.still_s >= self.dwell_s or self.elapsed_s >= self.limits.stop_timeout_s
+
+
+def _towards_zero(value: float, step: float) -> float:
+    if value > step:
+        return value - step
+    if value < -step:
+        return value + step
+    return 0.0
+
+
+@dataclass
+class Supervisor:
+    """Run state, interlocks and the latch. `apply` is called once per cycle."""
+
+    limits: EffectiveLimits
+    dt_s: float
+    state: int = IDLE
+    torque_on: bool = False  # False: the backend must be disabled (torque off)
+    first_trip: Trip | None = None
+    consequential: list[Trip] = field(default_factory=list)  # later faults of the same trip
+    saturated_cycles: int = 0  # consecutive cycles at the torque limit
+    pending_trip: Trip | None = None  # set by trip(), consumed by the next apply()
+    _stop: SafeStop = field(init=False)
+
+    def __post_init__(self) -> None:
+        self._stop = SafeStop(self.limits, self.dt_s)
+
+    # -- commands (between cycles) -------------------------------------------
+
+    def arm(self) -> str | None:
+        """Enter RUNNING for a new experiment; returns a refusal reason or None."""
+        if self.state == TRIPPED:
+            return f"tripped ({self.first_trip.describe() if self.first_trip else 'unknown'}); reset first"
+        if self.state != IDLE:
+            return f"cannot start while {STATE_NAMES[self.state]}"
+        self.state, self.torque_on, self.saturated_cycles = RUNNING, True, 0
+        return None
+
+    def request_stop(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> None:
+        """A normal stop: brake to standstill without latching."""
+        if self.state == RUNNING:
+            self.state = STOPPING
+            self._stop.begin(motor_velocity_rad_s, load_velocity_rad_s)
+
+    def trip(self, interlock: str, value: float, threshold: float, time_s: float, cycle: int) -> Trip:
+        """Latch a trip from outside the interlock checks (E-stop, heartbeat loss)."""
+        trip = Trip(interlock, value, threshold, time_s, cycle)
+        self.pending_trip = self.pending_trip or trip
+        return trip
+
+    def reset_refusal(self, motor_velocity_rad_s: float, load_velocity_rad_s: float,
+                      twist_rad: float, causes_present: list[str]) -> str | None:
+        """Why a reset is refused now, or None if it may go ahead."""
+        if self.state != TRIPPED:
+            return f"nothing to reset (state {STATE_NAMES[self.state]})"
+        if self.torque_on:
+            return "still braking; wait for standstill"
+        still = self.limits.standstill_rad_s
+        if abs(motor_velocity_rad_s) >= still or abs(load_velocity_rad_s) >= still:
+            return (f"not at standstill (motor {motor_velocity_rad_s:.2f} rad/s, "
+                    f"load {load_velocity_rad_s:.2f} rad/s; below {still} rad/s needed)")
+        if abs(twist_rad) > self.limits.twist_limit_rad:
+            causes_present = [*causes_present, f"shaft twist {twist_rad:.4f} rad"]
+        if causes_present:
+            return "cause still present: " + ", ".join(causes_present)
+        return None
+
+    def reset(self) -> None:
+        """Clear the latch (call only when reset_refusal() returned None)."""
+        self.state, self.torque_on = IDLE, False
+        self.first_trip, self.consequential, self.pending_trip = None, [], None
+
+    # -- the cycle --------------------------------------------------------------
+
+    def apply(self, cycle: int, time_s: float, motor_velocity_rad_s: float, load_velocity_rad_s: float,
+              twist_rad: float, motor_torque_nm: float, load_torque_nm: float) -> tuple[float, float]:
+        """Check the interlocks on this cycle's measurements and return the torques
+        to write. Returns (0, 0) whenever torque is off."""
+        if self.state == IDLE:
+            return 0.0, 0.0
+        trip = self.pending_trip or self._check(cycle, time_s, motor_velocity_rad_s, load_velocity_rad_s,
+                                                twist_rad, motor_torque_nm, load_torque_nm)
+        if trip is not None:
+            self._latch(trip, motor_velocity_rad_s, load_velocity_rad_s)
+        if self.state == RUNNING:
+            return self._clamp(motor_torque_nm), self._clamp(load_torque_nm)
+        return self._brake(motor_velocity_rad_s, load_velocity_rad_s)
+
+    def _check(self, cycle: int, time_s: float, w_m: float, w_l: float, twist: float,
+               tau_m: float, tau_l: float) -> Trip | None:
+        lim = self.limits
+        if abs(w_m) > lim.overspeed_rad_s:
+            return Trip("overspeed_motor", w_m, lim.overspeed_rad_s, time_s, cycle)
+        if abs(w_l) > lim.overspeed_rad_s:
+            return Trip("overspeed_load", w_l, lim.overspeed_rad_s, time_s, cycle)
+        if abs(twist) > lim.twist_limit_rad:
+            return Trip("shaft_twist", twist, lim.twist_limit_rad, time_s, cycle)
+        if self.state != RUNNING:
+            return None
+        if abs(tau_m) >= lim.torque_limit_nm or abs(tau_l) >= lim.torque_limit_nm:
+            self.saturated_cycles += 1
+            if self.saturated_cycles > round(lim.torque_saturation_trip_s / self.dt_s):
+                return Trip("torque_saturation", self.saturated_cycles * self.dt_s,
+                            lim.torque_saturation_trip_s, time_s, cycle)
+        else:
+            self.saturated_cycles = 0
+        return None
+
+    def _latch(self, trip: Trip, w_m: float, w_l: float) -> None:
+        self.pending_trip = None
+        if self.state == TRIPPED:
+            if len(self.consequential) < 32 and (not self.consequential or
+                                                 self.consequential[-1].interlock != trip.interlock):
+                self.consequential.append(trip)
+            return
+        self.first_trip = trip
+        self.state = TRIPPED
+        if self.torque_on:
+            self._stop.begin(w_m, w_l)
+
+    def _clamp(self, torque_nm: float) -> float:
+        limit = self.limits.torque_limit_nm
+        return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm
+
+    def _brake(self, w_m: float, w_l: float) -> tuple[float, float]:
+        if not self.torque_on:
+            return 0.0, 0.0
+        if self._stop.done(w_m, w_l):
+            self.torque_on = False
+            if self.state == STOPPING:
+                self.state = IDLE
+            return 0.0, 0.0
+        tau_m, tau_l = self._stop.torques(w_m, w_l)
+        return self._clamp(tau_m), self._clamp(tau_l)

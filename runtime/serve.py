@@ -1,0 +1,110 @@
+"""`motionbench serve`: the command socket in front of a long-lived Runtime.
+
+Consoles attach and detach; the runtime and its loop process stay. Every command
+gets a reply; refusals carry the reason. Blocking work runs in worker threads so
+that heartbeats and status keep flowing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import signal
+from pathlib import Path
+from typing import Any
+
+from runtime.config.load import list_presets, load_preset, load_rig
+from runtime.errors import CommandRefused, ConfigError
+from runtime.ipc.protocol import Request, default_socket_path
+from runtime.ipc.server import CommandServer
+from runtime.server import Runtime
+
+
+class CommandHandler:
+    """Turns socket requests into Runtime calls."""
+
+    def __init__(self, runtime: Runtime, rig_path: Path) -> None:
+        self.runtime = runtime
+        self.rig_path = rig_path
+        self.shutdown = asyncio.Event()
+
+    async def __call__(self, request: Request) -> dict[str, Any]:
+        method = getattr(self, f"_{request.cmd}", None)
+        if method is None:
+            raise CommandRefused(f"command {request.cmd!r} is not served by this runtime")
+        return await asyncio.to_thread(method, **request.args)
+
+    def _status(self) -> dict[str, Any]:
+        return self.runtime.status()
+
+    def _heartbeat(self, client: str = "") -> dict[str, Any]:
+        self.runtime.heartbeat()
+        return {"state": self.runtime.status()["state"]}
+
+    def _start(self, preset: str, rig: str | None = None, set: dict[str, Any] | None = None,
+               save: str | None = None) -> dict[str, Any]:
+        if rig is not None and Path(rig).stem != self.runtime.rig.name and rig != self.runtime.rig.name:
+            raise CommandRefused(f"this runtime drives rig {self.runtime.rig.name}, not {rig}")
+        overrides = tuple(f"{k}={v}" for k, v in (set or {}).items())
+        try:
+            experiment = load_preset(preset, self.rig_path, overrides)
+        except ConfigError as exc:
+            raise CommandRefused("\n".join(exc.problems)) from None
+        run = self.runtime.start_run(experiment, Path(save) if save else None)
+        return {"preset": run.experiment.preset.name, "save": save}
+
+    def _stop(self) -> dict[str, Any]:
+        return self.runtime.call("stop")
+
+    def _abort(self) -> dict[str, Any]:
+        return self.runtime.call("abort")
+
+    def _estop(self, reason: str = "operator") -> dict[str, Any]:
+        return self.runtime.call("estop", reason)
+
+    def _reset(self) -> dict[str, Any]:
+        return self.runtime.call("reset")
+
+    def _set(self, path: str, value: float) -> dict[str, Any]:
+        return self.runtime.call("set", path, value)
+
+    def _connect_viewer(self, url: str | None = None) -> dict[str, Any]:
+        forwarder = self.runtime.forwarder
+        if forwarder is None:
+            raise CommandRefused("no run is being recorded; start one first")
+        forwarder.connect(url)
+        return {"url": url}
+
+    def _disconnect_viewer(self) -> dict[str, Any]:
+        forwarder = self.runtime.forwarder
+        if forwarder is None:
+            raise CommandRefused("no run is being recorded")
+        forwarder.disconnect_viewer()
+        return {}
+
+    def _presets(self) -> dict[str, Any]:
+        return {"presets": [{"path": str(p), "name": n, "description": d} for p, n, d in list_presets()]}
+
+    def _shutdown(self) -> dict[str, Any]:
+        self.shutdown.set()
+        return {}
+
+
+async def serve(rig: str, socket_path: Path | None = None) -> None:
+    """Run the runtime server until SIGINT, SIGTERM or a shutdown command."""
+    rig_obj, rig_path, _ = load_rig(rig)
+    runtime = Runtime(rig_obj)
+    runtime.start()
+    handler = CommandHandler(runtime, rig_path)
+    path = socket_path or default_socket_path()
+    server = CommandServer(path, handler)
+    try:
+        await server.start()
+        print(f"motionbench runtime: rig {rig_obj.name}, socket {path}, "
+              f"real-time: {runtime.realtime_report.get('mode')}", flush=True)
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, handler.shutdown.set)
+        await handler.shutdown.wait()
+    finally:
+        await server.stop()
+        runtime.close()
