@@ -101,6 +101,24 @@ class CascadeController:
         self._accel_feedforward = share
         self._torque_per_accel = share * self._inertia  # N*m per rad/s^2
 
+    def set_position_param(self, name: str, value: float) -> None:
+        """Change a position-loop parameter between two cycles.
+
+        The P loop and the feedforward shares hold no state, so the change is bumpless
+        up to the new gain acting on the present error.
+
+        Raises:
+            ValueError: `name` is not a position-loop parameter.
+        """
+        if name == "kp":
+            self.position_kp = value
+        elif name == "velocity_feedforward":
+            self.velocity_feedforward = value
+        elif name == "accel_feedforward":
+            self.accel_feedforward = value
+        else:
+            raise ValueError(f"no position-loop parameter {name!r}")
+
     def update(
         self,
         position_ref: float,
