@@ -35,6 +35,8 @@ CHANNELS: tuple[str, ...] = (
     "timing.compute_us",  # read to write
     "timing.overruns",  # cycles whose period exceeded 1.5 T, counted since the start
     "bus.ok",  # 1 when the backend's data exchange was complete
+    "excitation.motor_nm",  # identification torque added to the motor (runtime/ident)
+    "excitation.load_nm",  # identification torque added to the load motor
 )
 
 INDEX: dict[str, int] = {name: i for i, name in enumerate(CHANNELS)}
@@ -67,6 +69,8 @@ LATENESS = INDEX["timing.lateness_us"]
 COMPUTE = INDEX["timing.compute_us"]
 OVERRUNS = INDEX["timing.overruns"]
 BUS_OK = INDEX["bus.ok"]
+EXC_MOTOR = INDEX["excitation.motor_nm"]
+EXC_LOAD = INDEX["excitation.load_nm"]
 
 # channels whose samples are wall-clock measurements: they differ between two runs
 # of the same preset and seed, everything else is bit-identical (as-fast-as-possible)

@@ -38,3 +38,7 @@ class CommandRefused(MotionbenchError):
 
 class TelemetryError(MotionbenchError):
     """The recording or the live viewer connection failed."""
+
+
+class IdentificationError(MotionbenchError):
+    """An identification could not be estimated or fitted from the recorded data."""

@@ -16,6 +16,7 @@ from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.references import make_reference
 from runtime.config.load import LIVE_TUNABLE, Experiment
 from runtime.errors import CommandRefused
+from runtime.ident.player import ExcitationPlayer
 
 
 class _Zero:
@@ -48,6 +49,7 @@ class ExperimentChain:
         source = spec.velocity_source
         self.estimator = EncoderVelocity(source.cutoff_hz, rig.period_s) if source.type == "encoder" else None
         self.origin_rad = 0.0
+        self.excitation = ExcitationPlayer(preset.excitation, rig.period_s) if preset.excitation else None
 
     def start(self, sensors: Sensors) -> None:
         """Initialise every block from the measured state, so nothing jumps."""
@@ -58,6 +60,8 @@ class ExperimentChain:
             self.controller.reset(sensors.motor_position_rad, sensors.motor_velocity_rad_s)
         else:
             self.pid.reset(0.0)
+        if self.excitation is not None:
+            self.excitation.reset()
 
     def step(self, t_s: float, s: Sensors, row: array) -> tuple[float, float]:
         """Motor and load torque requests for this cycle; writes the chain's signals."""
@@ -84,6 +88,8 @@ class ExperimentChain:
         row[ch.CTRL_OUT] = torque
         disturbance = self.load_torque.at(t_s)[0]
         row[ch.DIST] = disturbance
+        if self.excitation is not None:
+            return self.excitation.apply(torque, disturbance, row)
         return torque, disturbance
 
     def set_param(self, path: str, value: float) -> None:

@@ -57,7 +57,7 @@ def experiment_metrics(kind: str, signals: dict[str, np.ndarray], settings: Metr
     t = signals["time_s"]
     to_s = settings.to_s if settings.to_s is not None else duration_s
     window = (t >= settings.from_s) & (t <= to_s)
-    quantity = "velocity_rad_s" if kind == "velocity" else "position_rad"
+    quantity = "velocity_rad_s" if kind in ("velocity", "identify") else "position_rad"
     full_reference = signals[f"reference.{quantity}"]
     first = int(np.argmax(window)) if window.any() else 0
     origin = float(full_reference[first - 1]) if first > 0 else None  # the value the step leaves

@@ -219,7 +219,14 @@ def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
             "the preset must declare allow_console_loss: true"
         )
     problems += _check_tunables(preset, source)
+    problems += _excitation_problems(preset, rig, source)
     return problems
+
+
+def _excitation_problems(preset: Preset, rig: Rig, source: str) -> list[str]:
+    from runtime.ident.design import excitation_problems  # identification presets only
+
+    return excitation_problems(preset, rig, source)
 
 
 def _check_tunables(preset: Preset, source: str) -> list[str]:

@@ -262,6 +262,45 @@ class Cascade(Strict):
 Controller = Annotated[Union[VelocityPid, Cascade], Field(discriminator="type")]
 
 
+# ---------------------------------------------------------------- identification
+
+
+class ExcitationSettings(Strict):
+    """Periodic excitation of an identification experiment (runtime/ident, paper 4.1).
+
+    The excitation torque [N*m] is added to the chosen motor's torque from `start_s` on
+    (when the velocity loop has reached its operating point): `transient_periods` that
+    the estimate discards, then `periods` that it averages. With input 'both' the run
+    holds two such blocks, the load's excitation inverted in the second (2x2 FRF, eq. (6)).
+    """
+
+    signal: Literal["prbs", "multisine", "chirp"]
+    amplitude_nm: Annotated[float, Field(gt=0, le=10)]  # peak torque of each excited motor
+    f_min_hz: Annotated[float, Field(gt=0, le=1e5)]  # band of the multisine / chirp, and of the FRF
+    f_max_hz: Annotated[float, Field(gt=0, le=1e5)]
+    period_s: Annotated[float, Field(gt=0, le=600)] | None = None  # multisine, chirp; PRBS: from its bits
+    periods: Annotated[int, Field(ge=2, le=10000)]
+    transient_periods: Annotated[int, Field(ge=0, le=100)] = 1
+    start_s: NonNegative = 0.0
+    input: Literal["motor", "load", "both"] = "motor"
+    loop: Literal["closed", "open"] = "closed"  # open: the controller's torque is not applied
+    phases: Literal["schroeder", "low_crest"] = "low_crest"  # multisine phases
+    lines: Literal["linear", "log"] = "linear"  # multisine: every bin of the band, or log-spaced
+    lines_per_decade: Annotated[int, Field(ge=5, le=10000)] = 100
+    prbs_order: Annotated[int, Field(ge=2, le=20)] = 10  # 2^order - 1 bits per period
+    prbs_divider: Annotated[int, Field(ge=1, le=1000)] = 1  # loop cycles per bit
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ExcitationSettings:
+        if not self.f_min_hz < self.f_max_hz:
+            raise ValueError(f"f_min_hz ({self.f_min_hz}) must be below f_max_hz ({self.f_max_hz})")
+        if self.signal == "prbs" and self.period_s is not None:
+            raise ValueError("a PRBS period follows from prbs_order and prbs_divider: remove period_s")
+        if self.signal != "prbs" and self.period_s is None:
+            raise ValueError(f"signal {self.signal!r} needs period_s")
+        return self
+
+
 # ------------------------------------------------------------------------ preset
 
 
@@ -299,7 +338,7 @@ class Preset(Strict):
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: Annotated[str, Field(min_length=1, max_length=200)]
     rig: Annotated[str, Field(min_length=1, max_length=256)]
-    kind: Literal["velocity", "position"]  # what the reference commands, on the motor side
+    kind: Literal["velocity", "position", "identify"]  # what the reference commands, on the motor side
     duration_s: Annotated[float, Field(gt=0, le=3600)]
     reference: Reference
     load_torque: Reference | None = None  # second motor's torque [N*m], the disturbance
@@ -309,6 +348,7 @@ class Preset(Strict):
     metrics: MetricsSettings = Field(default_factory=MetricsSettings)
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None  # overrides the rig's sim seed
     allow_console_loss: bool = False  # may run on with on_console_loss: continue
+    excitation: ExcitationSettings | None = None  # kind 'identify' only (runtime/ident)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:
@@ -316,4 +356,8 @@ class Preset(Strict):
             raise ValueError("kind 'position' needs controller type 'cascade'")
         if self.kind == "velocity" and self.controller.type != "velocity_pid":
             raise ValueError("kind 'velocity' needs controller type 'velocity_pid'")
+        if self.kind == "identify" and (self.controller.type != "velocity_pid" or self.excitation is None):
+            raise ValueError("kind 'identify' needs controller type 'velocity_pid' and an 'excitation' section")
+        if self.kind != "identify" and self.excitation is not None:
+            raise ValueError("an 'excitation' section needs kind 'identify'")
         return self

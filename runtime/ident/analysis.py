@@ -1,0 +1,63 @@
+"""Identification after the run, in the server (or headless) process: FRF, then fits.
+
+Never imported by the loop process: it takes the recorded channels of a finished run,
+rebuilds the excitation schedule from the preset, estimates the FRF with the joint
+input-output method and fits model (7) and the physical two-mass model to it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from runtime.config.load import Experiment
+from runtime.errors import IdentificationError
+from runtime.ident.design import Schedule, analysis_bins, build_schedule
+from runtime.ident.fit import FitResult, fit_model7, fit_two_mass, two_mass_from_model7
+from runtime.ident.frf import Frf, estimate
+
+OUTPUTS = ("motor.velocity_rad_s", "load.velocity_rad_s")
+_INPUTS = {"motor": ("motor.torque_cmd_nm",), "load": ("load.torque_cmd_nm",),
+           "both": ("motor.torque_cmd_nm", "load.torque_cmd_nm")}
+_REFERENCES = {"motor": ("excitation.motor_nm",), "load": ("excitation.load_nm",),
+               "both": ("excitation.motor_nm", "excitation.load_nm")}
+_COLUMNS = {"motor": (0,), "load": (1,), "both": (0, 1)}
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What an identification run yields."""
+
+    frf: Frf
+    model_7: FitResult | None  # needs the motor torque as an input
+    two_mass: FitResult | None
+    schedule: Schedule
+    period_s: float
+
+
+def identify(experiment: Experiment, signals: dict[str, np.ndarray]) -> Identification:
+    """FRF and both fits from a finished identification run's recorded channels.
+
+    Raises:
+        IdentificationError: not an identification preset, or the data do not suffice.
+    """
+    settings = experiment.preset.excitation
+    if settings is None:
+        raise IdentificationError(f"{experiment.preset.name} is not an identification preset")
+    period_s = experiment.rig.period_s
+    schedule = build_schedule(settings, period_s)
+    frf = estimate(signals, schedule, analysis_bins(schedule, settings), OUTPUTS,
+                   _INPUTS[settings.input], _REFERENCES[settings.input])
+    return fit_frf(frf, _COLUMNS[settings.input], schedule, period_s)
+
+
+def fit_frf(frf: Frf, columns: tuple[int, ...], schedule: Schedule, period_s: float) -> Identification:
+    """Model (7) on the collocated entry, then the two-mass model on every entry."""
+    w = 2 * np.pi * frf.frequencies_hz
+    if 0 not in columns:  # model (7) is motor torque -> motor velocity
+        return Identification(frf, None, None, schedule, period_s)
+    j = columns.index(0)
+    model_7 = fit_model7(w, frf.response[:, 0, j], frf.std[:, 0, j], period_s)
+    two_mass = fit_two_mass(w, frf.response, frf.std, columns, period_s, two_mass_from_model7(model_7.params))
+    return Identification(frf, model_7, two_mass, schedule, period_s)
