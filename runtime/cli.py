@@ -23,6 +23,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--rig", help="rig file or name instead of the preset's own")
     run.add_argument("--save", type=Path, metavar="FILE.rrd", help="write the recording to this file")
     run.add_argument("--summary", type=Path, metavar="FILE.json", help="write the run's summary as JSON")
+    run.add_argument("--model", type=Path, metavar="FILE.yaml",
+                     help="identification presets: write the fitted model here (default: next to --summary or --save)")
     run.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="overrides",
                      help="override a preset value, e.g. controller.velocity.kp=0.05 (repeatable)")
     run.add_argument("--as-fast-as-possible", action="store_true",
@@ -97,7 +99,7 @@ def _run(args: argparse.Namespace) -> int:
 
     code, _summary = run_headless(args.preset, rig=args.rig, overrides=tuple(args.overrides), save=args.save,
                                   summary_path=args.summary, as_fast_as_possible=args.as_fast_as_possible,
-                                  connect_url=args.connect)
+                                  connect_url=args.connect, model_path=args.model)
     return code
 
 

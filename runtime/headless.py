@@ -17,7 +17,7 @@ from runtime.server import Runtime, RunRecord
 def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, ...] = (),
                  save: Path | None = None, summary_path: Path | None = None,
                  as_fast_as_possible: bool = False, connect_url: str | None = None,
-                 out: TextIO = sys.stderr) -> tuple[int, dict[str, Any]]:
+                 out: TextIO = sys.stderr, model_path: Path | None = None) -> tuple[int, dict[str, Any]]:
     """Run one preset to its end; returns (exit code, summary).
 
     Exit code 0 on success, 2 when an interlock tripped, 130 when interrupted.
@@ -37,10 +37,28 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
     finally:
         runtime.close()
     summary = build_summary(experiment, run, runtime.realtime_report)
+    if experiment.preset.kind == "identify":
+        summary["identification"] = _identification(experiment, run, save, summary_path, model_path)
     if summary_path is not None:
         summary_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print(format_summary(summary), file=out)
-    return (130 if interrupted else 2 if summary["tripped"] else 0), summary
+    if "identification" in summary:
+        from runtime.ident.report import format_identification
+
+        print(format_identification(summary["identification"]), file=out)
+    failed = "error" in summary.get("identification", {})
+    return (130 if interrupted else 2 if summary["tripped"] else 1 if failed else 0), summary
+
+
+def _identification(experiment: Experiment, run: RunRecord, save: Path | None, summary_path: Path | None,
+                    model_path: Path | None) -> dict[str, Any]:
+    """Estimation and fits from the recorded rows, here in the server process (never in the loop)."""
+    from runtime.ident.report import run_identification
+
+    try:
+        return run_identification(experiment, run.signals(), save, summary_path, model_path)
+    except MotionbenchError as exc:
+        return {"error": str(exc)}
 
 
 def _follow(runtime: Runtime, run: RunRecord, out: TextIO) -> bool:
