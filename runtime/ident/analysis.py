@@ -42,14 +42,19 @@ def identify(experiment: Experiment, signals: dict[str, np.ndarray]) -> Identifi
     Raises:
         IdentificationError: not an identification preset, or the data do not suffice.
     """
+    frf, schedule = estimate_frf(experiment, signals)
+    return fit_frf(frf, _COLUMNS[experiment.preset.excitation.input], schedule, experiment.rig.period_s)
+
+
+def estimate_frf(experiment: Experiment, signals: dict[str, np.ndarray]) -> tuple[Frf, Schedule]:
+    """The non-parametric FRF of a finished identification run, and its schedule."""
     settings = experiment.preset.excitation
     if settings is None:
         raise IdentificationError(f"{experiment.preset.name} is not an identification preset")
-    period_s = experiment.rig.period_s
-    schedule = build_schedule(settings, period_s)
+    schedule = build_schedule(settings, experiment.rig.period_s)
     frf = estimate(signals, schedule, analysis_bins(schedule, settings), OUTPUTS,
                    _INPUTS[settings.input], _REFERENCES[settings.input])
-    return fit_frf(frf, _COLUMNS[settings.input], schedule, period_s)
+    return frf, schedule
 
 
 def fit_frf(frf: Frf, columns: tuple[int, ...], schedule: Schedule, period_s: float) -> Identification:

@@ -1,0 +1,110 @@
+"""Full identification runs headless through the real runtime (loop process, simulator,
+recording), then the estimate and fits in this process: the fit must recover the
+simulator's true parameters (issue 5's tolerances) and the outputs must be complete."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rerun.chunk import RrdReader
+
+from runtime.config.load import load_preset
+from runtime.config.schema import Rig
+from runtime.headless import run_headless
+from runtime.ident.model_file import load_model
+from runtime.ident.models import model7_from_plant, two_mass_response
+from runtime.telemetry.readback import read_recording
+
+pytestmark = pytest.mark.slow
+PRESETS = Path(__file__).resolve().parents[2] / "presets"
+
+# issue 5: resonance and anti-resonance within 2 %, damping ratios within 30 %, gain within 5 %
+RELATIVE = {"w_n_rad_s": 0.02, "w_z_rad_s": 0.02, "xi_n": 0.30, "xi_z": 0.30, "K": 0.05}
+DELAY_S = 0.2e-3
+INSIDE_BOUNDS = 0.90  # share of bins whose true response lies in the 95 % bounds (motor entry)
+
+
+def noisy_quantized_rig(folder: Path) -> Path:
+    """The default rig (sim-paper) with encoder quantization and measurement noise on."""
+    data = yaml.safe_load((PRESETS / "rigs" / "sim-paper.yaml").read_text())
+    data["name"] = "sim-paper-noisy"
+    data["sim"] = {"encoder_quantization": True, "encoder_counts_per_rev": 20000,
+                   "noise": {"velocity_rad_s": 0.05, "torque_nm": 0.001}, "seed": 7}
+    path = folder / "sim-paper-noisy.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope="module", params=["noisy", "real"])
+def identified(request, tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Path, Rig]:
+    """identify-multisine on the noisy+quantized default rig, and on its own rig
+    (sim-paper-real: also friction, ripple, cogging, imbalance, saturation)."""
+    out = tmp_path_factory.mktemp(f"ident-{request.param}")
+    rig = str(noisy_quantized_rig(out)) if request.param == "noisy" else None
+    code, summary = run_headless("identify-multisine", rig=rig, save=out / "id.rrd", summary_path=out / "id.json",
+                                 as_fast_as_possible=True)
+    return code, summary, out, load_preset("identify-multisine", rig).rig
+
+
+def test_the_run_succeeds_and_writes_model_figure_summary(identified) -> None:
+    code, summary, out, _ = identified
+    assert code == 0 and not summary["tripped"]
+    on_disk = json.loads((out / "id.json").read_text())["identification"]
+    assert on_disk["model_file"] == str(out / "id.model.yaml")
+    assert on_disk["figure"] == str(out / "id.fig4.png")
+    assert (out / "id.fig4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    model = load_model(out / "id.model.yaml")
+    assert model.model_7.w_n_rad_s == pytest.approx(on_disk["model_7"]["w_n_rad_s"]["value"])
+    assert model.uncertainty.model_7["K"] == pytest.approx(on_disk["model_7"]["K"]["std"])
+    assert set(on_disk["two_mass"]) == set(model.two_mass.model_dump()) - {"flywheels_kg_m2", "flywheel"}
+
+
+def test_fit_recovers_the_simulators_parameters(identified) -> None:
+    _, summary, _, rig = identified
+    true = model7_from_plant(rig.plant)
+    fitted = {name: p["value"] for name, p in summary["identification"]["model_7"].items()}
+    print(f"{rig.name}: " + ", ".join(f"{n} {fitted[n]:.5g} (true {true[n]:.5g}, {fitted[n] / true[n] - 1:+.2%})"
+                                      for n in fitted))
+    for name, tolerance in RELATIVE.items():
+        assert fitted[name] == pytest.approx(true[name], rel=tolerance), name
+    assert abs(fitted["delay_s"] - true["delay_s"]) < DELAY_S
+    two_mass = {name: p["value"] for name, p in summary["identification"]["two_mass"].items()}
+    for name in ("motor_inertia_kg_m2", "load_inertia_kg_m2", "shaft_stiffness_nm_per_rad"):
+        assert two_mass[name] == pytest.approx(getattr(rig.plant, name), rel=0.03), name
+
+
+def test_true_response_lies_inside_the_frf_bounds(identified) -> None:
+    """Recomputed from the recording, as an offline analysis would."""
+    from runtime.ident.analysis import estimate_frf
+
+    _, _, out, rig = identified
+    rec = read_recording(out / "id.rrd")
+    signals = dict(rec.signals)
+    signals["cycle"] = rec.signal_cycles["motor.velocity_rad_s"].astype(float)
+    frf, _ = estimate_frf(load_preset("identify-multisine", str(out / "sim-paper-noisy.yaml")
+                                      if rig.name == "sim-paper-noisy" else None), signals)
+    true = two_mass_response(rig.plant, rig.period_s, 2 * np.pi * frf.frequencies_hz)[:, :, :1]
+    inside = np.abs(frf.response - true) <= frf.radius
+    print(f"{rig.name}: true response inside the 95 % bounds at {inside[:, 0, 0].mean():.1%} (motor) "
+          f"and {inside[:, 1, 0].mean():.1%} (load) of {len(frf.frequencies_hz)} frequencies")
+    assert inside[:, 0, 0].mean() >= INSIDE_BOUNDS
+    assert inside[:, 1, 0].mean() >= INSIDE_BOUNDS
+
+
+def test_the_recording_holds_the_identification(identified) -> None:
+    _, _, out, _ = identified
+    reader = RrdReader(out / "id.rrd")
+    paths = {chunk.entity_path for chunk in reader.stream(store=reader.recordings()[0])}
+    for entity in ("/identification/frf/motor_velocity/motor_torque/magnitude_db",
+                   "/identification/frf/motor_velocity/motor_torque/upper_db",
+                   "/identification/coherence/motor",
+                   "/identification/fit/model_7/motor_velocity/motor_torque/magnitude_db",
+                   "/identification/model"):
+        assert entity in paths
+    rec = read_recording(out / "id.rrd")  # the run's channels are still all there, one recording
+    assert len(reader.recordings()) == 1 and rec.has_footer
+    assert np.max(np.abs(rec.signals["excitation.motor_nm"])) == pytest.approx(0.1)
