@@ -72,7 +72,7 @@ BAD_PRESETS = [
     ({"duration_s": 0}, "duration_s", "greater than 0"),
     ({"duration_s": True}, "duration_s", "valid number"),
     ({"reference.type": "wobble"}, "reference", "step"),
-    ({"kind": "torque"}, "kind", "'velocity' or 'position'"),
+    ({"kind": "torque"}, "kind", "'velocity', 'position'"),
     ({"description": DELETE}, "description", "Field required"),
     ({"tunable": {"controller.velocity.kp": {"min": 1.0, "max": 0.5}}}, "tunable", "must not exceed"),
     ({"tunable": {"controller.velocity.kp": {"min": 0.5, "max": 1.0}}}, "tunable.controller.velocity.kp", "outside"),
