@@ -53,12 +53,12 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
 def _identification(experiment: Experiment, run: RunRecord, save: Path | None, summary_path: Path | None,
                     model_path: Path | None) -> dict[str, Any]:
     """Estimation and fits from the recorded rows, here in the server process (never in the loop)."""
-    from runtime.ident.report import run_identification
+    from runtime.ident.report import ANALYSIS_ERRORS, run_identification
 
     try:
         return run_identification(experiment, run.signals(), save, summary_path, model_path)
-    except MotionbenchError as exc:
-        return {"error": str(exc)}
+    except ANALYSIS_ERRORS as exc:
+        return {"error": f"{type(exc).__name__}: {exc}"}
 
 
 def _follow(runtime: Runtime, run: RunRecord, out: TextIO) -> bool:

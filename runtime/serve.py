@@ -50,6 +50,10 @@ class CommandHandler:
         except ConfigError as exc:
             raise CommandRefused("\n".join(exc.problems)) from None
         run = self.runtime.start_run(experiment, Path(save) if save else None)
+        if experiment.preset.kind == "identify":  # estimated here, in the server, once the run has ended
+            from runtime.ident.report import identify_when_ended
+
+            identify_when_ended(run)
         return {"preset": run.experiment.preset.name, "save": save}
 
     def _stop(self) -> dict[str, Any]:

@@ -30,6 +30,7 @@ from runtime.ident.models import (
 )
 
 _MAX_DELAY_PERIODS = 20
+_MAX_LOG = 60.0  # |log| of a parameter beyond which the optimiser has wandered off (e^60 ~ 1e26)
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ class _Problem:
 
 def _decode(x: np.ndarray, names: tuple[str, ...]) -> dict[str, float]:
     """Optimiser vector -> parameters: exp() of the logs, the delay from ms."""
-    return {n: (float(v) * 1e-3 if n in ("delay_s", "network_delay_s") else math.exp(float(v)))
+    return {n: (float(v) * 1e-3 if n in ("delay_s", "network_delay_s") else math.exp(min(max(float(v), -_MAX_LOG), _MAX_LOG)))
             for n, v in zip(names, x)}
 
 
@@ -64,7 +65,8 @@ def _encode(p: dict[str, float], names: tuple[str, ...]) -> np.ndarray:
 
 def _residuals(x: np.ndarray, problem: _Problem) -> np.ndarray:
     error = (problem.response(_decode(x, problem.names)) - problem.data) / (problem.std / math.sqrt(2.0))
-    return np.concatenate([error.real.ravel(), error.imag.ravel()])
+    out = np.concatenate([error.real.ravel(), error.imag.ravel()])
+    return np.where(np.isfinite(out), out, 1e12)  # an unstable or overflowing trial point costs a lot
 
 
 def _solve(problem: _Problem, starts: list[dict[str, float]], structure: str) -> FitResult:
@@ -78,8 +80,8 @@ def _solve(problem: _Problem, starts: list[dict[str, float]], structure: str) ->
         try:
             result = least_squares(_residuals, x0, args=(problem,), bounds=(lower, upper), x_scale="jac",
                                    max_nfev=400 * len(names))
-        except (ValueError, np.linalg.LinAlgError):
-            continue
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            continue  # this start led the optimiser astray; the others may not
         if best is None or result.cost < best.cost:
             best = result
     if best is None or not np.isfinite(best.cost):

@@ -3,6 +3,7 @@ log the results into the recording, and describe it all for the summary JSON."""
 
 from __future__ import annotations
 
+import threading
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -11,10 +12,15 @@ from typing import Any
 import numpy as np
 
 from runtime.config.load import Experiment
+from runtime.errors import MotionbenchError
 from runtime.ident.analysis import Identification, identify
 from runtime.ident.fit import FitResult
 from runtime.ident.model_file import Model7, ModelFile, Uncertainty, save_model
 from runtime.config.schema import PlantParams
+
+
+# what the analysis may raise on poor data: its own errors, and numerical ones
+ANALYSIS_ERRORS = (MotionbenchError, ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
 def output_paths(experiment: Experiment, save: Path | None, summary_path: Path | None,
@@ -107,3 +113,24 @@ def format_identification(section: dict[str, Any]) -> str:
         if key in section:
             lines.append(f"  {key.replace('_', ' ')}: {section[key]}")
     return "\n".join(lines)
+
+
+def identify_when_ended(run: Any) -> threading.Thread:
+    """For runs started through the server (`motionbench serve`): a thread that waits for
+    the run's end, then identifies and puts the summary section into `run.info`
+    (`identification`, or `{"error": ...}`), which the status reply carries."""
+
+    def work() -> None:
+        run.ended.wait()
+        if run.info.get("tripped"):
+            run.info["identification"] = {"error": "the run tripped; nothing identified"}
+            return
+        try:
+            run.info["identification"] = run_identification(run.experiment, run.signals(), run.save_path,
+                                                            None, None)
+        except ANALYSIS_ERRORS as exc:
+            run.info["identification"] = {"error": f"{type(exc).__name__}: {exc}"}
+
+    thread = threading.Thread(target=work, name="identification", daemon=True)
+    thread.start()
+    return thread

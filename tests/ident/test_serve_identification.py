@@ -1,0 +1,56 @@
+"""An identification started through the server's socket (as the console does) is
+estimated in the server process once the run ends; the status reply carries the result."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+
+from runtime.ident.model_file import load_model
+from runtime.ipc.client import RuntimeClient
+
+pytestmark = [pytest.mark.slow, pytest.mark.rt]
+
+SHORT = {"excitation.period_s": 0.256, "excitation.periods": 3, "excitation.transient_periods": 1,
+         "excitation.start_s": 0.5, "excitation.f_min_hz": 3.90625, "duration_s": 1.6}
+
+
+@pytest.fixture
+def server(tmp_path: Path) -> Iterator[RuntimeClient]:
+    sock = tmp_path / "rt.sock"
+    proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 30
+    while not sock.exists():
+        assert proc.poll() is None, proc.stdout.read()
+        assert time.monotonic() < deadline, "runtime server did not come up"
+        time.sleep(0.05)
+    client = RuntimeClient(sock, timeout_s=10.0)
+    client.connect()
+    try:
+        yield client
+    finally:
+        client.close()
+        proc.terminate()
+        proc.wait(15)
+
+
+def test_identification_through_the_server(server: RuntimeClient, tmp_path: Path) -> None:
+    save = tmp_path / "served.rrd"
+    server.call("start", preset="identify-multisine", rig=None, set=SHORT, save=str(save))
+    deadline = time.monotonic() + 20
+    while "identification" not in (run := server.call("status").get("run", {})):
+        assert time.monotonic() < deadline, repr({k: v for k, v in run.items() if k != "save"})[:2000]
+        server.call("heartbeat", client="test")
+        time.sleep(0.1)
+    section = run["identification"]
+    assert "error" not in section, section
+    assert section["model_file"] == str(tmp_path / "served.model.yaml")
+    model = load_model(section["model_file"])
+    assert model.model_7.w_n_rad_s == pytest.approx(263.0, rel=0.02)  # the server's rig: sim-paper
+    assert Path(section["figure"]).exists() and section.get("recorded") is True
