@@ -298,6 +298,10 @@ class ExcitationSettings(Strict):
             raise ValueError("a PRBS period follows from prbs_order and prbs_divider: remove period_s")
         if self.signal != "prbs" and self.period_s is None:
             raise ValueError(f"signal {self.signal!r} needs period_s")
+        if self.input == "load" and self.loop == "closed":
+            # the motor's loop then answers the load's excitation: one excited input cannot
+            # separate the two torques' effects, the estimate would be the loop's, not the plant's
+            raise ValueError("input 'load' needs loop 'open' (or input 'both' in closed loop)")
         return self
 
 

@@ -16,6 +16,7 @@ from runtime.errors import IdentificationError
 from runtime.ident.design import Schedule, analysis_bins, build_schedule
 from runtime.ident.fit import FitResult, fit_model7, fit_two_mass, two_mass_from_model7
 from runtime.ident.frf import Frf, estimate
+from runtime.ident.models import model7_from_plant, plant_of
 
 OUTPUTS = ("motor.velocity_rad_s", "load.velocity_rad_s")
 _INPUTS = {"motor": ("motor.torque_cmd_nm",), "load": ("load.torque_cmd_nm",),
@@ -60,9 +61,27 @@ def estimate_frf(experiment: Experiment, signals: dict[str, np.ndarray]) -> tupl
 def fit_frf(frf: Frf, columns: tuple[int, ...], schedule: Schedule, period_s: float) -> Identification:
     """Model (7) on the collocated entry, then the two-mass model on every entry."""
     w = 2 * np.pi * frf.frequencies_hz
-    if 0 not in columns:  # model (7) is motor torque -> motor velocity
-        return Identification(frf, None, None, schedule, period_s)
+    if 0 not in columns:  # only the load motor excited: model (7) follows from the physical fit
+        return _fit_from_load_side(frf, schedule, period_s, w)
     j = columns.index(0)
     model_7 = fit_model7(w, frf.response[:, 0, j], frf.std[:, 0, j], period_s)
     two_mass = fit_two_mass(w, frf.response, frf.std, columns, period_s, two_mass_from_model7(model_7.params))
+    return Identification(frf, model_7, two_mass, schedule, period_s)
+
+
+_SWAP = {"motor_inertia_kg_m2": "load_inertia_kg_m2", "load_inertia_kg_m2": "motor_inertia_kg_m2",
+         "motor_viscous_friction_nm_s_per_rad": "load_viscous_friction_nm_s_per_rad",
+         "load_viscous_friction_nm_s_per_rad": "motor_viscous_friction_nm_s_per_rad"}
+
+
+def _fit_from_load_side(frf: Frf, schedule: Schedule, period_s: float, w: np.ndarray) -> Identification:
+    """Load torque -> load velocity has the structure of model (7) with the roles of the
+    two masses swapped (anti-resonance sqrt(k/Im)): fit that for a start, swap the masses
+    back, fit the two-mass model, and derive the motor-side model (7) from it (no
+    uncertainty: it was not fitted)."""
+    load_side = fit_model7(w, frf.response[:, 1, 0], frf.std[:, 1, 0], period_s)
+    start = {_SWAP.get(n, n): v for n, v in two_mass_from_model7(load_side.params).items()}
+    two_mass = fit_two_mass(w, frf.response, frf.std, (1,), period_s, start)
+    derived = model7_from_plant(plant_of(two_mass.params))
+    model_7 = FitResult("model_7", derived, {}, two_mass.chi2_reduced, two_mass.bins)
     return Identification(frf, model_7, two_mass, schedule, period_s)

@@ -33,7 +33,7 @@ def fitted_responses(ident: Identification, w_rad_s: np.ndarray) -> dict[str, np
     columns = [0 if name.startswith("motor") else 1 for name in frf.inputs]
     if ident.two_mass is not None:
         out["two-mass fit"] = two_mass_response(plant_of(ident.two_mass.params), ident.period_s, w_rad_s)[:, :, columns]
-    if ident.model_7 is not None:
+    if ident.model_7 is not None and 0 in columns:
         g = np.full((len(w_rad_s), len(frf.outputs), len(frf.inputs)), np.nan, dtype=complex)
         g[:, 0, columns.index(0)] = model7_response(ident.model_7.params, ident.period_s, w_rad_s)
         out["model (7) fit"] = g

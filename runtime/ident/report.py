@@ -56,7 +56,7 @@ def model_file(experiment: Experiment, ident: Identification, name: str) -> Mode
 def _params(fit: FitResult | None) -> dict[str, dict[str, float]] | None:
     if fit is None:
         return None
-    return {n: {"value": v, "std": fit.std[n]} for n, v in fit.params.items()}
+    return {n: {"value": v, "std": fit.std.get(n)} for n, v in fit.params.items()}  # std None: derived
 
 
 def describe(ident: Identification) -> dict[str, Any]:
@@ -108,7 +108,8 @@ def format_identification(section: dict[str, Any]) -> str:
              f"{section['periods']} periods, analysis {section['analysis_s']:.1f} s"]
     m7 = section.get("model_7")
     if m7:
-        lines.append("  model (7): " + ", ".join(f"{n} {p['value']:.4g}+-{p['std']:.2g}" for n, p in m7.items()))
+        lines.append("  model (7): " + ", ".join(f"{n} {p['value']:.4g}" + (f"+-{p['std']:.2g}" if p["std"] is not None else "")
+                                                 for n, p in m7.items()))
     for key in ("model_file", "figure"):
         if key in section:
             lines.append(f"  {key.replace('_', ' ')}: {section[key]}")

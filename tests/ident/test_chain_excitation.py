@@ -87,6 +87,7 @@ def test_the_cycle_keeps_no_memory_per_step() -> None:
     ("excitation.amplitude_nm=0.4", "excitation.amplitude_nm: 0.4 must stay below the torque limit 0.3"),
     ("excitation.f_max_hz=600.0", "excitation.f_max_hz: 600.0 must be below Nyquist, 500 Hz"),
     ("kind=velocity", "an 'excitation' section needs kind 'identify'"),
+    ("excitation.input=load", "excitation: input 'load' needs loop 'open' (or input 'both' in closed loop)"),
     ("excitation.signal=sine", "excitation.signal: Input should be 'prbs', 'multisine' or 'chirp'"),
 ])
 def test_bad_identification_presets_are_refused_with_file_and_field(override: str, message: str) -> None:

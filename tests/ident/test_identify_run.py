@@ -108,3 +108,22 @@ def test_the_recording_holds_the_identification(identified) -> None:
     rec = read_recording(out / "id.rrd")  # the run's channels are still all there, one recording
     assert len(reader.recordings()) == 1 and rec.has_footer
     assert np.max(np.abs(rec.signals["excitation.motor_nm"])) == pytest.approx(0.1)
+
+
+def test_the_load_motor_as_the_excited_input_open_loop(tmp_path: Path) -> None:
+    """Only the load motor excited, no loop closed: the physical model is fitted to
+    load torque -> both velocities and model (7) of the motor side derived from it."""
+    rig = noisy_quantized_rig(tmp_path)
+    code, summary = run_headless("identify-multisine", rig=str(rig), summary_path=tmp_path / "load.json",
+                                 overrides=("excitation.input=load", "excitation.loop=open", "excitation.periods=4",
+                                            "duration_s=22.0"), as_fast_as_possible=True)
+    assert code == 0, summary.get("identification")
+    section = summary["identification"]
+    assert section["inputs"] == ["load.torque_cmd_nm"]
+    plant = load_preset("identify-multisine", str(rig)).rig.plant
+    for name in ("motor_inertia_kg_m2", "load_inertia_kg_m2", "shaft_stiffness_nm_per_rad"):
+        assert section["two_mass"][name]["value"] == pytest.approx(getattr(plant, name), rel=0.03), name
+    true = model7_from_plant(plant)
+    assert section["model_7"]["w_n_rad_s"]["value"] == pytest.approx(true["w_n_rad_s"], rel=0.02)
+    assert section["model_7"]["w_z_rad_s"]["std"] is None  # derived from the physical fit, not fitted
+    assert load_model(tmp_path / "load.model.yaml").uncertainty.model_7 == {}
