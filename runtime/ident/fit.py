@@ -30,6 +30,7 @@ from runtime.ident.models import (
 )
 
 _MAX_DELAY_PERIODS = 20
+_GOOD_FIT_CHI2 = 2.0  # a start that reaches this reduced chi-square ends the search
 _MAX_LOG = 60.0  # |log| of a parameter beyond which the optimiser has wandered off (e^60 ~ 1e26)
 
 
@@ -84,6 +85,8 @@ def _solve(problem: _Problem, starts: list[dict[str, float]], structure: str) ->
             continue  # this start led the optimiser astray; the others may not
         if best is None or result.cost < best.cost:
             best = result
+        if 2.0 * best.cost / max(1, best.fun.size - len(names)) < _GOOD_FIT_CHI2:
+            break  # noise-level residuals: the other starts cannot do meaningfully better
     if best is None or not np.isfinite(best.cost):
         raise IdentificationError(f"the {structure} fit did not converge from any start")
     return _result(best, problem, structure)
