@@ -48,37 +48,40 @@ def save_figure(ident: Identification, path: Path, title: str) -> Path:
     import matplotlib.pyplot as plt
 
     frf = ident.frf
-    f, w = frf.frequencies_hz, 2 * np.pi * frf.frequencies_hz
-    fits = fitted_responses(ident, w)
+    fits = fitted_responses(ident, 2 * np.pi * frf.frequencies_hz)
     entries = [(i, j) for j in range(len(frf.inputs)) for i in range(len(frf.outputs))]
     fig, axes = plt.subplots(3, len(entries), figsize=(4.2 * len(entries), 8), sharex=True, squeeze=False,
                              gridspec_kw={"height_ratios": [3, 2, 1]})
     for col, (i, j) in enumerate(entries):
-        g, radius = frf.response[:, i, j], frf.radius[:, i, j]
-        mag, phase = axes[0, col], axes[1, col]
-        floor_db = float(np.min(_db(g))) - 20.0  # a bound reaching zero would pull the axis to -240 dB
-        mag.fill_between(f, np.maximum(_db(np.maximum(np.abs(g) - radius, 1e-12)), floor_db), _db(np.abs(g) + radius),
-                         color="C0", alpha=0.25, lw=0, label=f"{frf.level:.0%} bounds")
-        mag.semilogx(f, _db(g), "C0.", ms=2, label="FRF")
-        reference = next((fit[:, i, j] for fit in fits.values() if not np.all(np.isnan(fit[:, i, j]))), None)
-        phase.semilogx(f, _phase_deg(g, reference), "C0.", ms=2)
-        for n, (label, fitted) in enumerate(fits.items(), start=1):
-            if np.all(np.isnan(fitted[:, i, j])):
-                continue
-            mag.semilogx(f, _db(fitted[:, i, j]), f"C{n}-", lw=1, label=label)
-            phase.semilogx(f, np.degrees(np.unwrap(np.angle(fitted[:, i, j]))), f"C{n}-", lw=1)
-        axes[2, col].semilogx(f, frf.coherence[:, i], "C7-", lw=0.8)
-        mag.set_title(f"{_NAMES.get(frf.inputs[j], frf.inputs[j])} -> {_NAMES.get(frf.outputs[i], frf.outputs[i])}")
-        mag.set_ylabel("magnitude [dB rad/s per N*m]")
-        phase.set_ylabel("phase [deg]")
-        axes[2, col].set_ylabel("coherence")
-        axes[2, col].set_ylim(0, 1.05)
-        axes[2, col].set_xlabel("frequency [Hz]")
-        for ax in axes[:, col]:
-            ax.grid(True, which="both", alpha=0.3)
+        _plot_entry(axes[:, col], ident, i, j, {label: fit[:, i, j] for label, fit in fits.items()})
     axes[0, 0].legend(loc="lower left", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _plot_entry(axes, ident: Identification, i: int, j: int, fits: dict[str, np.ndarray]) -> None:
+    """One column: magnitude with the confidence region and fits, phase, coherence."""
+    frf = ident.frf
+    f, g, radius = frf.frequencies_hz, frf.response[:, i, j], frf.radius[:, i, j]
+    mag, phase, coherence = axes
+    fits = {label: fit for label, fit in fits.items() if not np.all(np.isnan(fit))}
+    floor_db = float(np.min(_db(g))) - 20.0  # a bound reaching zero would pull the axis to -240 dB
+    mag.fill_between(f, np.maximum(_db(np.maximum(np.abs(g) - radius, 1e-12)), floor_db), _db(np.abs(g) + radius),
+                     color="C0", alpha=0.25, lw=0, label=f"{frf.level:.0%} bounds")
+    mag.semilogx(f, _db(g), "C0.", ms=2, label="FRF")
+    phase.semilogx(f, _phase_deg(g, next(iter(fits.values()), None)), "C0.", ms=2)
+    for n, (label, fitted) in enumerate(fits.items(), start=1):
+        mag.semilogx(f, _db(fitted), f"C{n}-", lw=1, label=label)
+        phase.semilogx(f, np.degrees(np.unwrap(np.angle(fitted))), f"C{n}-", lw=1)
+    coherence.semilogx(f, frf.coherence[:, i], "C7-", lw=0.8)
+    mag.set_title(f"{_NAMES.get(frf.inputs[j], frf.inputs[j])} -> {_NAMES.get(frf.outputs[i], frf.outputs[i])}")
+    mag.set_ylabel("magnitude [dB rad/s per N*m]")
+    phase.set_ylabel("phase [deg]")
+    coherence.set_ylabel("coherence with r")
+    coherence.set_ylim(0, 1.05)
+    coherence.set_xlabel("frequency [Hz]")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)

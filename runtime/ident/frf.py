@@ -72,31 +72,45 @@ def estimate(signals: dict[str, np.ndarray], schedule: Schedule, bins: np.ndarra
     Raises:
         IdentificationError: too few periods, missing cycles or a singular design.
     """
-    blocks = len(schedule.signs)
-    if blocks != len(inputs):
-        raise IdentificationError(f"{len(inputs)} inputs need as many excitation blocks, the run has {blocks}")
+    if len(schedule.signs) != len(inputs):
+        raise IdentificationError(f"{len(inputs)} inputs need as many excitation blocks, "
+                                  f"the run has {len(schedule.signs)}")
     if schedule.periods < 2:
         raise IdentificationError("the uncertainty needs at least 2 averaged periods")
     check_contiguous(signals["cycle"], schedule.end_cycle)
-    # spec[name][b] : (P, F)
-    spec = {name: [period_spectra(signals[name], schedule, b, bins) for b in range(blocks)]
-            for name in {*outputs, *inputs, *references}}
-    r = [spec[references[0] if schedule.signs[b][0] else references[-1]][b] for b in range(blocks)]
-    y = np.stack([np.stack([spec[o][b] for b in range(blocks)], -1) for o in outputs], -2)  # (P, F, ny, B)
-    u = np.stack([np.stack([spec[i][b] for b in range(blocks)], -1) for i in inputs], -2)  # (P, F, nu, B)
-    rc = np.conj(np.stack(r, -1))[:, :, None, :]  # (P, F, 1, B)
+    y, u, r = _block_spectra(signals, schedule, bins, outputs, inputs, references)
+    g, std = _joint_input_output(y, u, np.conj(r)[:, :, None, :])
+    f = bins / (schedule.samples_per_period * schedule.excitation.period_s)
+    return Frf(f, g, std, _coherence(y[..., 0], r[..., 0]), schedule.periods, outputs, inputs)
+
+
+def _block_spectra(signals: dict[str, np.ndarray], schedule: Schedule, bins: np.ndarray, outputs: tuple[str, ...],
+                   inputs: tuple[str, ...], references: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+    """Per-period spectra y (P, F, ny, B), u (P, F, nu, B) and r (P, F, B); B blocks.
+
+    The reference of a block is the excitation of the first motor excited in it."""
+    blocks = range(len(schedule.signs))
+
+    def stack(names: tuple[str, ...]) -> np.ndarray:
+        return np.stack([np.stack([period_spectra(signals[n], schedule, b, bins) for b in blocks], -1)
+                         for n in names], -2)
+
+    ref_names = [references[0] if schedule.signs[b][0] else references[-1] for b in blocks]
+    r = np.stack([period_spectra(signals[ref_names[b]], schedule, b, bins) for b in blocks], -1)
+    return stack(outputs), stack(inputs), r
+
+
+def _joint_input_output(y: np.ndarray, u: np.ndarray, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """G = S_yr S_ur^-1 and the std of each entry from the per-period residuals."""
     s_yr, s_ur = np.mean(y * rc, axis=0), np.mean(u * rc, axis=0)
     try:
         s_ur_inv = np.linalg.inv(s_ur)
     except np.linalg.LinAlgError:
         raise IdentificationError("the inputs' cross-spectra with the excitation are singular") from None
     g = s_yr @ s_ur_inv  # (F, ny, nu)
-    residual = ((y - g[None] @ u) * rc) @ s_ur_inv[None]  # (P, F, ny, nu)
-    p = schedule.periods
-    std = np.sqrt(np.sum(np.abs(residual) ** 2, axis=0) / (p * (p - 1)))
-    coherence = _coherence(y[..., 0], r[0])
-    f = bins / (schedule.samples_per_period * schedule.excitation.period_s)
-    return Frf(f, g, std, coherence, p, outputs, inputs)
+    residual = ((y - g[None] @ u) * rc) @ s_ur_inv[None]  # (P, F, ny, nu), sums to zero over P
+    p = len(y)
+    return g, np.sqrt(np.sum(np.abs(residual) ** 2, axis=0) / (p * (p - 1)))
 
 
 def _coherence(y: np.ndarray, r: np.ndarray) -> np.ndarray:

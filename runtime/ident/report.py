@@ -126,11 +126,14 @@ def identify_when_ended(run: Any) -> threading.Thread:
         if run.info.get("tripped"):
             run.info["identification"] = {"error": "the run tripped; nothing identified"}
             return
+        run.info["identification_pending"] = True  # the status says the analysis is under way
         try:
             run.info["identification"] = run_identification(run.experiment, run.signals(), run.save_path,
                                                             None, None)
         except ANALYSIS_ERRORS as exc:
             run.info["identification"] = {"error": f"{type(exc).__name__}: {exc}"}
+        finally:
+            run.info.pop("identification_pending", None)
 
     thread = threading.Thread(target=work, name="identification", daemon=True)
     thread.start()
