@@ -11,6 +11,10 @@ frequency in millihertz):
     identification/fit/<structure>/<output>/<input>/{magnitude_db, phase_deg}
     identification/coherence/<output>
     identification/model   (TextDocument, the fitted parameters with their uncertainty; static)
+
+The merged file also carries a blueprint with two tabs, the run's default layout and an
+active "Identification" tab; its time panel is on `frequency_mhz` (switch it to `time` for
+the run's plots).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
 from runtime.errors import TelemetryError
@@ -73,6 +78,29 @@ def _log(rec: rr.RecordingStream, ident: Identification) -> None:
     rec.log(f"{ROOT}/model", rr.TextDocument(json.dumps(fitted_params, indent=2)), static=True)
 
 
+def identification_blueprint(ident: Identification) -> rrb.Blueprint:
+    """The run's default layout in a first tab, the identification in a second (active)."""
+    from runtime.channels import CHANNELS
+
+    from .blueprint import default_blueprint
+
+    frf = ident.frf
+    views: list[rrb.View] = []
+    for j, inp in enumerate(frf.inputs):
+        for i, out in enumerate(frf.outputs):
+            base = f"{_name(out)}_velocity/{_name(inp)}_torque"
+            views.append(rrb.TimeSeriesView(
+                name=f"|G| {_name(inp)} torque -> {_name(out)} velocity [dB]", origin=f"/{ROOT}",
+                contents=[f"/{ROOT}/frf/{base}/**", f"/{ROOT}/fit/*/{base}/magnitude_db"],
+                plot_legend=rrb.PlotLegend(visible=True)))
+    views.append(rrb.TimeSeriesView(name="coherence", origin=f"/{ROOT}/coherence"))
+    views.append(rrb.TextDocumentView(name="fitted model", origin=f"/{ROOT}/model"))
+    run_layout = default_blueprint(CHANNELS)
+    tabs = rrb.Tabs(rrb.Vertical(run_layout.root_container, name="Run"),
+                    rrb.Grid(*views, name="Identification"), active_tab=1)
+    return rrb.Blueprint(tabs, rrb.TimePanel(timeline=FREQUENCY_TIMELINE), auto_layout=False, auto_views=False)
+
+
 def log_identification(rrd_path: Path, ident: Identification) -> None:
     """Add the identification to the recording in `rrd_path` (rewritten in place).
 
@@ -89,7 +117,7 @@ def log_identification(rrd_path: Path, ident: Identification) -> None:
     rec = rr.RecordingStream(store.application_id, recording_id=store.recording_id, make_default=False,
                              make_thread_default=False)
     try:
-        rec.set_sinks(rr.FileSink(str(part)))
+        rec.set_sinks(rr.FileSink(str(part)), default_blueprint=identification_blueprint(ident))
         _log(rec, ident)
         rec.flush(timeout_sec=30.0)
         rec.disconnect()

@@ -17,7 +17,7 @@ from runtime.config.schema import Rig
 from runtime.headless import run_headless
 from runtime.ident.model_file import load_model
 from runtime.ident.models import model7_from_plant, two_mass_response
-from runtime.telemetry.readback import read_recording
+from runtime.telemetry.readback import blueprint_views, read_recording
 
 pytestmark = pytest.mark.slow
 PRESETS = Path(__file__).resolve().parents[2] / "presets"
@@ -105,6 +105,8 @@ def test_the_recording_holds_the_identification(identified) -> None:
                    "/identification/fit/model_7/motor_velocity/motor_torque/magnitude_db",
                    "/identification/model"):
         assert entity in paths
+    names = {view.get("name") for view in blueprint_views(out / "id.rrd")}
+    assert {"Velocity", "coherence", "fitted model", "|G| motor torque -> motor velocity [dB]"} <= names
     rec = read_recording(out / "id.rrd")  # the run's channels are still all there, one recording
     assert len(reader.recordings()) == 1 and rec.has_footer
     assert np.max(np.abs(rec.signals["excitation.motor_nm"])) == pytest.approx(0.1)
