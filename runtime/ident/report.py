@@ -3,6 +3,7 @@ log the results into the recording, and describe it all for the summary JSON."""
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from datetime import datetime, timezone
@@ -31,7 +32,7 @@ def output_paths(experiment: Experiment, save: Path | None, summary_path: Path |
         stem = model_path.name.removesuffix(".yaml").removesuffix(".model")
         return model_path, model_path.with_name(stem + ".fig4.png")
     base = summary_path or save or Path(experiment.preset.name)
-    stem = base.name.split(".")[0] if base.suffix else base.name
+    stem = base.stem if base.suffix else base.name
     return base.with_name(stem + ".model.yaml"), base.with_name(stem + ".fig4.png")
 
 
@@ -83,7 +84,7 @@ def run_identification(experiment: Experiment, signals: dict[str, np.ndarray], s
     out = describe(ident)
     model_at, figure_at = output_paths(experiment, save, summary_path, model_path)
     if ident.model_7 is not None:
-        name = model_at.name.removesuffix(".yaml").removesuffix(".model")
+        name = re.sub(r"[^A-Za-z0-9_.-]", "-", model_at.name.removesuffix(".yaml").removesuffix(".model"))[:64]
         save_model(model_file(experiment, ident, name), model_at,
                    "Fitted by motionbench (runtime/ident); the format of presets/models/paper-model7.yaml.")
         out["model_file"] = str(model_at)

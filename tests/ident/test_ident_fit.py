@@ -81,3 +81,17 @@ def test_a_bad_model_file_names_file_and_field(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_model(path)
     assert f"{path}: model_7.K: Input should be greater than 0" in info.value.problems[0]
+
+
+def test_output_paths_follow_model_then_summary_then_save(tmp_path: Path) -> None:
+    from runtime.config.load import load_preset
+    from runtime.ident.report import output_paths
+
+    exp = load_preset("identify-multisine")
+    assert output_paths(exp, tmp_path / "a.rrd", tmp_path / "b.json", tmp_path / "m.yaml") == (
+        tmp_path / "m.yaml", tmp_path / "m.fig4.png")
+    assert output_paths(exp, tmp_path / "a.rrd", tmp_path / "run.v2.json", None) == (
+        tmp_path / "run.v2.model.yaml", tmp_path / "run.v2.fig4.png")
+    assert output_paths(exp, tmp_path / "a.rrd", None, None) == (tmp_path / "a.model.yaml", tmp_path / "a.fig4.png")
+    assert output_paths(exp, None, None, None) == (Path("identify-multisine.model.yaml"),
+                                                   Path("identify-multisine.fig4.png"))
