@@ -31,3 +31,6 @@ excitation:
   phases: low_crest
 safety:
   torque_limit_nm: 0.3
+metrics:                         # judge the ramp to the operating point, before the excitation
+  from_s: 0.0
+  to_s: 1.0
