@@ -64,7 +64,7 @@ def fit_frf(frf: Frf, columns: tuple[int, ...], schedule: Schedule, period_s: fl
     if 0 not in columns:  # only the load motor excited: model (7) follows from the physical fit
         return _fit_from_load_side(frf, schedule, period_s, w)
     j = columns.index(0)
-    model_7 = fit_model7(w, frf.response[:, 0, j], frf.std[:, 0, j], period_s)
+    model_7 = fit_model7(w, frf.response[:, 0, j], frf.std[:, 0, j], period_s, frf.means)
     two_mass = fit_two_mass(w, frf.response, frf.std, columns, period_s, two_mass_from_model7(model_7.params))
     return Identification(frf, model_7, two_mass, schedule, period_s)
 

@@ -1,10 +1,14 @@
 """Parametric fits in the frequency domain, weighted by the FRF's uncertainty.
 
-Weighted nonlinear least squares (scipy.optimize.least_squares): each excited bin of
-each fitted FRF entry contributes (G_model - G) / (sigma / sqrt 2), real and imaginary
-part, so that with Gaussian FRF errors the cost is the negative log-likelihood (up to a
-constant) and its minimum the maximum-likelihood estimate given the FRF. Positive
-parameters are fitted as logarithms; the delay in milliseconds, bounded to [0, 20 T].
+Model (7) on single-input data: the sample maximum-likelihood estimator (Pintelon and
+Schoukens, ch. 10): each bin contributes (Y - G U) / sqrt(var_Y + |G|^2 var_U -
+2 Re(G^* cov_YU)) with the period means Y, U and their (co)variances, so that the noise on
+the input (closed loop) is accounted for at the model's G, not at the noisy estimate.
+Otherwise (the two-mass model, 2x2 data) weighted nonlinear least squares: each bin of each
+FRF entry contributes (G_model - G) / sigma, the ML estimate given the FRF for Gaussian
+errors. Real and imaginary parts are separate residuals, each scaled to unit variance
+(scipy.optimize.least_squares). Positive parameters are fitted as logarithms; the delay in
+milliseconds, bounded to [0, 20 T].
 
 Parameter uncertainty: the covariance (J^T J)^{-1} of the linearised problem at the
 optimum, scaled by the reduced chi-square when that exceeds 1 (a model error then
@@ -21,6 +25,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from runtime.errors import IdentificationError
+from runtime.ident.frf import SampleMeans
 from runtime.ident.models import (
     MODEL7_NAMES,
     TWO_MASS_NAMES,
@@ -52,6 +57,13 @@ class _Problem:
     data: np.ndarray  # (F, entries)
     std: np.ndarray  # (F, entries)
     period_s: float
+    means: SampleMeans | None = None  # set: the sample ML cost of output 0 instead of the FRF's
+
+
+def _ml_error(g: np.ndarray, m: SampleMeans) -> np.ndarray:
+    """(Y - G U) / std(Y - G U) per bin, at the model's G."""
+    var = m.var_y[:, 0] + np.abs(g) ** 2 * m.var_u - 2.0 * np.real(np.conj(g) * m.cov_yu[:, 0])
+    return (m.y[:, 0] - g * m.u) / np.sqrt(np.maximum(var, 1e-300))
 
 
 def _decode(x: np.ndarray, names: tuple[str, ...]) -> dict[str, float]:
@@ -65,7 +77,11 @@ def _encode(p: dict[str, float], names: tuple[str, ...]) -> np.ndarray:
 
 
 def _residuals(x: np.ndarray, problem: _Problem) -> np.ndarray:
-    error = (problem.response(_decode(x, problem.names)) - problem.data) / (problem.std / math.sqrt(2.0))
+    g = problem.response(_decode(x, problem.names))
+    if problem.means is not None:
+        error = _ml_error(g[:, 0], problem.means) * math.sqrt(2.0)
+    else:
+        error = (g - problem.data) / (problem.std / math.sqrt(2.0))
     out = np.concatenate([error.real.ravel(), error.imag.ravel()])
     return np.where(np.isfinite(out), out, 1e12)  # an unstable or overflowing trial point costs a lot
 
@@ -129,10 +145,12 @@ def initial_model7(w_rad_s: np.ndarray, g: np.ndarray, period_s: float) -> list[
     return starts
 
 
-def fit_model7(w_rad_s: np.ndarray, g: np.ndarray, std: np.ndarray, period_s: float) -> FitResult:
-    """Fit model (7) to the motor torque -> motor velocity FRF (F,) with its std (F,)."""
+def fit_model7(w_rad_s: np.ndarray, g: np.ndarray, std: np.ndarray, period_s: float,
+               means: SampleMeans | None = None) -> FitResult:
+    """Fit model (7) to the motor torque -> motor velocity FRF (F,) with its std (F,);
+    with the sample `means` of that output and input, by sample maximum likelihood."""
     problem = _Problem(MODEL7_NAMES, lambda p: model7_response(p, period_s, w_rad_s)[:, None],
-                       g[:, None], std[:, None], period_s)
+                       g[:, None], std[:, None], period_s, means)
     return _solve(problem, initial_model7(w_rad_s, g, period_s), "model_7")
 
 

@@ -29,6 +29,20 @@ from runtime.ident.design import Schedule
 
 
 @dataclass(frozen=True)
+class SampleMeans:
+    """SISO data of the sample maximum-likelihood fit: per bin the period means of the
+    outputs and the input, phase-aligned to the excitation, and the (co)variances of
+    these means from the period-to-period spread (Pintelon and Schoukens, System
+    Identification, ch. 7 and 10)."""
+
+    y: np.ndarray  # (F, ny) complex
+    u: np.ndarray  # (F,) complex
+    var_y: np.ndarray  # (F, ny)
+    var_u: np.ndarray  # (F,)
+    cov_yu: np.ndarray  # (F, ny) complex, E[dY dU*]
+
+
+@dataclass(frozen=True)
 class Frf:
     """An FRF matrix per frequency: outputs x inputs, with its uncertainty."""
 
@@ -40,6 +54,7 @@ class Frf:
     outputs: tuple[str, ...]
     inputs: tuple[str, ...]
     level: float = 0.95
+    means: SampleMeans | None = None  # single input: what the ML fit of model (7) uses
 
     @property
     def radius(self) -> np.ndarray:
@@ -81,7 +96,20 @@ def estimate(signals: dict[str, np.ndarray], schedule: Schedule, bins: np.ndarra
     y, u, r = _block_spectra(signals, schedule, bins, outputs, inputs, references)
     g, std = _joint_input_output(y, u, np.conj(r)[:, :, None, :])
     f = bins / (schedule.samples_per_period * schedule.excitation.period_s)
-    return Frf(f, g, std, _coherence(y[..., 0], r[..., 0]), schedule.periods, outputs, inputs)
+    means = sample_means(y[..., 0], u[:, :, 0, 0], r[..., 0]) if len(inputs) == 1 else None
+    return Frf(f, g, std, _coherence(y[..., 0], r[..., 0]), schedule.periods, outputs, inputs, means=means)
+
+
+def sample_means(y: np.ndarray, u: np.ndarray, r: np.ndarray) -> SampleMeans:
+    """Means and their (co)variances of y (P, F, ny) and u (P, F), aligned on r (P, F)."""
+    align = np.exp(-1j * np.angle(r))  # Y_p R_p^* / |R_p|: the excitation's phase removed
+    ya, ua = y * align[..., None], u * align
+    p = len(y)
+    y_mean, u_mean = ya.mean(axis=0), ua.mean(axis=0)
+    dy, du = ya - y_mean, ua - u_mean
+    scale = 1.0 / (p * (p - 1))  # of the mean of P periods
+    return SampleMeans(y_mean, u_mean, np.sum(np.abs(dy) ** 2, axis=0) * scale,
+                       np.sum(np.abs(du) ** 2, axis=0) * scale, np.sum(dy * np.conj(du)[..., None], axis=0) * scale)
 
 
 def _block_spectra(signals: dict[str, np.ndarray], schedule: Schedule, bins: np.ndarray, outputs: tuple[str, ...],

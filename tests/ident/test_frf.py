@@ -118,3 +118,17 @@ def test_missing_cycles_are_refused() -> None:
     short = {k: v[:-10] for k, v in data.items()}
     with pytest.raises(IdentificationError, match="excitation needs"):
         estimate(short, sch, sch.excitation.bins, OUTPUTS, ("motor.torque_cmd_nm",), ("excitation.motor_nm",))
+
+
+def test_sample_means_give_the_same_frf_and_its_variance() -> None:
+    """Y/U of the period means is the joint input-output estimate, and the first-order
+    variance of that ratio from the means' (co)variances is the FRF's."""
+    rig = noisy_rig(0.2)
+    _, sch = schedule(periods=8, amplitude_nm=0.02)
+    data = closed_loop(rig, sch, 0.03)
+    frf = estimate(data, sch, sch.excitation.bins, OUTPUTS, ("motor.torque_cmd_nm",), ("excitation.motor_nm",))
+    m = frf.means
+    g = frf.response[:, :, 0]
+    np.testing.assert_allclose(m.y / m.u[:, None], g, rtol=1e-9)
+    var = (m.var_y + np.abs(g) ** 2 * m.var_u[:, None] - 2 * np.real(np.conj(g) * m.cov_yu)) / np.abs(m.u[:, None]) ** 2
+    np.testing.assert_allclose(np.sqrt(var), frf.std[:, :, 0], rtol=1e-6)

@@ -17,7 +17,7 @@ from runtime.config.schema import Rig
 from runtime.headless import run_headless
 from runtime.ident.model_file import load_model
 from runtime.ident.models import model7_from_plant, two_mass_response
-from runtime.telemetry.readback import blueprint_views, read_recording
+from runtime.telemetry.readback import read_recording
 
 pytestmark = pytest.mark.slow
 PRESETS = Path(__file__).resolve().parents[2] / "presets"
@@ -95,6 +95,18 @@ def test_true_response_lies_inside_the_frf_bounds(identified) -> None:
     assert inside[:, 1, 0].mean() >= INSIDE_BOUNDS
 
 
+def view_names(reader: RrdReader) -> set[str]:
+    """Display names of the views of every blueprint stored in the file."""
+    names = set()
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store):
+            batch = chunk.to_record_batch()
+            if "ViewBlueprint:display_name" in batch.schema.names:
+                column = batch.column(batch.schema.names.index("ViewBlueprint:display_name"))
+                names |= {v[0] for v in column.to_pylist() if v}
+    return names
+
+
 def test_the_recording_holds_the_identification(identified) -> None:
     _, _, out, _ = identified
     reader = RrdReader(out / "id.rrd")
@@ -105,8 +117,7 @@ def test_the_recording_holds_the_identification(identified) -> None:
                    "/identification/fit/model_7/motor_velocity/motor_torque/magnitude_db",
                    "/identification/model"):
         assert entity in paths
-    names = {view.get("name") for view in blueprint_views(out / "id.rrd")}
-    assert {"Velocity", "coherence", "fitted model", "|G| motor torque -> motor velocity [dB]"} <= names
+    assert {"Velocity", "coherence", "fitted model", "|G| motor torque -> motor velocity [dB]"} <= view_names(reader)
     rec = read_recording(out / "id.rrd")  # the run's channels are still all there, one recording
     assert len(reader.recordings()) == 1 and rec.has_footer
     assert np.max(np.abs(rec.signals["excitation.motor_nm"])) == pytest.approx(0.1)
