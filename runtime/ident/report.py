@@ -49,7 +49,7 @@ def model_file(experiment: Experiment, ident: Identification, name: str) -> Mode
                         "signal": experiment.preset.excitation.signal,
                         "f_min_hz": float(frf.frequencies_hz[0]), "f_max_hz": float(frf.frequencies_hz[-1]),
                         "frequencies": int(len(frf.frequencies_hz)), "periods": int(frf.periods),
-                        "chi2_reduced_model_7": float(m7.chi2_reduced) if m7 else float("nan"),
+                        **({"chi2_reduced_model_7": float(m7.chi2_reduced)} if m7 and m7.std else {}),
                         "date": datetime.now(timezone.utc).isoformat(timespec="seconds")},
     )
 
