@@ -95,3 +95,15 @@ def test_output_paths_follow_model_then_summary_then_save(tmp_path: Path) -> Non
     assert output_paths(exp, tmp_path / "a.rrd", None, None) == (tmp_path / "a.model.yaml", tmp_path / "a.fig4.png")
     assert output_paths(exp, None, None, None) == (Path("identify-multisine.model.yaml"),
                                                    Path("identify-multisine.fig4.png"))
+
+
+def test_a_fitted_model_in_the_models_folder_is_named_like_the_papers(tmp_path: Path, monkeypatch) -> None:
+    """What a tuning preset does: name a model file; a fitted one saved with
+    `--model presets/models/NAME.yaml` is found by NAME."""
+    (tmp_path / "models").mkdir()
+    monkeypatch.setenv("MOTIONBENCH_PRESETS", str(tmp_path))
+    model = ModelFile(name="bench-3", source="fit", model_7=Model7(**PAPER["model_7"]))
+    save_model(model, tmp_path / "models" / "bench-3.yaml")
+    assert load_model("bench-3") == model
+    with pytest.raises(ConfigError, match="no such model file .*models in .*: bench-3"):
+        load_model("bench-4")
