@@ -32,6 +32,15 @@ def _parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="run the runtime server for consoles")
     serve.add_argument("--rig", default="sim-paper", help="rig file or name (default: sim-paper)")
     serve.add_argument("--socket", type=Path, help="Unix socket path (default: $MOTIONBENCH_SOCKET or per user)")
+    console = sub.add_parser("console", help="the operator console: attach to a runtime, or start one")
+    console.add_argument("--rig", default="sim-paper", help="rig of a runtime the console starts (default: sim-paper)")
+    console.add_argument("--attach", type=Path, metavar="SOCKET",
+                         help="attach to the runtime at this socket; never start one")
+    console.add_argument("--save-dir", type=Path, metavar="DIR",
+                         help="where each run's .rrd goes (default: ~/motionbench-recordings)")
+    console.add_argument("--no-save", action="store_true", help="do not record runs to files")
+    console.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="overrides",
+                         help="override a preset value at every start, e.g. duration_s=30 (repeatable)")
     return parser
 
 
@@ -63,6 +72,10 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         asyncio.run(serve(args.rig, args.socket))
         return 0
+    if args.command == "console":
+        from console.cli import run as run_console  # lazy: the one import of the console
+
+        return run_console(args)
     raise AssertionError(args.command)
 
 

@@ -23,6 +23,7 @@ from runtime.channels import CHANNELS
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
 from runtime.errors import CommandRefused, MotionbenchError
+from runtime.livestatus import LiveStatus
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
 from runtime.safety.supervisor import STATE_NAMES
@@ -40,6 +41,7 @@ class RunRecord:
     info: dict[str, Any] = field(default_factory=dict)
     blocks: list[np.ndarray] = field(default_factory=list)
     ended: threading.Event = field(default_factory=threading.Event)
+    live: LiveStatus | None = None  # decimated view for consoles (runtime.livestatus)
 
     def signals(self) -> dict[str, np.ndarray]:
         rows = np.concatenate(self.blocks) if self.blocks else np.zeros((0, len(CHANNELS)))
@@ -184,6 +186,12 @@ class Runtime:
         if run is not None:
             status["run"] = {"preset": run.experiment.preset.name, "ended": run.ended.is_set(),
                              "save": str(run.save_path) if run.save_path else None, **run.info}
+            if run.live is not None:
+                status.update(run.live.as_status())
+        forwarder = self.forwarder
+        status["recording"] = {"save": str(run.save_path) if run is not None and run.save_path else None,
+                               "viewer_url": forwarder.viewer_url if forwarder is not None else None,
+                               "forwarding": forwarder is not None}
         return status
 
     # -- internals -------------------------------------------------------------------
@@ -231,6 +239,8 @@ class Runtime:
                                  recording_id=None, properties=_recording_properties(exp))
         forwarder = Forwarder(self.ring, self.events, config, exp.rig.period_s)
         forwarder.add_listener(run.blocks.append, lambda events: self.log.extend(e.text for e in events))
+        run.live = LiveStatus(exp)
+        forwarder.add_listener(run.live.on_rows, run.live.on_events)
         return forwarder
 
 

@@ -1,0 +1,205 @@
+"""The console app: wiring only. Views live in `console.screens`, the runtime link in
+`console.link`; every command runs in a thread worker and comes back as a message."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from textual import on
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.widgets import Footer, Input, Static, TabbedContent, TabPane
+from textual.worker import Worker, WorkerState
+
+from console.link import Link
+from console.messages import CommandDone, StatusUpdate
+from console.screens.health import HealthView
+from console.screens.presets import PresetsView
+from console.screens.run import RunView, state_line
+from console.screens.tune import TuneView
+from console.status import StatusView, disconnected, parse_status
+from runtime.errors import CommandRefused, IpcError
+
+ESTOP_KEY = "ctrl+e"
+"""E-stop: a control key passes unchanged through SSH, tmux and screen (their prefixes
+are ctrl+b and ctrl+a), works with an input focused, and is far from q and s."""
+
+
+class ConsoleApp(App[None]):
+    """The operator console, attached to the runtime at `socket_path`.
+
+    Args:
+        socket_path: the runtime's command socket.
+        presets_folder: where to browse presets (`presets_dir()` when None).
+        save_dir: where runs are recorded (.rrd, written by the runtime); None: not saved.
+        start_overrides: `--set` values applied to every start (path -> value).
+        link: False to draw without a runtime (the link is started by default).
+    """
+
+    CSS_PATH = "app.tcss"
+    TITLE = "motionbench"
+    ENABLE_COMMAND_PALETTE = False  # its ctrl+p hint would crowd the footer at 80 columns
+    BINDINGS = [
+        Binding(ESTOP_KEY, "estop", "E-STOP", priority=True),
+        Binding("1", "tab('presets')", "Presets"),
+        Binding("2", "tab('run')", "Run"),
+        Binding("3", "tab('tune')", "Tune"),
+        Binding("4", "tab('health')", "Health"),
+        Binding("s", "start", "Start"),
+        Binding("x", "stop", "Stop"),
+        Binding("a", "abort", "Abort"),
+        Binding("R", "reset", "Reset"),
+        Binding("p", "plots", "Plots", show=False),
+        Binding("v", "viewer", "Viewer", show=False),
+        Binding("V", "disconnect_viewer", "Viewer off", show=False),
+        Binding("q", "quit", "Quit"),
+    ]
+
+    def __init__(self, socket_path: Path, presets_folder: Path | None = None, save_dir: Path | None = None,
+                 start_overrides: dict[str, Any] | None = None, link: bool = True) -> None:
+        super().__init__()
+        self.socket_path = Path(socket_path)
+        self.presets_folder = presets_folder
+        self.save_dir = save_dir
+        self.start_overrides = dict(start_overrides or {})
+        self.view = disconnected("connecting...")
+        self.console_log: list[str] = []
+        self._statebar_text = ""
+        self.link = Link(self.socket_path, self._on_status) if link else None
+
+    def compose(self) -> ComposeResult:
+        yield Static("", id="statebar")
+        with TabbedContent(initial="presets", id="tabs"):
+            with TabPane("1 Presets", id="presets"):
+                yield PresetsView(self.presets_folder)
+            with TabPane("2 Run", id="run"):
+                yield RunView()
+            with TabPane("3 Tune", id="tune"):
+                yield TuneView()
+            with TabPane("4 Health", id="health"):
+                yield HealthView()
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self._draw_statebar()
+        if self.link is not None:
+            self.link.start()
+
+    def on_unmount(self) -> None:
+        if self.link is not None:
+            self.link.close()
+
+    # -- status ------------------------------------------------------------------------
+
+    def _on_status(self, reply: dict[str, Any] | IpcError) -> None:
+        """In the link's status thread: parse, then hand over to the app's loop."""
+        view = disconnected(str(reply)) if isinstance(reply, IpcError) else parse_status(reply)
+        self.post_message(StatusUpdate(view))
+
+    def on_status_update(self, message: StatusUpdate) -> None:
+        self.view = message.view
+        self._draw_statebar()
+        self.query_one(RunView).update_view(self.view)
+        self.query_one(TuneView).update_view(self.view)
+        self.query_one(HealthView).update_view(self.view, self.console_log)
+
+    def _draw_statebar(self) -> None:
+        text = f"[b white on red] ^E E-STOP [/] {state_line(self.view)}"
+        if text != self._statebar_text:  # redraw only on change: the console stays light
+            self._statebar_text = text
+            self.query_one("#statebar", Static).update(text)
+
+    # -- commands ----------------------------------------------------------------------
+
+    def send(self, cmd: str, ok_text: str, **args: Any) -> None:
+        """Run one command in a thread worker; its outcome comes back as CommandDone."""
+        self.run_worker(lambda: self._send(cmd, ok_text, args), thread=True, exit_on_error=False,
+                        group="commands", name=cmd)
+
+    def _send(self, cmd: str, ok_text: str, args: dict[str, Any]) -> None:
+        if self.link is None:
+            self.post_message(CommandDone(cmd, False, "no runtime link"))
+            return
+        try:
+            result = self.link.command(cmd, **args)
+        except CommandRefused as exc:
+            self.post_message(CommandDone(cmd, False, f"{cmd} refused by the runtime: {exc}"))
+        except IpcError as exc:
+            self.post_message(CommandDone(cmd, False, f"{cmd} not delivered: {exc}"))
+        else:
+            self.post_message(CommandDone(cmd, True, ok_text.format(**result, **args)))
+
+    def on_command_done(self, message: CommandDone) -> None:
+        self.say(message.text, error=not message.ok)
+        if message.cmd == "set":
+            self.query_one(TuneView).message(("[b green]" if message.ok else "[b red]") + message.text + "[/]")
+
+    def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
+        """The console's one catch-all boundary: a worker's exception becomes a message."""
+        if event.state == WorkerState.ERROR:
+            self.say(f"{event.worker.name} failed: {event.worker.error!r}", error=True)
+
+    def say(self, text: str, error: bool = False) -> None:
+        self.console_log.append(f"{time.strftime('%H:%M:%S')} {text}")
+        del self.console_log[:-50]
+        self.query_one(RunView).message(("[b red]" if error else "[green]") + text.replace("[", r"\[") + "[/]")
+        if error:
+            self.notify(text, severity="error", timeout=6)
+
+    # -- actions -----------------------------------------------------------------------
+
+    def action_estop(self) -> None:
+        self.send("estop", "E-STOP sent: the runtime brakes to a safe stop, then torque off",
+                  reason="console E-stop key")
+
+    def action_reset(self) -> None:
+        self.send("reset", "reset: latch cleared, bench idle")
+
+    def action_start(self) -> None:
+        entry = self.query_one(PresetsView).selected
+        if entry is None:
+            self.say("no preset selected (1: Presets)", error=True)
+            return
+        if not entry.valid:
+            self.say(f"{entry.name} has errors and cannot start: {entry.problems[0]}", error=True)
+            return
+        save = None
+        if self.save_dir is not None:
+            save = str((self.save_dir / f"{entry.name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd").resolve())
+        self.query_one(RunView).history.clear()
+        self.send("start", "started {preset}", preset=str(entry.path), set=self.start_overrides, save=save)
+        self.action_tab("run")
+
+    def action_stop(self) -> None:
+        self.send("stop", "stop: braking to standstill")
+
+    def action_abort(self) -> None:
+        self.send("abort", "abort: torque off at once")
+
+    def action_plots(self) -> None:
+        self.say(f"plots: {self.query_one(RunView).next_plot_set()}")
+
+    def action_viewer(self) -> None:
+        field = self.query_one("#viewer-url", Input)
+        self.action_tab("health")
+        field.focus()
+
+    @on(Input.Submitted, "#viewer-url")
+    def _connect_viewer(self, event: Input.Submitted) -> None:
+        url = self.query_one(HealthView).viewer_url
+        self.send("connect_viewer", "forwarding to the viewer at {url}", url=url)
+        self.set_focus(None)
+
+    def action_disconnect_viewer(self) -> None:
+        self.send("disconnect_viewer", "viewer forwarding stopped")
+
+    def action_tab(self, tab: str) -> None:
+        self.query_one(TabbedContent).active = tab
+        focus = {"presets": "#preset-list", "tune": "#tune-table"}.get(tab)
+        self.set_focus(self.query_one(focus) if focus else None)
+
+    @on(TuneView.Apply)
+    def _apply_tuning(self, message: TuneView.Apply) -> None:
+        self.send("set", "{path} = {value:g} applied at cycle {cycle}", path=message.path, value=message.value)

@@ -1,0 +1,40 @@
+"""`motionbench console`: attach to (or start) a runtime and run the console.
+
+The options are declared in `runtime/cli.py` (argparse only); this module is the
+one place the runtime's command line imports the console, lazily, to run it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from console.link import ConsoleError, attach_or_spawn
+from runtime.config.load import parse_assignment
+from runtime.errors import ConfigError
+
+DEFAULT_SAVE_DIR = Path.home() / "motionbench-recordings"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Attach or spawn, then run the app until the operator quits."""
+    from console.app import ConsoleApp  # textual only once the arguments are good
+
+    try:
+        overrides: dict[str, Any] = dict(parse_assignment(text) for text in args.overrides)
+    except ConfigError as exc:
+        print("motionbench console: " + "; ".join(exc.problems), file=sys.stderr)
+        return 2
+    try:
+        attached = attach_or_spawn(args.attach, args.rig, spawn=args.attach is None)
+    except ConsoleError as exc:
+        print(f"motionbench console: {exc}", file=sys.stderr)
+        return 1
+    if attached.spawned_pid is not None:
+        print(f"started a runtime (pid {attached.spawned_pid}, log {attached.log_path})", file=sys.stderr)
+    save_dir = None if args.no_save else (args.save_dir or DEFAULT_SAVE_DIR)
+    if save_dir is not None:
+        save_dir.mkdir(parents=True, exist_ok=True)
+    ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides).run()
+    return 0

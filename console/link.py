@@ -1,0 +1,175 @@
+"""The console's link to the runtime: attach or spawn, heartbeat, status polling, commands.
+
+Three connections on purpose, each a `runtime.ipc.client.RuntimeClient`:
+
+- the heartbeat thread keeps the console's session alive (every `heartbeat_period_s`)
+  and is never held up by a slow command or a busy UI;
+- the status thread polls `status` at the console's refresh rate and hands each reply
+  to a callback (the app posts it as a replaceable message);
+- commands (start, stop, tune, E-stop...) go on their own connection, from workers.
+
+If the console dies, the heartbeats stop and the runtime applies its rig's
+`on_console_loss` policy; the console never enforces safety itself.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from runtime.errors import CommandRefused, IpcError
+from runtime.ipc.client import Probe, RuntimeClient, probe
+from runtime.ipc.protocol import default_socket_path
+
+HEARTBEAT_PERIOD_S = 0.1
+"""Between heartbeats; the default rig times the console out after 0.5 s."""
+
+REFRESH_PERIOD_S = 0.1
+"""Between status polls (10 Hz): the plots' sample period."""
+
+
+class ConsoleError(Exception):
+    """Root of the console's own errors; the message is for the person at the bench."""
+
+
+@dataclass(frozen=True)
+class Attached:
+    """Where the console is attached and whether it started that runtime.
+
+    Attributes:
+        socket_path: the runtime's command socket.
+        spawned_pid: pid of the `motionbench serve` this console started, else None.
+        log_path: where that runtime writes its output, else None.
+    """
+
+    socket_path: Path
+    spawned_pid: int | None = None
+    log_path: Path | None = None
+
+
+def attach_or_spawn(socket_path: Path | None, rig: str, spawn: bool = True,
+                    timeout_s: float = 30.0) -> Attached:
+    """Find a runtime at `socket_path`, or start one there (detached) when allowed.
+
+    Args:
+        socket_path: the socket; `default_socket_path()` when None.
+        rig: the rig a spawned runtime drives (file or name).
+        spawn: start a runtime when none answers; False for `--attach`.
+        timeout_s: how long a spawned runtime may take to listen.
+
+    Returns:
+        Where the console attaches.
+
+    Raises:
+        ConsoleError: nothing answers and `spawn` is False, the path is not usable,
+            or the spawned runtime did not come up (its log is named).
+    """
+    path = Path(socket_path) if socket_path is not None else default_socket_path()
+    found = probe(path)
+    if found is Probe.LIVE:
+        return Attached(path)
+    if found in (Probe.NOT_SOCKET, Probe.DENIED):
+        raise ConsoleError(f"{path} is {'not a socket' if found is Probe.NOT_SOCKET else 'not ours'}; "
+                           "pick another path with --attach or MOTIONBENCH_SOCKET")
+    if not spawn:
+        raise ConsoleError(f"no runtime answers at {path}; start one with `motionbench serve --socket {path}` "
+                           "or run `motionbench console` without --attach to start one")
+    return _spawn(path, rig, timeout_s)
+
+
+def _spawn(path: Path, rig: str, timeout_s: float) -> Attached:
+    """Start `motionbench serve` in its own session: it outlives the console and SSH."""
+    path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+    log_path = path.with_suffix(".log")
+    with open(log_path, "ab") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--rig", rig, "--socket", str(path)],
+                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, close_fds=True)
+    deadline = time.monotonic() + timeout_s
+    while probe(path) is not Probe.LIVE:
+        if proc.poll() is not None:
+            raise ConsoleError(f"the runtime exited with code {proc.returncode} before listening; "
+                               f"see {log_path}")
+        if time.monotonic() > deadline:
+            raise ConsoleError(f"the runtime did not listen at {path} within {timeout_s:g} s; see {log_path}")
+        time.sleep(0.05)
+    return Attached(path, proc.pid, log_path)
+
+
+class Link:
+    """The console's connections to one runtime.
+
+    Args:
+        socket_path: the runtime's socket.
+        on_status: called in the status thread with each status reply, or with an
+            `IpcError` when the runtime cannot be reached (the poll goes on).
+        refresh_period_s: between status polls.
+        heartbeat_period_s: between heartbeats.
+        client_name: sent with each heartbeat.
+    """
+
+    def __init__(self, socket_path: Path, on_status: Callable[[dict[str, Any] | IpcError], None],
+                 refresh_period_s: float = REFRESH_PERIOD_S, heartbeat_period_s: float = HEARTBEAT_PERIOD_S,
+                 client_name: str = f"console-{os.getpid()}") -> None:
+        self.socket_path = socket_path
+        self.on_status = on_status
+        self.refresh_period_s = refresh_period_s
+        self.heartbeat_period_s = heartbeat_period_s
+        self.client_name = client_name
+        self._commands = RuntimeClient(socket_path, timeout_s=10.0)
+        self._poller = RuntimeClient(socket_path, timeout_s=2.0)
+        self._beater = RuntimeClient(socket_path, timeout_s=1.0)
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.heartbeat_error: str | None = None
+
+    def start(self) -> None:
+        """Start the heartbeat and status threads (daemons: they die with the console)."""
+        for name, target in (("heartbeat", self._beat), ("status", self._poll)):
+            thread = threading.Thread(target=target, name=f"console-{name}", daemon=True)
+            thread.start()
+            self._threads.append(thread)
+
+    def close(self) -> None:
+        """Stop the threads and close the connections; the runtime keeps running."""
+        self._stop.set()
+        for client in (self._commands, self._poller, self._beater):
+            client.close()
+        for thread in self._threads:
+            thread.join(2.0)
+
+    def command(self, cmd: str, /, **args: Any) -> dict[str, Any]:
+        """Send one command and wait for its result (call from a worker thread).
+
+        Raises:
+            CommandRefused: the runtime refused; the message says why.
+            IpcError: not sent, or the runtime is unreachable.
+        """
+        return self._commands.call(cmd, **args)
+
+    def _beat(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._beater.call("heartbeat", client=self.client_name)
+                self.heartbeat_error = None
+            except (IpcError, CommandRefused) as exc:
+                self.heartbeat_error = str(exc)
+            self._stop.wait(self.heartbeat_period_s)
+
+    def _poll(self) -> None:
+        next_at = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                reply: dict[str, Any] | IpcError = self._poller.call("status")
+            except (IpcError, CommandRefused) as exc:
+                reply = exc if isinstance(exc, IpcError) else IpcError(str(exc))
+            if not self._stop.is_set():
+                self.on_status(reply)
+            next_at = max(next_at + self.refresh_period_s, time.monotonic())  # steady rate, no catch-up burst
+            self._stop.wait(next_at - time.monotonic())

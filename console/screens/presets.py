@@ -1,0 +1,113 @@
+"""Preset browser: every preset file with its description, rig and kind, a preview
+of its parameters, and its validation errors in place (never a traceback)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+from textual.app import ComposeResult
+from textual.containers import Horizontal, VerticalScroll
+from textual.widgets import OptionList, Static
+from textual.widgets.option_list import Option
+
+from runtime.config.load import list_presets, load_preset
+from runtime.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class PresetEntry:
+    """One preset file as the browser shows it."""
+
+    path: Path
+    name: str
+    description: str
+    rig: str = ""
+    kind: str = ""
+    duration_s: float = 0.0
+    tunable: tuple[tuple[str, float, float], ...] = ()
+    preview: str = ""
+    problems: tuple[str, ...] = ()
+
+    @property
+    def valid(self) -> bool:
+        return not self.problems
+
+
+def read_presets(folder: Path | None = None) -> list[PresetEntry]:
+    """Load and validate every preset of a folder (`presets_dir()` when None)."""
+    return [_entry(path, name, description) for path, name, description in list_presets(folder)]
+
+
+def _entry(path: Path, name: str, description: str) -> PresetEntry:
+    try:
+        exp = load_preset(path)
+    except ConfigError as exc:
+        return PresetEntry(path, name, description, problems=tuple(exc.problems))
+    preset = exp.preset
+    body = preset.model_dump(mode="json", include={"reference", "load_torque", "controller", "safety"},
+                             exclude_none=True)
+    tunable = tuple((p, b.min, b.max) for p, b in preset.tunable.items())
+    return PresetEntry(path, preset.name, preset.description, exp.rig.name, preset.kind, preset.duration_s,
+                       tunable, yaml.safe_dump(body, sort_keys=False, default_flow_style=None, width=70))
+
+
+def describe(entry: PresetEntry) -> str:
+    """The detail pane's text (Rich markup) for one preset."""
+    head = f"[b]{entry.name}[/b]  ({entry.path.name})\n{entry.description}\n"
+    if not entry.valid:
+        lines = "\n".join(f"[red]- {_escape(p)}[/red]" for p in entry.problems)
+        return f"{head}\n[b red]INVALID: this preset cannot start[/b red]\n{lines}"
+    tunables = "\n".join(f"  {p}: [{lo:g}, {hi:g}]" for p, lo, hi in entry.tunable) or "  none"
+    return (f"{head}rig {entry.rig} - kind {entry.kind} - {entry.duration_s:g} s\n"
+            f"[b]tunable live[/b]\n{tunables}\n[b]parameters[/b]\n{_escape(entry.preview)}")
+
+
+def _escape(text: str) -> str:
+    return text.replace("[", r"\[")
+
+
+class PresetsView(Horizontal):
+    """Preset list (left) and the selected preset's details (right)."""
+
+    def __init__(self, folder: Path | None = None) -> None:
+        super().__init__(id="presets-view")
+        self.folder = folder
+        self.entries: list[PresetEntry] = []
+
+    def compose(self) -> ComposeResult:
+        yield OptionList(id="preset-list")
+        with VerticalScroll(id="preset-detail-scroll"):
+            yield Static("", id="preset-detail")
+
+    def on_mount(self) -> None:
+        self.reload()
+
+    def reload(self) -> None:
+        self.entries = read_presets(self.folder)
+        options = self.query_one("#preset-list", OptionList)
+        options.clear_options()
+        options.add_options([Option(e.name if e.valid else f"! {e.name} (invalid)") for e in self.entries])
+        if self.entries:
+            options.highlighted = 0
+            self._show(0)
+
+    @property
+    def selected(self) -> PresetEntry | None:
+        index = self.query_one("#preset-list", OptionList).highlighted
+        return self.entries[index] if index is not None and index < len(self.entries) else None
+
+    def select_name(self, name: str) -> bool:
+        """Highlight the preset of this name; False if there is none."""
+        for i, entry in enumerate(self.entries):
+            if entry.name == name:
+                self.query_one("#preset-list", OptionList).highlighted = i
+                return True
+        return False
+
+    def on_option_list_option_highlighted(self, event: OptionList.OptionHighlighted) -> None:
+        self._show(event.option_index)
+
+    def _show(self, index: int) -> None:
+        self.query_one("#preset-detail", Static).update(describe(self.entries[index]))

@@ -1,0 +1,67 @@
+"""Run view: state, progress, live plots of the chosen signal group, last message."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.containers import Vertical
+from textual.widgets import ProgressBar, Static
+
+from console.status import StatusView
+from console.widgets.plots import PLOT_SETS, PlotRow, SignalHistory
+
+STATE_STYLE = {"idle": "b green", "running": "b cyan", "stopping": "b yellow", "tripped": "b white on red"}
+
+
+def state_line(view: StatusView) -> str:
+    """One line: state, preset, time, torque; Rich markup."""
+    if not view.connected:
+        return f"[b white on red] NO RUNTIME [/] {view.error or ''}"
+    style = STATE_STYLE.get(view.state, "b")
+    preset = view.preset or "no run yet"
+    torque = "torque ON" if view.torque_on else "torque off"
+    return (f"[{style}] {view.state.upper()} [/] {preset} t={view.run_time_s:.2f}/{view.duration_s:g} s"
+            f" {torque} rig {view.rig}")
+
+
+class RunView(Vertical):
+    """The experiment as it runs."""
+
+    def __init__(self) -> None:
+        super().__init__(id="run-view")
+        self.plot_set = "velocity"
+        self.history = SignalHistory()
+
+    def compose(self) -> ComposeResult:
+        yield Static("", id="run-state")
+        yield Static("", id="run-trip")
+        yield ProgressBar(total=1.0, show_eta=False, id="run-progress")
+        yield Static("", id="plot-set")
+        for i in range(4):
+            yield PlotRow(i)
+        yield Static("", id="run-message")
+
+    def on_mount(self) -> None:
+        self._draw_plots()
+
+    def next_plot_set(self) -> str:
+        names = list(PLOT_SETS)
+        self.plot_set = names[(names.index(self.plot_set) + 1) % len(names)]
+        self._draw_plots()
+        return self.plot_set
+
+    def update_view(self, view: StatusView) -> None:
+        self.query_one("#run-state", Static).update(state_line(view))
+        trip = f"[b red]first fault: {view.first_fault}[/]  (R resets)" if view.tripped and view.first_fault else ""
+        self.query_one("#run-trip", Static).update(trip)
+        self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
+        if view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals):
+            self._draw_plots()
+
+    def _draw_plots(self) -> None:
+        names = " ".join(f"[reverse]{n}[/]" if n == self.plot_set else n for n in PLOT_SETS)
+        self.query_one("#plot-set", Static).update(f"plots (p): {names}")
+        for row, (channel, label) in zip(self.query(PlotRow), PLOT_SETS[self.plot_set]):
+            row.show(channel, label, self.history.of(channel))
+
+    def message(self, text: str) -> None:
+        self.query_one("#run-message", Static).update(text)
