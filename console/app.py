@@ -1,5 +1,5 @@
 """The console app: wiring only. Views live in `console.screens`, the runtime link in
-`console.link`; every command runs in a thread worker and comes back as a message."""
+`console.link`; every command runs in a link thread and comes back as a message."""
 
 from __future__ import annotations
 
@@ -10,17 +10,17 @@ from typing import Any
 from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
+from textual.css.query import NoMatches
 from textual.widgets import Footer, Input, Static, TabbedContent, TabPane
-from textual.worker import Worker, WorkerState
 
-from console.link import Link
+from console.link import CommandOutcome, Link
 from console.messages import CommandDone, StatusUpdate
 from console.screens.health import HealthView
 from console.screens.presets import PresetsView
 from console.screens.run import RunView, state_line
 from console.screens.tune import TuneView
 from console.status import StatusView, disconnected, parse_status
-from runtime.errors import CommandRefused, IpcError
+from runtime.errors import IpcError
 
 ESTOP_KEY = "ctrl+e"
 """E-stop: a control key passes unchanged through SSH, tmux and screen (their prefixes
@@ -100,10 +100,13 @@ class ConsoleApp(App[None]):
 
     def on_status_update(self, message: StatusUpdate) -> None:
         self.view = message.view
-        self._draw_statebar()
-        self.query_one(RunView).update_view(self.view)
-        self.query_one(TuneView).update_view(self.view)
-        self.query_one(HealthView).update_view(self.view, self.console_log)
+        try:
+            self._draw_statebar()
+            self.query_one(RunView).update_view(self.view)
+            self.query_one(TuneView).update_view(self.view)
+            self.query_one(HealthView).update_view(self.view, self.console_log)
+        except NoMatches:  # a status that arrived while the app is closing: nothing to draw on
+            pass
 
     def _draw_statebar(self) -> None:
         text = f"[b white on red] ^E E-STOP [/] {state_line(self.view)}"
@@ -114,32 +117,28 @@ class ConsoleApp(App[None]):
     # -- commands ----------------------------------------------------------------------
 
     def send(self, cmd: str, ok_text: str, **args: Any) -> None:
-        """Run one command in a thread worker; its outcome comes back as CommandDone."""
-        self.run_worker(lambda: self._send(cmd, ok_text, args), thread=True, exit_on_error=False,
-                        group="commands", name=cmd)
+        """Send one command in the background; its outcome comes back as CommandDone.
 
-    def _send(self, cmd: str, ok_text: str, args: dict[str, Any]) -> None:
+        Args:
+            ok_text: the line shown on success, formatted with the args and the result.
+        """
         if self.link is None:
-            self.post_message(CommandDone(cmd, False, "no runtime link"))
+            self.say(f"{cmd}: no runtime link", error=True)
             return
-        try:
-            result = self.link.command(cmd, **args)
-        except CommandRefused as exc:
-            self.post_message(CommandDone(cmd, False, f"{cmd} refused by the runtime: {exc}"))
-        except IpcError as exc:
-            self.post_message(CommandDone(cmd, False, f"{cmd} not delivered: {exc}"))
+        self.link.submit(cmd, args, lambda outcome: self._done(outcome, ok_text))
+
+    def _done(self, outcome: CommandOutcome, ok_text: str) -> None:
+        """In a link thread: turn the outcome into a message for the app's loop."""
+        if outcome.ok:
+            text = ok_text.format_map({**outcome.args, **(outcome.result or {})})
         else:
-            self.post_message(CommandDone(cmd, True, ok_text.format(**result, **args)))
+            text = outcome.error or ""
+        self.post_message(CommandDone(outcome.cmd, outcome.ok, text))
 
     def on_command_done(self, message: CommandDone) -> None:
         self.say(message.text, error=not message.ok)
         if message.cmd == "set":
             self.query_one(TuneView).message(("[b green]" if message.ok else "[b red]") + message.text + "[/]")
-
-    def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
-        """The console's one catch-all boundary: a worker's exception becomes a message."""
-        if event.state == WorkerState.ERROR:
-            self.say(f"{event.worker.name} failed: {event.worker.error!r}", error=True)
 
     def say(self, text: str, error: bool = False) -> None:
         self.console_log.append(f"{time.strftime('%H:%M:%S')} {text}")

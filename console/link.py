@@ -6,7 +6,14 @@ Three connections on purpose, each a `runtime.ipc.client.RuntimeClient`:
   and is never held up by a slow command or a busy UI;
 - the status thread polls `status` at the console's refresh rate and hands each reply
   to a callback (the app posts it as a replaceable message);
-- commands (start, stop, tune, E-stop...) go on their own connection, from workers.
+- commands (start, stop, tune...) go in order, one at a time, on their own connection;
+- the E-stop has a connection and a thread of its own, so that it never waits behind a
+  slow command (a viewer connection can take seconds); commands submitted after an
+  E-stop are sent only once the E-stop has been answered, so "E-stop, then reset" is
+  never reordered.
+
+`submit` is the console's one catch-all boundary for commands: whatever goes wrong
+comes back to the caller as a `CommandOutcome` with a message, never as a traceback.
 
 If the console dies, the heartbeats stop and the runtime applies its rig's
 `on_console_loss` policy; the console never enforces safety itself.
@@ -16,6 +23,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+from concurrent.futures import ThreadPoolExecutor
 import sys
 import threading
 import time
@@ -102,6 +110,20 @@ def _spawn(path: Path, rig: str, timeout_s: float) -> Attached:
     return Attached(path, proc.pid, log_path)
 
 
+@dataclass(frozen=True)
+class CommandOutcome:
+    """How a command ended: its result, or why it failed (for the screen)."""
+
+    cmd: str
+    args: dict[str, Any]
+    result: dict[str, Any] | None = None
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
 class Link:
     """The console's connections to one runtime.
 
@@ -123,6 +145,11 @@ class Link:
         self.heartbeat_period_s = heartbeat_period_s
         self.client_name = client_name
         self._commands = RuntimeClient(socket_path, timeout_s=10.0)
+        self._estopper = RuntimeClient(socket_path, timeout_s=2.0)
+        self._command_thread = ThreadPoolExecutor(1, thread_name_prefix="console-command")
+        self._estop_thread = ThreadPoolExecutor(1, thread_name_prefix="console-estop")
+        self._estop_answered = threading.Event()
+        self._estop_answered.set()
         self._poller = RuntimeClient(socket_path, timeout_s=2.0)
         self._beater = RuntimeClient(socket_path, timeout_s=1.0)
         self._stop = threading.Event()
@@ -139,19 +166,40 @@ class Link:
     def close(self) -> None:
         """Stop the threads and close the connections; the runtime keeps running."""
         self._stop.set()
-        for client in (self._commands, self._poller, self._beater):
+        for client in (self._commands, self._estopper, self._poller, self._beater):
             client.close()
+        self._command_thread.shutdown(wait=False, cancel_futures=True)
+        self._estop_thread.shutdown(wait=False, cancel_futures=True)
         for thread in self._threads:
             thread.join(2.0)
 
-    def command(self, cmd: str, /, **args: Any) -> dict[str, Any]:
-        """Send one command and wait for its result (call from a worker thread).
+    def submit(self, cmd: str, args: dict[str, Any], done: Callable[[CommandOutcome], None]) -> None:
+        """Send a command in the background; `done` gets its outcome in a link thread.
 
-        Raises:
-            CommandRefused: the runtime refused; the message says why.
-            IpcError: not sent, or the runtime is unreachable.
+        `estop` goes at once on its own connection; other commands go in order.
         """
-        return self._commands.call(cmd, **args)
+        if cmd == "estop":
+            self._estop_answered.clear()
+            self._estop_thread.submit(self._run, self._estopper, cmd, args, done)
+        else:
+            self._command_thread.submit(self._run, self._commands, cmd, args, done)
+
+    def _run(self, client: RuntimeClient, cmd: str, args: dict[str, Any],
+             done: Callable[[CommandOutcome], None]) -> None:
+        if cmd != "estop":
+            self._estop_answered.wait(client.timeout_s)
+        try:
+            outcome = CommandOutcome(cmd, args, result=client.call(cmd, **args))
+        except CommandRefused as exc:
+            outcome = CommandOutcome(cmd, args, error=f"{cmd} refused by the runtime: {exc}")
+        except IpcError as exc:
+            outcome = CommandOutcome(cmd, args, error=f"{cmd} not delivered: {exc}")
+        except Exception as exc:  # noqa: BLE001 - the console's one catch-all boundary
+            outcome = CommandOutcome(cmd, args, error=f"{cmd} failed in the console: {exc!r}")
+        finally:
+            if cmd == "estop":
+                self._estop_answered.set()
+        done(outcome)
 
     def _beat(self) -> None:
         while not self._stop.is_set():

@@ -44,7 +44,7 @@ def _entry(path: Path, name: str, description: str) -> PresetEntry:
     try:
         exp = load_preset(path)
     except ConfigError as exc:
-        return PresetEntry(path, name, description, problems=tuple(exc.problems))
+        return PresetEntry(path, name, "", problems=tuple(exc.problems))  # list_presets' description is the 1st problem
     preset = exp.preset
     body = preset.model_dump(mode="json", include={"reference", "load_torque", "controller", "safety"},
                              exclude_none=True)

@@ -147,6 +147,9 @@ class Supervisor:
     def trip(self, interlock: str, value: float, threshold: float, time_s: float, cycle: int) -> Trip:
         """Latch a trip from outside the interlock checks (E-stop, heartbeat loss)."""
         trip = Trip(interlock, value, threshold, time_s, cycle)
+        if self.state == IDLE:  # at rest apply() checks nothing: latch now (torque is off already),
+            self._latch(trip, 0.0, 0.0)  # so an E-stop at rest shows, and needs a reset, at once
+            return trip
         self.pending_trip = self.pending_trip or trip
         return trip
 

@@ -162,3 +162,18 @@ def test_preset_may_only_tighten_limits() -> None:
     eff = EffectiveLimits.of(LIMITS, SafetySettings(overspeed_rad_s=100.0, torque_limit_nm=5.0))
     assert eff.overspeed_rad_s == 100.0
     assert eff.torque_limit_nm == 0.5  # a looser request never loosens the rig
+
+
+def test_a_trip_at_rest_latches_at_once_and_needs_a_reset() -> None:
+    """An E-stop pressed while idle shows as tripped now, not at the start of the next run."""
+    from runtime.config.schema import Limits
+
+    limits = EffectiveLimits.of(Limits(torque_limit_nm=0.5, overspeed_rad_s=345.0, twist_limit_rad=0.05))
+    sup = Supervisor(limits, 0.001)
+    sup.trip("estop", 1.0, 0.0, 0.0, 0)
+    assert sup.state == TRIPPED and not sup.torque_on and sup.first_trip.interlock == "estop"
+    assert sup.apply(1, 0.001, 0.0, 0.0, 0.0, 0.1, 0.0) == (0.0, 0.0)
+    assert "reset first" in sup.arm()
+    assert sup.reset_refusal(0.0, 0.0, 0.0, []) is None
+    sup.reset()
+    assert sup.state == IDLE and sup.arm() is None

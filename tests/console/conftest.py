@@ -1,0 +1,95 @@
+"""A real runtime server on the simulator for the console's tests: one process per
+test module, in its own temp dir with its own socket, driven at wall-clock pace."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Iterator
+
+import pytest
+
+from console.app import ConsoleApp
+from runtime.errors import CommandRefused
+from runtime.ipc.client import RuntimeClient
+
+
+class RuntimeProcess:
+    """A `python -m runtime serve` child and a plain client to set it up and check it."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.socket = folder / "rt.sock"
+        self.log = folder / "runtime.log"
+        with open(self.log, "wb") as log:
+            self.proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(self.socket)],
+                                         stdout=log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 30
+        while not self.socket.exists():
+            assert self.proc.poll() is None, self.log.read_text()
+            assert time.monotonic() < deadline, "the runtime server did not come up"
+            time.sleep(0.05)
+        self.client = RuntimeClient(self.socket, timeout_s=10.0)
+
+    def status(self) -> dict:
+        return self.client.call("status")
+
+    def wait_status(self, predicate: Callable[[dict], bool], timeout_s: float = 15.0) -> dict:
+        deadline = time.monotonic() + timeout_s
+        while not predicate(status := self.status()):
+            assert time.monotonic() < deadline, f"runtime status never matched: {status}"
+            time.sleep(0.05)
+        return status
+
+    def settle(self) -> None:
+        """Back to idle after a test: heartbeat (a console may have gone), abort, reset."""
+        self.client.call("heartbeat", client="test-settle")
+        try:
+            self.client.call("abort")
+        except CommandRefused:
+            pass
+        status = self.wait_status(lambda s: not s["live"]["torque_on"] and s.get("run", {}).get("ended", True))
+        if status["state"] == "tripped":
+            self.client.call("heartbeat", client="test-settle")
+            self.client.call("reset")
+        self.wait_status(lambda s: s["state"] == "idle")
+
+    def close(self) -> None:
+        self.client.close()
+        self.proc.terminate()
+        try:
+            self.proc.wait(15)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(5)
+
+
+@pytest.fixture(scope="module")
+def runtime_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RuntimeProcess]:
+    server = RuntimeProcess(tmp_path_factory.mktemp("rt"))
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+@pytest.fixture
+def runtime(runtime_server: RuntimeProcess) -> Iterator[RuntimeProcess]:
+    """The module's runtime, idle at the start and put back to idle afterwards."""
+    runtime_server.settle()
+    yield runtime_server
+    runtime_server.settle()
+
+
+@pytest.fixture
+def make_app(runtime: RuntimeProcess, tmp_path: Path) -> Callable[..., ConsoleApp]:
+    """A console attached to the module's runtime; runs last 30 s unless told otherwise."""
+
+    def make(**kwargs) -> ConsoleApp:
+        kwargs.setdefault("start_overrides", {"duration_s": 30.0})
+        kwargs.setdefault("save_dir", tmp_path)
+        return ConsoleApp(runtime.socket, **kwargs)
+
+    return make
