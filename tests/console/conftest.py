@@ -12,8 +12,26 @@ from typing import Callable, Iterator
 import pytest
 
 from console.app import ConsoleApp
+from runtime.config.load import presets_dir
 from runtime.errors import CommandRefused
 from runtime.ipc.client import RuntimeClient
+
+
+TEST_HEARTBEAT_TIMEOUT_S = 2.0
+"""The test rig's console heartbeat timeout. The default rig's 0.5 s is for a bench;
+on a shared 2-core CI machine a loaded moment can stall a heartbeat that long, and a
+flow test must not trip on that. The heartbeat-loss policy itself is tested end to
+end (test_tmux.py) and in tests/runtime/test_serve.py."""
+
+
+def make_test_rig(folder: Path) -> Path:
+    """The default simulated rig, but with `TEST_HEARTBEAT_TIMEOUT_S`."""
+    text = (presets_dir() / "rigs" / "sim-paper.yaml").read_text()
+    assert "heartbeat_timeout_s: 0.5" in text
+    path = folder / "sim-console-test.yaml"
+    path.write_text(text.replace("name: sim-paper", "name: sim-console-test")
+                    .replace("heartbeat_timeout_s: 0.5", f"heartbeat_timeout_s: {TEST_HEARTBEAT_TIMEOUT_S}"))
+    return path
 
 
 class RuntimeProcess:
@@ -23,9 +41,9 @@ class RuntimeProcess:
         self.folder = folder
         self.socket = folder / "rt.sock"
         self.log = folder / "runtime.log"
+        command = [sys.executable, "-m", "runtime", "serve", "--rig", str(make_test_rig(folder)), "--socket", str(self.socket)]
         with open(self.log, "wb") as log:
-            self.proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(self.socket)],
-                                         stdout=log, stderr=subprocess.STDOUT)
+            self.proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + 30
         while not self.socket.exists():
             assert self.proc.poll() is None, self.log.read_text()

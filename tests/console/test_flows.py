@@ -153,7 +153,7 @@ async def test_a_preset_with_errors_is_shown_in_place_and_cannot_start(make_app,
         await connected(pilot)
         browser = app.query_one("PresetsView")
         assert [e.name for e in browser.entries] == ["broken-pi", "velocity-pi"]
-        await pilot.press("home")
+        await pilot.press("1", "home")
         detail = str(app.query_one("#preset-detail").render())
         assert "INVALID" in detail and "broken-pi.yaml" in detail and "Traceback" not in detail
         assert "controller.velocity.kp: Input should be greater than or equal to 0 (got -0.04)" in detail
