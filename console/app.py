@@ -43,16 +43,16 @@ class ConsoleApp(App[None]):
     ENABLE_COMMAND_PALETTE = False  # its ctrl+p hint would crowd the footer at 80 columns
     BINDINGS = [
         Binding(ESTOP_KEY, "estop", "E-STOP", priority=True),
-        Binding("1", "tab('presets')", "Presets"),
-        Binding("2", "tab('run')", "Run"),
-        Binding("3", "tab('tune')", "Tune"),
-        Binding("4", "tab('health')", "Health"),
+        Binding("1", "tab('presets')", "Presets", show=False),  # the tab titles show 1-4
+        Binding("2", "tab('run')", "Run", show=False),
+        Binding("3", "tab('tune')", "Tune", show=False),
+        Binding("4", "tab('health')", "Health", show=False),
         Binding("s", "start", "Start"),
         Binding("x", "stop", "Stop"),
         Binding("a", "abort", "Abort"),
         Binding("R", "reset", "Reset"),
-        Binding("p", "plots", "Plots", show=False),
-        Binding("v", "viewer", "Viewer", show=False),
+        Binding("p", "plots", "Plots"),
+        Binding("v", "viewer", "Viewer"),
         Binding("V", "disconnect_viewer", "Viewer off", show=False),
         Binding("q", "quit", "Quit"),
     ]
