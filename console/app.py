@@ -102,11 +102,26 @@ class ConsoleApp(App[None]):
         self.view = message.view
         try:
             self._draw_statebar()
-            self.query_one(RunView).update_view(self.view)
-            self.query_one(TuneView).update_view(self.view)
-            self.query_one(HealthView).update_view(self.view, self.console_log)
+            self._draw_tab(self.query_one(TabbedContent).active)
         except NoMatches:  # a status that arrived while the app is closing: nothing to draw on
             pass
+
+    def _draw_tab(self, tab: str) -> None:
+        """Redraw only what is on screen (the console stays light); the plots' history
+        is kept whatever the tab, so the run view is complete when it comes back."""
+        run_view = self.query_one(RunView)
+        if tab == "run":
+            run_view.update_view(self.view)
+        else:
+            run_view.keep(self.view)
+        if tab == "tune":
+            self.query_one(TuneView).update_view(self.view)
+        elif tab == "health":
+            self.query_one(HealthView).update_view(self.view, self.console_log)
+
+    def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
+        if event.pane.id:
+            self._draw_tab(event.pane.id)
 
     def _draw_statebar(self) -> None:
         text = f"[b white on red] ^E E-STOP [/] {state_line(self.view)}"

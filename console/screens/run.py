@@ -57,6 +57,11 @@ class RunView(Vertical):
         if view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals):
             self._draw_plots()
 
+    def keep(self, view: StatusView) -> None:
+        """Off screen: only record the sample for the plots."""
+        if view.connected and view.signals.get("time_s") is not None:
+            self.history.add(view.signals)
+
     def _draw_plots(self) -> None:
         names = " ".join(f"[reverse]{n}[/]" if n == self.plot_set else n for n in PLOT_SETS)
         self.query_one("#plot-set", Static).update(f"plots (p): {names}")

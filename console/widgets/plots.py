@@ -7,9 +7,8 @@ from __future__ import annotations
 
 from collections import deque
 
-from textual.app import ComposeResult
-from textual.containers import Vertical
-from textual.widgets import Sparkline, Static
+from rich.text import Text
+from textual.widget import Widget
 
 HISTORY_SAMPLES = 120
 """Samples kept per signal: 12 s at the console's 10 Hz refresh."""
@@ -53,28 +52,60 @@ class SignalHistory:
         return list(self.values.get(channel, ()))
 
 
-class PlotRow(Vertical):
-    """One signal: a label line (name, latest, range) over a sparkline."""
+BLOCKS = " ▁▂▃▄▅▆▇█"
+"""Eighth blocks: two rows of them give 16 levels per column."""
+
+
+def strip_chart(data: list[float], width: int) -> tuple[str, str]:
+    """A two-row strip chart of the last `width` samples, one column per sample, the
+    newest on the right; scaled to the samples' own range (a flat signal sits low).
+
+    Returns:
+        (top row, bottom row), each exactly `width` characters.
+    """
+    shown = data[-width:] if width > 0 else []
+    if not shown:
+        return " " * width, " " * width
+    low, high = min(shown), max(shown)
+    span = high - low
+    top, bottom = [], []
+    for value in shown:
+        level = 1 + round(15 * (value - low) / span) if span > 0 else 1
+        bottom.append(BLOCKS[min(level, 8)])
+        top.append(BLOCKS[max(level - 8, 0)])
+    pad = " " * (width - len(shown))
+    return pad + "".join(top), pad + "".join(bottom)
+
+
+class PlotRow(Widget):
+    """One signal in three lines: name, latest value and range; a two-row strip chart.
+
+    Drawn as plain text of one style, refreshed without a layout pass: at 10 Hz with
+    four of these the console stays well inside its CPU budget (Textual's Sparkline
+    styles every cell and cost several times more)."""
 
     DEFAULT_CSS = """
     PlotRow { height: 3; }
-    PlotRow > Static { height: 1; }
-    PlotRow > Sparkline { height: 2; }
     """
 
     def __init__(self, index: int) -> None:
         super().__init__(id=f"plot-{index}")
         self.channel = ""
-
-    def compose(self) -> ComposeResult:
-        yield Static("", classes="plot-label")
-        yield Sparkline([], summary_function=max)
+        self.label = ""
+        self.data: list[float] = []
 
     def show(self, channel: str, label: str, data: list[float]) -> None:
-        self.channel = channel
-        if data:
-            text = f"{label:<16}{data[-1]:>+10.4f}   range [{min(data):+.4g}, {max(data):+.4g}]"
+        self.channel, self.label, self.data = channel, label, data
+        self.refresh()
+
+    def render(self) -> Text:
+        width = self.size.width
+        if self.data:
+            head = (f"{self.label:<16}{self.data[-1]:>+10.4f}   "
+                    f"range [{min(self.data):+.4g}, {max(self.data):+.4g}]")
         else:
-            text = f"{label:<16}{'-':>10}"
-        self.query_one(Static).update(text)
-        self.query_one(Sparkline).data = data
+            head = f"{self.label:<16}{'-':>10}"
+        top, bottom = strip_chart(self.data, width)
+        text = Text(head + "\n", style="bold")
+        text.append(f"{top}\n{bottom}", style="green")
+        return text

@@ -84,3 +84,13 @@ def test_history_keeps_one_sample_per_new_run_time_and_restarts_with_a_run() -> 
     assert history.of("x") == [2.0, 3.0, 4.0]
     assert history.add({"time_s": 0.05, "x": -1.0})  # time went back: a new run
     assert history.of("x") == [-1.0] and not math.isnan(history.of("x")[0])
+
+
+def test_strip_chart_one_column_per_sample_newest_right() -> None:
+    from console.widgets.plots import strip_chart
+
+    top, bottom = strip_chart([0.0, 1.0, 2.0], 5)
+    assert len(top) == len(bottom) == 5
+    assert (top, bottom) == ("   ▁█", "  ▁██")  # 16 levels over two rows; the highest fills both
+    assert strip_chart([3.0] * 10, 4) == ("    ", "▁▁▁▁")  # flat: one level, last 4 samples
+    assert strip_chart([], 3) == ("   ", "   ")
