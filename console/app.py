@@ -67,6 +67,7 @@ class ConsoleApp(App[None]):
         self.view = disconnected("connecting...")
         self.console_log: list[str] = []
         self._statebar_text = ""
+        self._quit_armed = False
         self.link = Link(self.socket_path, self._on_status) if link else None
 
     def compose(self) -> ComposeResult:
@@ -163,6 +164,16 @@ class ConsoleApp(App[None]):
             self.notify(text, severity="error", timeout=6)
 
     # -- actions -----------------------------------------------------------------------
+
+    async def action_quit(self) -> None:
+        """Quit the console; the runtime stays. During a run, ask for a second q: the
+        run then ends by the rig's on_console_loss policy (default: a safe stop)."""
+        if self.view.state in ("running", "stopping") and not self._quit_armed:
+            self._quit_armed = True
+            self.say("a run is in progress: without a console the runtime applies its on_console_loss "
+                     "policy (safe stop); press q again to quit", error=True)
+            return
+        self.exit()
 
     def action_estop(self) -> None:
         self.send("estop", "E-STOP sent: the runtime brakes to a safe stop, then torque off",

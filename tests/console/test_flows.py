@@ -189,3 +189,27 @@ async def test_a_new_console_attaches_to_a_running_experiment(make_app, runtime:
     finally:
         beating.set()
         thread.join(2)
+
+
+async def test_abort_turns_the_torque_off_at_once(make_app, runtime: RuntimeProcess) -> None:
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await start(pilot, "position-cascade")
+        await pilot.press("a")
+        await until(pilot, lambda: logged(app, "abort: torque off at once"))
+        await until(pilot, lambda: app.view.state == "idle" and not app.view.torque_on, what="idle, torque off")
+    status = runtime.wait_status(lambda s: s["run"]["ended"])
+    assert status["run"]["tripped"] is False and "torque off at once" in status["log"]
+
+
+async def test_quitting_during_a_run_asks_first_and_leaves_the_runtime(make_app, runtime: RuntimeProcess) -> None:
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await start(pilot, "velocity-pi")
+        await pilot.press("q")
+        assert app.is_running and logged(app, "press q again to quit")
+        await pilot.press("q")
+        await until(pilot, lambda: not app.is_running, what="the console to quit")
+    status = runtime.wait_status(lambda s: s["state"] == "tripped", timeout_s=20)  # on_console_loss: safe_stop
+    assert status["loop_alive"]
+    runtime.wait_status(lambda s: s["run"]["ended"] and s["run"]["trips"][0]["interlock"] == "console_heartbeat")
