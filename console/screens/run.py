@@ -38,7 +38,8 @@ class RunView(Vertical):
         yield Static("", id="plot-set")
         for i in range(4):
             yield PlotRow(i)
-        yield Static("", id="run-message")
+        yield Static("pick a preset in tab 1 with the arrow keys, then s starts it; ctrl+e is the E-stop, "
+                     "everywhere", id="run-message")
 
     def on_mount(self) -> None:
         self._draw_plots()
