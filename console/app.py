@@ -1,5 +1,7 @@
 """The console app: wiring only. Views live in `console.screens`, the runtime link in
-`console.link`; every command runs in a link thread and comes back as a message."""
+`console.link`; every command runs in a link thread and comes back as a message.
+The tabs are a plain ContentSwitcher under a one-line tab bar: switching is immediate
+(TabbedContent could be left on the old tab when keys came fast in a real terminal)."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.css.query import NoMatches
-from textual.widgets import Footer, Input, Static, TabbedContent, TabPane
+from textual.widgets import ContentSwitcher, Footer, Input, Static
 
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, StatusUpdate
@@ -25,6 +27,15 @@ from runtime.errors import IpcError
 ESTOP_KEY = "ctrl+e"
 """E-stop: a control key passes unchanged through SSH, tmux and screen (their prefixes
 are ctrl+b and ctrl+a), works with an input focused, and is far from q and s."""
+
+
+TABS = {"presets": "1 Presets", "run": "2 Run", "tune": "3 Tune", "health": "4 Health"}
+"""The tabs, their keys and titles."""
+
+
+def tab_bar(active: str) -> str:
+    """The tab titles with the active one highlighted (Rich markup)."""
+    return "  ".join(f"[reverse b] {title} [/]" if name == active else f" {title} " for name, title in TABS.items())
 
 
 class ConsoleApp(App[None]):
@@ -72,16 +83,18 @@ class ConsoleApp(App[None]):
 
     def compose(self) -> ComposeResult:
         yield Static("", id="statebar")
-        with TabbedContent(initial="presets", id="tabs"):
-            with TabPane("1 Presets", id="presets"):
-                yield PresetsView(self.presets_folder)
-            with TabPane("2 Run", id="run"):
-                yield RunView()
-            with TabPane("3 Tune", id="tune"):
-                yield TuneView()
-            with TabPane("4 Health", id="health"):
-                yield HealthView()
+        yield Static(tab_bar("presets"), id="tabbar")
+        with ContentSwitcher(initial="presets-view", id="tabs"):
+            yield PresetsView(self.presets_folder)
+            yield RunView()
+            yield TuneView()
+            yield HealthView()
         yield Footer()
+
+    @property
+    def active_tab(self) -> str:
+        """The tab on screen: presets, run, tune or health."""
+        return (self.query_one(ContentSwitcher).current or "presets-view").removesuffix("-view")
 
     def on_mount(self) -> None:
         self._draw_statebar()
@@ -103,7 +116,7 @@ class ConsoleApp(App[None]):
         self.view = message.view
         try:
             self._draw_statebar()
-            self._draw_tab(self.query_one(TabbedContent).active)
+            self._draw_tab(self.active_tab)
         except NoMatches:  # a status that arrived while the app is closing: nothing to draw on
             pass
 
@@ -120,9 +133,6 @@ class ConsoleApp(App[None]):
         elif tab == "health":
             self.query_one(HealthView).update_view(self.view, self.console_log)
 
-    def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
-        if event.pane.id:
-            self._draw_tab(event.pane.id)
 
     def _draw_statebar(self) -> None:
         text = f"[b white on red] ^E E-STOP [/] {state_line(self.view)}"
@@ -153,6 +163,8 @@ class ConsoleApp(App[None]):
 
     def on_command_done(self, message: CommandDone) -> None:
         self.say(message.text, error=not message.ok)
+        if message.cmd == "start" and message.ok:
+            self.action_tab("run")  # once started: switching at the key press could race a tab switch in flight
         if message.cmd == "set":
             self.query_one(TuneView).message(("[b green]" if message.ok else "[b red]") + message.text + "[/]")
 
@@ -195,7 +207,6 @@ class ConsoleApp(App[None]):
             save = str((self.save_dir / f"{entry.name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd").resolve())
         self.query_one(RunView).history.clear()
         self.send("start", "started {preset}", preset=str(entry.path), set=self.start_overrides, save=save)
-        self.action_tab("run")
 
     def action_stop(self) -> None:
         self.send("stop", "stop: braking to standstill")
@@ -221,7 +232,9 @@ class ConsoleApp(App[None]):
         self.send("disconnect_viewer", "viewer forwarding stopped")
 
     def action_tab(self, tab: str) -> None:
-        self.query_one(TabbedContent).active = tab
+        self.query_one(ContentSwitcher).current = f"{tab}-view"
+        self.query_one("#tabbar", Static).update(tab_bar(tab))
+        self._draw_tab(tab)
         focus = {"presets": "#preset-list", "tune": "#tune-table"}.get(tab)
         self.set_focus(self.query_one(focus) if focus else None)
 

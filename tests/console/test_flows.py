@@ -35,7 +35,7 @@ async def test_pick_a_preset_start_it_see_it_run_and_stop(make_app, runtime: Run
     app = make_app()
     async with app.run_test(size=(80, 24)) as pilot:
         await start(pilot, "velocity-pi")
-        assert app.query_one("TabbedContent").active == "run"
+        assert app.active_tab == "run"
         run_view = app.query_one("RunView")
         await until(pilot, lambda: len(run_view.history.of("motor.velocity_rad_s")) >= 5, what="plot samples")
         await until(pilot, lambda: abs(app.view.signals["motor.velocity_rad_s"] - 10.0) < 0.5, what="10 rad/s")
