@@ -13,7 +13,8 @@ from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.css.query import NoMatches
-from textual.widgets import ContentSwitcher, Footer, Input, Static
+from rich.text import Text
+from textual.widgets import ContentSwitcher, Footer, Input
 
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, StatusUpdate
@@ -22,6 +23,7 @@ from console.screens.presets import PresetsView
 from console.screens.run import RunView, state_line
 from console.screens.tune import TuneView
 from console.status import StatusView, disconnected, parse_status
+from console.widgets.line import Line
 from runtime.errors import IpcError
 
 ESTOP_KEY = "ctrl+e"
@@ -77,13 +79,12 @@ class ConsoleApp(App[None]):
         self.start_overrides = dict(start_overrides or {})
         self.view = disconnected("connecting...")
         self.console_log: list[str] = []
-        self._statebar_text = ""
         self._quit_armed = False
         self.link = Link(self.socket_path, self._on_status) if link else None
 
     def compose(self) -> ComposeResult:
-        yield Static("", id="statebar")
-        yield Static(tab_bar("presets"), id="tabbar")
+        yield Line(id="statebar")
+        yield Line(tab_bar("presets"), id="tabbar")
         with ContentSwitcher(initial="presets-view", id="tabs"):
             yield PresetsView(self.presets_folder)
             yield RunView()
@@ -133,12 +134,9 @@ class ConsoleApp(App[None]):
         elif tab == "health":
             self.query_one(HealthView).update_view(self.view, self.console_log)
 
-
     def _draw_statebar(self) -> None:
-        text = f"[b white on red] ^E E-STOP [/] {state_line(self.view)}"
-        if text != self._statebar_text:  # redraw only on change: the console stays light
-            self._statebar_text = text
-            self.query_one("#statebar", Static).update(text)
+        self.query_one("#statebar", Line).show(Text.assemble((" ^E E-STOP ", "b white on red"), " ",
+                                                             state_line(self.view)))
 
     # -- commands ----------------------------------------------------------------------
 
@@ -233,7 +231,7 @@ class ConsoleApp(App[None]):
 
     def action_tab(self, tab: str) -> None:
         self.query_one(ContentSwitcher).current = f"{tab}-view"
-        self.query_one("#tabbar", Static).update(tab_bar(tab))
+        self.query_one("#tabbar", Line).show(tab_bar(tab))
         self._draw_tab(tab)
         focus = {"presets": "#preset-list", "tune": "#tune-table"}.get(tab)
         self.set_focus(self.query_one(focus) if focus else None)

@@ -4,23 +4,24 @@ from __future__ import annotations
 
 from textual.app import ComposeResult
 from textual.containers import Vertical
+from rich.text import Text
 from textual.widgets import ProgressBar, Static
 
 from console.status import StatusView
+from console.widgets.line import Line
 from console.widgets.plots import PLOT_SETS, PlotRow, SignalHistory
 
 STATE_STYLE = {"idle": "b green", "running": "b cyan", "stopping": "b yellow", "tripped": "b white on red"}
 
 
-def state_line(view: StatusView) -> str:
-    """One line: state, preset, time, torque; Rich markup."""
+def state_line(view: StatusView) -> Text:
+    """One line: state, preset, time, torque, rig (built as Text: no markup to parse)."""
     if not view.connected:
-        return f"[b white on red] NO RUNTIME [/] {view.error or ''}"
-    style = STATE_STYLE.get(view.state, "b")
+        return Text.assemble((" NO RUNTIME ", "b white on red"), f" {view.error or ''}")
     preset = view.preset or "no run yet"
     torque = "torque ON" if view.torque_on else "torque off"
-    return (f"[{style}] {view.state.upper()} [/] {preset} t={view.run_time_s:.2f}/{view.duration_s:g} s"
-            f" {torque} rig {view.rig}")
+    return Text.assemble((f" {view.state.upper()} ", STATE_STYLE.get(view.state, "b")),
+                         f" {preset} t={view.run_time_s:.2f}/{view.duration_s:g} s {torque} rig {view.rig}")
 
 
 class RunView(Vertical):
@@ -32,10 +33,10 @@ class RunView(Vertical):
         self.history = SignalHistory()
 
     def compose(self) -> ComposeResult:
-        yield Static("", id="run-state")
-        yield Static("", id="run-trip")
+        yield Line(id="run-state")
+        yield Line(id="run-trip")
         yield ProgressBar(total=1.0, show_eta=False, id="run-progress")
-        yield Static("", id="plot-set")
+        yield Line(id="plot-set")
         for i in range(4):
             yield PlotRow(i)
         yield Static("pick a preset in tab 1 with the arrow keys, then s starts it; ctrl+e is the E-stop, "
@@ -51,9 +52,9 @@ class RunView(Vertical):
         return self.plot_set
 
     def update_view(self, view: StatusView) -> None:
-        self.query_one("#run-state", Static).update(state_line(view))
+        self.query_one("#run-state", Line).show(state_line(view))
         trip = f"[b red]first fault: {view.first_fault}[/]  (R resets)" if view.tripped and view.first_fault else ""
-        self.query_one("#run-trip", Static).update(trip)
+        self.query_one("#run-trip", Line).show(trip)
         self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
         if view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals):
             self._draw_plots()
@@ -65,7 +66,7 @@ class RunView(Vertical):
 
     def _draw_plots(self) -> None:
         names = " ".join(f"[reverse]{n}[/]" if n == self.plot_set else n for n in PLOT_SETS)
-        self.query_one("#plot-set", Static).update(f"plots (p): {names}")
+        self.query_one("#plot-set", Line).show(f"plots (p): {names}")
         for row, (channel, label) in zip(self.query(PlotRow), PLOT_SETS[self.plot_set]):
             row.show(channel, label, self.history.of(channel))
 
