@@ -9,11 +9,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rich.text import Text
 from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.css.query import NoMatches
-from rich.text import Text
 from textual.widgets import ContentSwitcher, Footer, Input
 
 from console.link import CommandOutcome, Link
@@ -22,7 +22,7 @@ from console.screens.health import HealthView
 from console.screens.presets import PresetsView
 from console.screens.run import RunView, state_line
 from console.screens.tune import TuneView
-from console.status import StatusView, disconnected, parse_status
+from console.status import disconnected, parse_status
 from console.widgets.line import Line
 from runtime.errors import IpcError
 

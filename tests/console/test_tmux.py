@@ -113,7 +113,7 @@ def test_console_in_tmux_run_estop_kill_and_reattach(tmux: tuple[Tmux, Path], tm
     term.wait_for("first", lambda s: "RUNNING" in s and "velocity-pi" in s and "torque ON" in s
                   and "plots (p)" in s, "the run in the run view")
     term.keys("first", "C-e")
-    text = term.wait_for("first", lambda s: "TRIPPED" in s, "the trip")
+    term.wait_for("first", lambda s: "TRIPPED" in s, "the trip")
     term.wait_for("first", lambda s: "first fault: estop" in s and "torque off" in s, "the latched E-stop")
     term.keys("first", "R")
     term.wait_for("first", lambda s: "IDLE" in s, "idle after the reset")
