@@ -1,0 +1,241 @@
+"""The console app: wiring only. Views live in `console.screens`, the runtime link in
+`console.link`; every command runs in a link thread and comes back as a message.
+The tabs are a plain ContentSwitcher under a one-line tab bar: switching is immediate
+(TabbedContent could be left on the old tab when keys came fast in a real terminal)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from rich.text import Text
+from textual import on
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.css.query import NoMatches
+from textual.widgets import ContentSwitcher, Footer, Input
+
+from console.link import CommandOutcome, Link
+from console.messages import CommandDone, StatusUpdate
+from console.screens.health import HealthView
+from console.screens.presets import PresetsView
+from console.screens.run import RunView, state_line
+from console.screens.tune import TuneView
+from console.status import disconnected, parse_status
+from console.widgets.line import Line
+from runtime.errors import IpcError
+
+ESTOP_KEY = "ctrl+e"
+"""E-stop: a control key passes unchanged through SSH, tmux and screen (their prefixes
+are ctrl+b and ctrl+a), works with an input focused, and is far from q and s."""
+
+
+TABS = {"presets": "1 Presets", "run": "2 Run", "tune": "3 Tune", "health": "4 Health"}
+"""The tabs, their keys and titles."""
+
+
+def tab_bar(active: str) -> str:
+    """The tab titles with the active one highlighted (Rich markup)."""
+    return "  ".join(f"[reverse b] {title} [/]" if name == active else f" {title} " for name, title in TABS.items())
+
+
+class ConsoleApp(App[None]):
+    """The operator console, attached to the runtime at `socket_path`.
+
+    Args:
+        socket_path: the runtime's command socket.
+        presets_folder: where to browse presets (`presets_dir()` when None).
+        save_dir: where runs are recorded (.rrd, written by the runtime); None: not saved.
+        start_overrides: `--set` values applied to every start (path -> value).
+        link: False to draw without a runtime (the link is started by default).
+    """
+
+    CSS_PATH = "app.tcss"
+    TITLE = "motionbench"
+    ENABLE_COMMAND_PALETTE = False  # its ctrl+p hint would crowd the footer at 80 columns
+    BINDINGS = [
+        Binding(ESTOP_KEY, "estop", "E-STOP", priority=True),
+        Binding("1", "tab('presets')", "Presets", show=False),  # the tab titles show 1-4
+        Binding("2", "tab('run')", "Run", show=False),
+        Binding("3", "tab('tune')", "Tune", show=False),
+        Binding("4", "tab('health')", "Health", show=False),
+        Binding("s", "start", "Start"),
+        Binding("x", "stop", "Stop"),
+        Binding("a", "abort", "Abort"),
+        Binding("R", "reset", "Reset"),
+        Binding("p", "plots", "Plots"),
+        Binding("v", "viewer", "Viewer"),
+        Binding("V", "disconnect_viewer", "Viewer off", show=False),
+        Binding("q", "quit", "Quit"),
+    ]
+
+    def __init__(self, socket_path: Path, presets_folder: Path | None = None, save_dir: Path | None = None,
+                 start_overrides: dict[str, Any] | None = None, link: bool = True) -> None:
+        super().__init__()
+        self.socket_path = Path(socket_path)
+        self.presets_folder = presets_folder
+        self.save_dir = save_dir
+        self.start_overrides = dict(start_overrides or {})
+        self.view = disconnected("connecting...")
+        self.console_log: list[str] = []
+        self._quit_armed = False
+        self.link = Link(self.socket_path, self._on_status) if link else None
+
+    def compose(self) -> ComposeResult:
+        yield Line(id="statebar")
+        yield Line(tab_bar("presets"), id="tabbar")
+        with ContentSwitcher(initial="presets-view", id="tabs"):
+            yield PresetsView(self.presets_folder)
+            yield RunView()
+            yield TuneView()
+            yield HealthView()
+        yield Footer()
+
+    @property
+    def active_tab(self) -> str:
+        """The tab on screen: presets, run, tune or health."""
+        return (self.query_one(ContentSwitcher).current or "presets-view").removesuffix("-view")
+
+    def on_mount(self) -> None:
+        self._draw_statebar()
+        if self.link is not None:
+            self.link.start()
+
+    def on_unmount(self) -> None:
+        if self.link is not None:
+            self.link.close()
+
+    # -- status ------------------------------------------------------------------------
+
+    def _on_status(self, reply: dict[str, Any] | IpcError) -> None:
+        """In the link's status thread: parse, then hand over to the app's loop."""
+        view = disconnected(str(reply)) if isinstance(reply, IpcError) else parse_status(reply)
+        self.post_message(StatusUpdate(view))
+
+    def on_status_update(self, message: StatusUpdate) -> None:
+        self.view = message.view
+        try:
+            self._draw_statebar()
+            self._draw_tab(self.active_tab)
+        except NoMatches:  # a status that arrived while the app is closing: nothing to draw on
+            pass
+
+    def _draw_tab(self, tab: str) -> None:
+        """Redraw only what is on screen (the console stays light); the plots' history
+        is kept whatever the tab, so the run view is complete when it comes back."""
+        run_view = self.query_one(RunView)
+        if tab == "run":
+            run_view.update_view(self.view)
+        else:
+            run_view.keep(self.view)
+        if tab == "tune":
+            self.query_one(TuneView).update_view(self.view)
+        elif tab == "health":
+            self.query_one(HealthView).update_view(self.view, self.console_log)
+
+    def _draw_statebar(self) -> None:
+        self.query_one("#statebar", Line).show(Text.assemble((" ^E E-STOP ", "b white on red"), " ",
+                                                             state_line(self.view)))
+
+    # -- commands ----------------------------------------------------------------------
+
+    def send(self, cmd: str, ok_text: str, **args: Any) -> None:
+        """Send one command in the background; its outcome comes back as CommandDone.
+
+        Args:
+            ok_text: the line shown on success, formatted with the args and the result.
+        """
+        if self.link is None:
+            self.say(f"{cmd}: no runtime link", error=True)
+            return
+        self.link.submit(cmd, args, lambda outcome: self._done(outcome, ok_text))
+
+    def _done(self, outcome: CommandOutcome, ok_text: str) -> None:
+        """In a link thread: turn the outcome into a message for the app's loop."""
+        if outcome.ok:
+            text = ok_text.format_map({**outcome.args, **(outcome.result or {})})
+        else:
+            text = outcome.error or ""
+        self.post_message(CommandDone(outcome.cmd, outcome.ok, text))
+
+    def on_command_done(self, message: CommandDone) -> None:
+        self.say(message.text, error=not message.ok)
+        if message.cmd == "start" and message.ok:
+            self.action_tab("run")  # once started: switching at the key press could race a tab switch in flight
+        if message.cmd == "set":
+            self.query_one(TuneView).message(("[b green]" if message.ok else "[b red]") + message.text + "[/]")
+
+    def say(self, text: str, error: bool = False) -> None:
+        self.console_log.append(f"{time.strftime('%H:%M:%S')} {text}")
+        del self.console_log[:-50]
+        self.query_one(RunView).message(("[b red]" if error else "[green]") + text.replace("[", r"\[") + "[/]")
+        if error:
+            self.notify(text, severity="error", timeout=6)
+
+    # -- actions -----------------------------------------------------------------------
+
+    async def action_quit(self) -> None:
+        """Quit the console; the runtime stays. During a run, ask for a second q: the
+        run then ends by the rig's on_console_loss policy (default: a safe stop)."""
+        if self.view.state in ("running", "stopping") and not self._quit_armed:
+            self._quit_armed = True
+            self.say("a run is in progress: without a console the runtime applies its on_console_loss "
+                     "policy (safe stop); press q again to quit", error=True)
+            return
+        self.exit()
+
+    def action_estop(self) -> None:
+        self.send("estop", "E-STOP sent: the runtime brakes to a safe stop, then torque off",
+                  reason="console E-stop key")
+
+    def action_reset(self) -> None:
+        self.send("reset", "reset: latch cleared, bench idle")
+
+    def action_start(self) -> None:
+        entry = self.query_one(PresetsView).selected
+        if entry is None:
+            self.say("no preset selected (1: Presets)", error=True)
+            return
+        if not entry.valid:
+            self.say(f"{entry.name} has errors and cannot start: {entry.problems[0]}", error=True)
+            return
+        save = None
+        if self.save_dir is not None:
+            save = str((self.save_dir / f"{entry.name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd").resolve())
+        self.query_one(RunView).history.clear()
+        self.send("start", "started {preset}", preset=str(entry.path), set=self.start_overrides, save=save)
+
+    def action_stop(self) -> None:
+        self.send("stop", "stop: braking to standstill")
+
+    def action_abort(self) -> None:
+        self.send("abort", "abort: torque off at once")
+
+    def action_plots(self) -> None:
+        self.say(f"plots: {self.query_one(RunView).next_plot_set()}")
+
+    def action_viewer(self) -> None:
+        field = self.query_one("#viewer-url", Input)
+        self.action_tab("health")
+        field.focus()
+
+    @on(Input.Submitted, "#viewer-url")
+    def _connect_viewer(self, event: Input.Submitted) -> None:
+        url = self.query_one(HealthView).viewer_url
+        self.send("connect_viewer", "forwarding to the viewer at {url}", url=url)
+        self.set_focus(None)
+
+    def action_disconnect_viewer(self) -> None:
+        self.send("disconnect_viewer", "viewer forwarding stopped")
+
+    def action_tab(self, tab: str) -> None:
+        self.query_one(ContentSwitcher).current = f"{tab}-view"
+        self.query_one("#tabbar", Line).show(tab_bar(tab))
+        self._draw_tab(tab)
+        focus = {"presets": "#preset-list", "tune": "#tune-table"}.get(tab)
+        self.set_focus(self.query_one(focus) if focus else None)
+
+    @on(TuneView.Apply)
+    def _apply_tuning(self, message: TuneView.Apply) -> None:
+        self.send("set", "{path} = {value:g} applied at cycle {cycle}", path=message.path, value=message.value)
