@@ -17,6 +17,7 @@ from typing import Callable, Iterator
 
 import pytest
 
+from runtime.config.load import presets_dir
 from runtime.ipc.client import RuntimeClient, runtime_running
 from tests.console.conftest import make_test_rig
 
@@ -84,7 +85,14 @@ def serve_pids(socket_path: Path) -> list[int]:
 @pytest.fixture
 def tmux(tmp_path: Path) -> Iterator[tuple[Tmux, Path]]:
     sock = tmp_path / "rt.sock"
-    term = Tmux(f"mb-e2e-{os.getpid()}", {"MOTIONBENCH_SOCKET": str(sock), "TERM": "xterm-256color"})
+    # The browser lists presets by name; a folder of the two core presets keeps the keys
+    # below ("Home", "Down" -> velocity-pi) true however many presets the project grows.
+    presets = tmp_path / "presets"
+    shutil.copytree(presets_dir() / "rigs", presets / "rigs")
+    for name in ("position-cascade", "velocity-pi"):
+        shutil.copy(presets_dir() / f"{name}.yaml", presets)
+    env = {"MOTIONBENCH_SOCKET": str(sock), "MOTIONBENCH_PRESETS": str(presets), "TERM": "xterm-256color"}
+    term = Tmux(f"mb-e2e-{os.getpid()}", env)
     try:
         yield term, sock
     finally:
