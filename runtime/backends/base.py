@@ -30,6 +30,21 @@ class Sensors:
     load_torque_nm: float = 0.0
     bus_ok: bool = True  # EtherCAT working counter as expected (always True on the simulator)
     drive_fault_code: int = 0  # CiA 402 0x603F error code, 0 when no drive reports a fault
+    # (the motor-side drive, axis 1; since the safety interlocks also the load-side one:)
+    load_drive_fault_code: int = 0  # 0x603F of the load-side drive (axis 2), 0 when no fault
+
+
+# How a backend reports faults to the safety supervisor (runtime/safety/interlocks.py),
+# every cycle through the `Sensors` it fills in `read`:
+#   bus_ok = False         the cycle's data exchange was incomplete (EtherCAT: working
+#                          counter below the expected value, or the frame was lost). The
+#                          other fields then hold the previous cycle's values. One miss
+#                          holds the torques; limits.bus_miss_trip_count in a row trip.
+#   drive_fault_code != 0  the motor-side drive reports a fault (0x6041 bit 3) with this
+#                          0x603F code; load_drive_fault_code the same for the load side.
+#                          Any nonzero code trips: that axis is off, the other safe-stops.
+# A backend sets these on every read (back to True / 0 when healthy); it never raises
+# for them, so that the supervisor, not an exception, decides the reaction.
 
 
 @dataclass(frozen=True, slots=True)

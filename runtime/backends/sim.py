@@ -87,7 +87,7 @@ def _read_source(sim: SimOptions) -> tuple[str, list[float]]:
             value += f" + nv[i + {len(sigmas)}]" if sigmas else " + nv[i]"
             sigmas.append(sigma)
         lines.append(f"into.{field} = {value}")
-    lines += ["into.bus_ok = True", "into.drive_fault_code = 0"]
+    lines += ["into.bus_ok = True", "into.drive_fault_code = 0", "into.load_drive_fault_code = 0"]
     if sigmas:  # nv: the current noise block, len(sigmas) values per read
         end = len(sigmas) * NOISE_BLOCK_READS
         advance = f"nz.index = nz.refill() if i == {end - len(sigmas)} else i + {len(sigmas)}"
@@ -148,10 +148,15 @@ def _command_lines(rig: Rig) -> list[str]:
     return lines
 
 
-def _write_source(rig: Rig, drive_on: bool) -> str:
-    """Source of `write(motor_torque_nm, load_torque_nm)`; with the drives off it applies 0."""
+def _write_source(rig: Rig, drive_on: bool, external_nm: tuple[float, float] = (0.0, 0.0)) -> str:
+    """Source of `write(motor_torque_nm, load_torque_nm)`; with the drives off it applies 0.
+
+    `external_nm`: torques on the motor and load masses from outside the drives (fault
+    injection, runtime/backends/faults.py); they act whether the drives are on or off."""
     lines = _command_lines(rig) if drive_on else ["um = ul = 0.0"]
     nonlinear = _nonlinear_lines(rig.sim, drive_on)
+    if external_nm != (0.0, 0.0):
+        nonlinear = (nonlinear or ["em = 0.0", "el = 0.0"]) + [f"em += {external_nm[0]!r}", f"el += {external_nm[1]!r}"]
     lines += nonlinear + [f"step(um, ul{', em, el' if nonlinear else ''})"]
     return "def write(motor_torque_nm, load_torque_nm):\n" + "".join(f"    {line}\n" for line in lines)
 
@@ -194,10 +199,23 @@ class SimBackend:
         extra = {"floor": math.floor, "nz": noise, "nv": noise.values if noise else None}
         return self._compile("read", "read", source, extra), noise
 
-    def _compile_write(self, drive_on: bool) -> Callable[[float, float], None]:
+    def _compile_write(self, drive_on: bool, external_nm: tuple[float, float] = (0.0, 0.0)
+                       ) -> Callable[[float, float], None]:
         key = "write_enabled" if drive_on else "write_disabled"
         extra = {"step": self.plant.step, "sin": math.sin}
-        return self._compile(key, "write", _write_source(self.rig, drive_on), extra)
+        return self._compile(key, "write", _write_source(self.rig, drive_on, external_nm), extra)
+
+    def set_external_torque(self, motor_nm: float, load_nm: float) -> None:
+        """Torques [N*m] on the motor and load masses from outside the drives, from the
+        next `write` on, with the drives on or off (fault injection); (0, 0) removes them."""
+        for name, value in (("motor", motor_nm), ("load", load_nm)):
+            if not math.isfinite(value):
+                raise BackendError(f"external torque on the {name} must be finite, got {value!r}")
+        external = (float(motor_nm), float(load_nm))
+        self._write_on = self._compile_write(drive_on=True, external_nm=external)
+        self._write_off = self._compile_write(drive_on=False, external_nm=external)
+        if self._opened:
+            self.write = self._write_on if self._enabled else self._write_off  # type: ignore[method-assign]
 
     # -- lifecycle (PlantBackend) ------------------------------------------------------
 

@@ -115,6 +115,32 @@ class Limits(Strict):
     safe_stop_timeout_s: Annotated[float, Field(gt=0, le=60)] = 2.0
     safe_stop_gain_nm_s_per_rad: Annotated[float, Field(gt=0, le=100)] = 0.02
     heartbeat_timeout_s: Annotated[float, Field(gt=0, le=60)] = 0.5
+    # the second layer of interlocks (runtime/safety/interlocks.py, docs/safety.md)
+    shaft_torque_limit_nm: Annotated[float, Field(gt=0, le=1000)] | None = None  # twist limit <= this / k
+    following_error_min_rad: Annotated[float, Field(gt=0, le=1000)] = 1.0  # window at standstill
+    following_error_max_rad: Annotated[float, Field(gt=0, le=1000)] = 5.0  # window at overspeed_rad_s
+    encoder_max_step_rad: Annotated[float, Field(gt=0, le=100)] | None = None  # None: 2 * overspeed * period
+    overrun_trip_count: Annotated[int, Field(ge=1, le=100000)] = 10  # periods > 1.5 T in a row
+    stall_trip_s: Annotated[float, Field(gt=0, le=60)] = 0.05  # one gap between two cycles longer than this
+    bus_miss_trip_count: Annotated[int, Field(ge=1, le=100000)] = 3  # working-counter misses in a row
+    position_min_rad: Annotated[float, Field(ge=-1e6, le=1e6)] | None = None  # soft limits, both axes
+    position_max_rad: Annotated[float, Field(ge=-1e6, le=1e6)] | None = None
+    oscillation_window_s: Annotated[float, Field(gt=0, le=10)] = 0.05  # twist envelope and chatter window
+    oscillation_growth: Annotated[float, Field(gt=1, le=100)] = 1.3  # peak ratio of successive windows
+    oscillation_growing_windows: Annotated[int, Field(ge=1, le=1000)] = 3
+    oscillation_floor_rad: Annotated[float, Field(gt=0, le=10)] = 0.005  # twist peaks below this never count
+    chatter_sign_changes: Annotated[int, Field(ge=2, le=100000)] = 20  # per window, torque above the floor
+    chatter_floor_share: Annotated[float, Field(gt=0, le=1)] = 0.2  # of torque_limit_nm
+
+    @model_validator(mode="after")
+    def _soft_limits_ordered(self) -> Limits:
+        low, high = self.position_min_rad, self.position_max_rad
+        if low is not None and high is not None and not low < high:
+            raise ValueError(f"position_min_rad ({low}) must be below position_max_rad ({high})")
+        if self.following_error_min_rad > self.following_error_max_rad:
+            raise ValueError(f"following_error_min_rad ({self.following_error_min_rad}) must not exceed "
+                             f"following_error_max_rad ({self.following_error_max_rad})")
+        return self
 
 
 class Rig(Strict):
@@ -128,6 +154,23 @@ class Rig(Strict):
     sim: SimOptions = Field(default_factory=SimOptions)
     limits: Limits
     on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
+
+    @model_validator(mode="after")
+    def _twist_limit_from_stiffness(self) -> Rig:
+        # the shaft breaks at a torque, not at an angle: a shaft torque limit needs the
+        # stiffness k to become a twist limit (twist <= torque / k)
+        shaft_nm = self.limits.shaft_torque_limit_nm
+        if shaft_nm is None:
+            return self
+        stiffness = getattr(getattr(self, "plant", None), "shaft_stiffness_nm_per_rad", None)
+        if not stiffness:
+            raise ValueError("limits.shaft_torque_limit_nm needs plant.shaft_stiffness_nm_per_rad "
+                             "to derive the twist limit; give the stiffness or drop the shaft torque limit")
+        if self.limits.twist_limit_rad > shaft_nm / stiffness:
+            raise ValueError(f"limits.twist_limit_rad ({self.limits.twist_limit_rad} rad) lets the shaft carry "
+                             f"{self.limits.twist_limit_rad * stiffness:.4g} N*m, beyond limits.shaft_torque_limit_nm "
+                             f"({shaft_nm} N*m); allowed: at most {shaft_nm / stiffness:.4g} rad")
+        return self
 
 
 # ------------------------------------------------------------------- references
@@ -283,6 +326,17 @@ class SafetySettings(Strict):
     overspeed_rad_s: Positive | None = None
     twist_limit_rad: Positive | None = None
     heartbeat_timeout_s: Positive | None = None
+    following_error_min_rad: Positive | None = None
+    following_error_max_rad: Positive | None = None
+    position_min_rad: Annotated[float, Field(ge=-1e6, le=1e6)] | None = None  # soft limits, both axes
+    position_max_rad: Annotated[float, Field(ge=-1e6, le=1e6)] | None = None
+
+    @model_validator(mode="after")
+    def _soft_limits_ordered(self) -> SafetySettings:
+        low, high = self.position_min_rad, self.position_max_rad
+        if low is not None and high is not None and not low < high:
+            raise ValueError(f"position_min_rad ({low}) must be below position_max_rad ({high})")
+        return self
 
 
 class MetricsSettings(Strict):

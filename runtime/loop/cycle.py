@@ -16,6 +16,7 @@ from typing import Any
 
 from runtime import channels as ch
 from runtime.backends.base import PlantBackend, Sensors
+from runtime.backends.faults import FaultInjector, FaultSpec, make_fault
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
 from runtime.errors import CommandRefused
@@ -52,6 +53,11 @@ class Loop:
         self.recording = False
         self.heartbeat_timeout_s = rig.limits.heartbeat_timeout_s
         self.run_info: dict[str, Any] = {}
+        self.previous_wake_ns: int | None = None  # for the loop-timing interlock (wall clock only)
+        self.injector = backend if isinstance(backend, FaultInjector) else None
+        self.loop_faults: list[FaultSpec] = []  # unstable gains waiting for their at_s
+        self.faults_pending = False  # something to tick at the top of the cycle
+        self.orphaned = False  # the server's end of the pipe is gone: safe stop, then exit
 
     # -- commands -------------------------------------------------------------------
 
@@ -72,6 +78,12 @@ class Loop:
         if refusal:
             raise CommandRefused(refusal)
         self.backend.read(self.sensors)
+        outside = self.supervisor.enable_refusal(self.sensors.motor_position_rad, self.sensors.load_position_rad)
+        if outside:
+            self.supervisor.state, self.supervisor.torque_on = IDLE, False
+            raise CommandRefused(outside)
+        self.supervisor.restart(self.sensors)
+        self.previous_wake_ns = None  # building the chain took its time; the run's timing starts now
         chain.start(self.sensors)
         self.chain, self.run_cycle, self.overruns, self.recording = chain, 0, 0, True
         self.heartbeat_timeout_s = self.supervisor.limits.heartbeat_timeout_s
@@ -124,6 +136,74 @@ class Loop:
         self._event("parameter", f"{path} = {value:g}", {"path": path, "value": float(value)})
         return {"path": path, "value": float(value), "cycle": self.run_cycle}
 
+    def _cmd_inject(self, kind: str, axis: str = "motor", value: float | None = None,
+                    at_s: float | None = None, duration_s: float | None = None) -> dict[str, Any]:
+        """Inject a fault (runtime/backends/faults.py) now or at run time `at_s`."""
+        spec = make_fault(kind, axis, value, at_s, duration_s)
+        if spec.kind == "heartbeat_loss":
+            raise CommandRefused("heartbeat_loss is injected by the runtime server, not the loop")
+        if spec.kind == "unstable_gains":
+            if self.chain is None or self.supervisor.state != RUNNING:
+                raise CommandRefused("inject unstable_gains: no experiment is running")
+            if spec.at_s is not None and spec.at_s > self.run_time():
+                self.loop_faults.append(spec)
+            else:
+                self._unstable_gains(spec)
+        elif self.injector is None:
+            raise CommandRefused("this backend has no fault injection layer")
+        else:
+            self.injector.inject(spec, self.run_time())
+            self._event("inject", spec.describe(), {"kind": spec.kind, "axis": spec.axis, "value": spec.value})
+        self.faults_pending = True
+        return {"injected": spec.describe()}
+
+    def _cmd_clear_faults(self) -> dict[str, Any]:
+        if self.injector is not None:
+            self.injector.clear()
+        self.loop_faults.clear()
+        self._event("inject", "every injected fault cleared", {})
+        return {}
+
+    def _unstable_gains(self, spec: FaultSpec) -> None:
+        """Velocity-loop kp set to `value` beyond any tunable bound (a teaching fault)."""
+        self.chain.pid.set_gain("kp", spec.value)
+        self._event("inject", spec.describe(), {"kind": spec.kind, "kp": spec.value})
+
+    def _tick_faults(self, t: float) -> None:
+        for spec in [f for f in self.loop_faults if f.at_s is not None and f.at_s <= t]:
+            self.loop_faults.remove(spec)
+            if self.chain is not None and self.supervisor.state == RUNNING:
+                self._unstable_gains(spec)
+        injector = self.injector
+        if injector is not None and injector.busy:
+            injector.tick(t)
+        self.faults_pending = bool(self.loop_faults) or (injector is not None and injector.busy)
+
+    def _receive(self) -> None:
+        """One command from the pipe; a closed pipe means the server died: safe stop, exit."""
+        try:
+            message = self.conn.recv()
+        except (EOFError, OSError):
+            self._server_lost()
+            return
+        self.handle(message)
+
+    def _server_lost(self) -> None:
+        if self.orphaned:
+            return
+        self.orphaned = True
+        if self.supervisor.state in (IDLE, TRIPPED) and not self.supervisor.torque_on:
+            self.quit = True
+        else:
+            self.supervisor.trip("server_lost", 1.0, 0.0, self.run_time(), self.run_cycle)
+
+    def _trip_data(self, trip: Any) -> dict[str, Any]:
+        data = asdict(trip)
+        if trip.interlock.startswith("oscillation") and self.chain is not None:
+            pid = self.chain.pid  # the gains that oscillated, flagged for the operator
+            data["gains_flagged"] = {name: getattr(pid, name, None) for name in ("kp", "ki", "kd")}
+        return data
+
     def _cmd_quit(self) -> dict[str, Any]:
         self.quit = True
         return {}
@@ -158,7 +238,7 @@ class Loop:
                 # nothing to simulate between runs: wait for a command instead of
                 # stepping the plant, so that a run starts from the same state every time
                 if self.conn.poll(0.01):
-                    self.handle(self.conn.recv())
+                    self._receive()
                 continue
             if not self.afap:
                 sleep_until(deadline)
@@ -169,8 +249,8 @@ class Loop:
                     self.overruns += 1
                 previous_wake = wake
             self.cycle(wake, lateness_us)
-            if self.loop_cycle % poll_every == 0 and self.conn.poll():
-                self.handle(self.conn.recv())
+            if self.loop_cycle % poll_every == 0 and not self.orphaned and self.conn.poll():
+                self._receive()
             deadline += self.period_ns
             if not self.afap and now_ns() > deadline:  # more than a period behind: skip, count
                 self.overruns += 1
@@ -179,6 +259,8 @@ class Loop:
     def cycle(self, wake_ns: int, lateness_us: float) -> None:
         """One cycle of the bench."""
         s, row, sup = self.sensors, self.row, self.supervisor
+        if self.faults_pending:
+            self._tick_faults(self.run_cycle * self.period_s)
         self.backend.read(s)
         twist = s.motor_position_rad - s.load_position_rad
         t = self.run_cycle * self.period_s
@@ -190,11 +272,14 @@ class Loop:
             tau_m = tau_l = 0.0
         if not self.afap and self.control.slots[1] and self._heartbeat_age() > self.heartbeat_timeout_s:
             self._heartbeat_lost(t)
+        gap_s = None if self.afap or self.previous_wake_ns is None else (wake_ns - self.previous_wake_ns) * 1e-9
+        self.previous_wake_ns = wake_ns
+        sup.watch(self.run_cycle, t, s, twist, gap_s, self.chain is not None and self.chain.is_position, row)
         first = sup.first_trip
         tau_m, tau_l = sup.apply(self.run_cycle, t, s.motor_velocity_rad_s, s.load_velocity_rad_s,
                                  twist, tau_m, tau_l)
         if sup.first_trip is not first:
-            self._event("trip", sup.first_trip.describe(), asdict(sup.first_trip))
+            self._event("trip", sup.first_trip.describe(), self._trip_data(sup.first_trip))
         if sup.torque_on != self.enabled:
             self._set_enabled(sup.torque_on)
         self.backend.write(tau_m, tau_l)
@@ -264,8 +349,9 @@ class Loop:
                 "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
                 "dropped": self.ring.dropped()}
         self._event("end", "run ended" + (" (tripped)" if info["tripped"] else ""), {"tripped": info["tripped"]})
-        self.conn.send(("ended", info))
-        if self.exit_when_idle:
+        if not self.orphaned:
+            self.conn.send(("ended", info))
+        if self.exit_when_idle or self.orphaned:
             self.quit = True
 
     def _event(self, kind: str, text: str, data: dict[str, Any]) -> None:

@@ -41,7 +41,9 @@ def loop_main(spec: LoopSpec, conn: Connection) -> None:
     ring = SignalRing.attach(spec.ring_name)
     events = EventRing.attach(spec.events_name)
     control = ControlBlock.attach(spec.control_name)
-    backend = make_backend(spec.rig, spec.seed)
+    from runtime.backends.faults import FaultInjector
+
+    backend = FaultInjector(make_backend(spec.rig, spec.seed))  # costs nothing until a fault is injected
     loop = Loop(backend, spec.rig, ring, events, control, conn, spec.as_fast_as_possible, spec.exit_when_idle)
     use_rt = spec.realtime and not spec.as_fast_as_possible
     report = enter_realtime(cpu=spec.cpu) if use_rt else best_effort()
@@ -49,7 +51,10 @@ def loop_main(spec: LoopSpec, conn: Connection) -> None:
     try:
         loop.run()
     finally:
-        conn.send(("exited", {}))
+        try:
+            conn.send(("exited", {}))
+        except OSError:  # the server is gone (killed): nobody to tell
+            pass
         ring.close()
         events.close()
         control.close()

@@ -13,8 +13,10 @@ speed or after a time limit.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from runtime.config.schema import Limits, SafetySettings
+from runtime.safety.interlocks import Interlocks, error_code_words
 
 # run states, also recorded as the channel `safety.state`
 IDLE = 0  # torque off, nothing latched
@@ -35,6 +37,9 @@ class Trip:
     cycle: int
 
     def describe(self) -> str:
+        if self.interlock.startswith("drive_fault"):
+            return (f"{self.interlock}: {error_code_words(int(self.value))} "
+                    f"at t={self.time_s:.3f} s (cycle {self.cycle})")
         return (f"{self.interlock}: {self.value:.4g} beyond {self.threshold:.4g} "
                 f"at t={self.time_s:.3f} s (cycle {self.cycle})")
 
@@ -52,6 +57,21 @@ class EffectiveLimits:
     stop_timeout_s: float
     brake_gain_nm_s_per_rad: float
     heartbeat_timeout_s: float
+    # the second layer (runtime/safety/interlocks.py); defaults are the schema's
+    following_error_min_rad: float = 1.0
+    following_error_max_rad: float = 5.0
+    encoder_max_step_rad: float | None = None
+    overrun_trip_count: int = 10
+    stall_trip_s: float = 0.05
+    bus_miss_trip_count: int = 3
+    position_min_rad: float | None = None
+    position_max_rad: float | None = None
+    oscillation_window_s: float = 0.05
+    oscillation_growth: float = 1.3
+    oscillation_growing_windows: int = 3
+    oscillation_floor_rad: float = 0.005
+    chatter_sign_changes: int = 20
+    chatter_floor_share: float = 0.2
 
     @classmethod
     def of(cls, limits: Limits, settings: SafetySettings | None = None) -> EffectiveLimits:
@@ -61,10 +81,29 @@ class EffectiveLimits:
             wanted = getattr(s, name)
             return getattr(limits, name) if wanted is None else min(wanted, getattr(limits, name))
 
+        def low(name: str) -> float | None:  # a lower bound tightens upwards
+            wanted, hard = getattr(s, name), getattr(limits, name)
+            return hard if wanted is None else wanted if hard is None else max(wanted, hard)
+
+        def high(name: str) -> float | None:
+            wanted, hard = getattr(s, name), getattr(limits, name)
+            return hard if wanted is None else wanted if hard is None else min(wanted, hard)
+
         return cls(tight("torque_limit_nm"), limits.torque_saturation_trip_s, tight("overspeed_rad_s"),
                    tight("twist_limit_rad"), limits.standstill_rad_s, limits.safe_stop_decel_rad_s2,
                    limits.safe_stop_timeout_s, limits.safe_stop_gain_nm_s_per_rad,
-                   tight("heartbeat_timeout_s"))
+                   tight("heartbeat_timeout_s"),
+                   following_error_min_rad=tight("following_error_min_rad"),
+                   following_error_max_rad=tight("following_error_max_rad"),
+                   encoder_max_step_rad=limits.encoder_max_step_rad,
+                   overrun_trip_count=limits.overrun_trip_count, stall_trip_s=limits.stall_trip_s,
+                   bus_miss_trip_count=limits.bus_miss_trip_count,
+                   position_min_rad=low("position_min_rad"), position_max_rad=high("position_max_rad"),
+                   oscillation_window_s=limits.oscillation_window_s, oscillation_growth=limits.oscillation_growth,
+                   oscillation_growing_windows=limits.oscillation_growing_windows,
+                   oscillation_floor_rad=limits.oscillation_floor_rad,
+                   chatter_sign_changes=limits.chatter_sign_changes,
+                   chatter_floor_share=limits.chatter_floor_share)
 
 
 @dataclass
@@ -122,10 +161,15 @@ class Supervisor:
     consequential: list[Trip] = field(default_factory=list)  # later faults of the same trip
     saturated_cycles: int = 0  # consecutive cycles at the torque limit
     pending_trip: Trip | None = None  # set by trip(), consumed by the next apply()
+    dead_axis: int = 0  # 1 motor, 2 load: a faulted drive whose torque stays zero while braking
+    hold: bool = False  # a lost bus frame: write the previous cycle's torques again
     _stop: SafeStop = field(init=False)
+    interlocks: Interlocks = field(init=False)
+    _held: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         self._stop = SafeStop(self.limits, self.dt_s)
+        self.interlocks = Interlocks(self.limits, self.dt_s)
 
     # -- commands (between cycles) -------------------------------------------
 
@@ -136,7 +180,38 @@ class Supervisor:
         if self.state != IDLE:
             return f"cannot start while {STATE_NAMES[self.state]}"
         self.state, self.torque_on, self.saturated_cycles = RUNNING, True, 0
+        self.dead_axis, self.hold, self._held = 0, False, (0.0, 0.0)
         return None
+
+    def enable_refusal(self, motor_position_rad: float, load_position_rad: float) -> str | None:
+        """Why an experiment may not start from here (outside the soft limits), or None."""
+        soft = self.interlocks.soft
+        for axis, position in (("motor", motor_position_rad), ("load", load_position_rad)):
+            if soft.outside(position):
+                return (f"{axis} position {position:.4g} rad is outside the soft limits "
+                        f"[{soft.min_rad}, {soft.max_rad}] rad; move it inside first")
+        return None
+
+    def restart(self, sensors: Any) -> None:
+        """A new run: the second layer's histories start from the measured state."""
+        self.interlocks.restart(sensors)
+
+    def watch(self, cycle: int, time_s: float, sensors: Any, twist_rad: float, gap_s: float | None,
+              is_position: bool, row: Any) -> None:
+        """The second layer of interlocks on this cycle's measurements (call before
+        `apply`); `gap_s` is the wall-clock time since the previous cycle, None when the
+        loop runs as fast as possible; `row` holds the chain's signals of this cycle."""
+        if self.state == IDLE:
+            return
+        found = self.interlocks.check_always(sensors, gap_s)
+        self.hold = not sensors.bus_ok
+        if found is None and self.state == RUNNING:
+            found = self.interlocks.check_running(sensors, twist_rad, is_position, row)
+        if found is not None:
+            name, value, threshold = found
+            if name.startswith("drive_fault") and not self.dead_axis:
+                self.dead_axis = 1 if name.endswith("motor") else 2
+            self.trip(name, value, threshold, time_s, cycle)
 
     def request_stop(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> None:
         """A normal stop: brake to standstill without latching."""
@@ -171,6 +246,7 @@ class Supervisor:
         """Clear the latch (call only when reset_refusal() returned None)."""
         self.state, self.torque_on = IDLE, False
         self.first_trip, self.consequential, self.pending_trip = None, [], None
+        self.dead_axis, self.hold = 0, False
 
     # -- the cycle --------------------------------------------------------------
 
@@ -185,7 +261,9 @@ class Supervisor:
         if trip is not None:
             self._latch(trip, motor_velocity_rad_s, load_velocity_rad_s)
         if self.state == RUNNING:
-            return self._clamp(motor_torque_nm), self._clamp(load_torque_nm)
+            if not self.hold:
+                self._held = (self._clamp(motor_torque_nm), self._clamp(load_torque_nm))
+            return self._held
         return self._brake(motor_velocity_rad_s, load_velocity_rad_s)
 
     def _check(self, cycle: int, time_s: float, w_m: float, w_l: float, twist: float,
@@ -233,4 +311,6 @@ class Supervisor:
                 self.state = IDLE
             return 0.0, 0.0
         tau_m, tau_l = self._stop.torques(w_m, w_l)
+        if self.dead_axis:  # the faulted drive is off; only the other axis brakes
+            return (0.0, self._clamp(tau_l)) if self.dead_axis == 1 else (self._clamp(tau_m), 0.0)
         return self._clamp(tau_m), self._clamp(tau_l)

@@ -1,0 +1,265 @@
+"""The second layer of interlocks: the rows of DESIGN section 7 beyond clamp, overspeed
+and twist (those stay in `supervisor.Supervisor._check`).
+
+Each interlock is a small object with explicit state and an explicit period `dt_s`,
+checked once per cycle. A check returns None, or a `Finding` (interlock name, value,
+threshold) that the supervisor turns into a latched `Trip`; nothing here allocates on
+a cycle without a finding.
+
+Two groups, because they mean different things while the bench brakes:
+
+- `check_always` (every state but idle): encoder plausibility, loop timing, EtherCAT
+  working counter, drive fault bit. These are faults of the equipment; during a safe
+  stop they become consequential faults.
+- `check_running` (only while an experiment writes the torques): following error,
+  position soft limits (predicted stopping point), oscillation. These judge the
+  experiment; once it stopped writing they have nothing to judge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from runtime import channels as ch
+
+if TYPE_CHECKING:
+    from runtime.safety.supervisor import EffectiveLimits
+
+Finding = tuple[str, float, float]  # (interlock, value, threshold)
+
+
+# CiA 301 emergency error code classes (high byte of 0x603F), and the CiA 402 codes a
+# servo drive such as the MAXPOS reports most often; anything else shows its class.
+ERROR_CODE_WORDS = {
+    0x2310: "continuous overcurrent",
+    0x2320: "short circuit / earth leakage",
+    0x3210: "DC link overvoltage",
+    0x3220: "DC link undervoltage",
+    0x4210: "excess temperature (device)",
+    0x4310: "excess temperature (drive)",
+    0x5113: "supply voltage of the electronics too low",
+    0x7121: "motor blocked",
+    0x7305: "incremental sensor 1 fault",
+    0x8130: "life guard / heartbeat error",
+    0x8611: "following error (drive)",
+}
+ERROR_CLASS_WORDS = {
+    0x1: "generic error", 0x2: "current", 0x3: "voltage", 0x4: "temperature", 0x5: "device hardware",
+    0x6: "device software", 0x7: "additional modules", 0x8: "monitoring", 0x9: "external error",
+    0xF: "additional functions / device specific",
+}
+
+
+def error_code_words(code: int) -> str:
+    """The 0x603F error code in words, for the operator ("0x2310 continuous overcurrent")."""
+    words = ERROR_CODE_WORDS.get(code) or ERROR_CLASS_WORDS.get((code >> 12) & 0xF, "unknown class")
+    return f"0x{code & 0xFFFF:04X} {words}"
+
+
+@dataclass
+class EncoderPlausibility:
+    """A position step in one cycle larger than the axis can physically move (DESIGN 7).
+
+    The bound is `encoder_max_step_rad`: by default twice the distance covered in one
+    period at the overspeed limit, since the axis cannot go faster without tripping.
+    """
+
+    max_step_rad: float
+    motor_previous_rad: float = 0.0
+    load_previous_rad: float = 0.0
+
+    def restart(self, motor_rad: float, load_rad: float) -> None:
+        self.motor_previous_rad, self.load_previous_rad = motor_rad, load_rad
+
+    def check(self, motor_rad: float, load_rad: float) -> Finding | None:
+        motor_step = motor_rad - self.motor_previous_rad
+        load_step = load_rad - self.load_previous_rad
+        self.motor_previous_rad, self.load_previous_rad = motor_rad, load_rad
+        if abs(motor_step) > self.max_step_rad:
+            return "encoder_jump_motor", motor_step, self.max_step_rad
+        if abs(load_step) > self.max_step_rad:
+            return "encoder_jump_load", load_step, self.max_step_rad
+        return None
+
+
+@dataclass
+class LoopTiming:
+    """Overruns (a period longer than 1.5 T) counted in a row, and one long gap (a stall)."""
+
+    period_s: float
+    overrun_trip_count: int
+    stall_trip_s: float
+    in_a_row: int = 0
+
+    def check(self, gap_s: float) -> Finding | None:
+        if gap_s > self.stall_trip_s:
+            return "loop_stall", gap_s, self.stall_trip_s
+        self.in_a_row = self.in_a_row + 1 if gap_s > 1.5 * self.period_s else 0
+        if self.in_a_row >= self.overrun_trip_count:
+            return "loop_overrun", float(self.in_a_row), float(self.overrun_trip_count)
+        return None
+
+
+@dataclass
+class BusHealth:
+    """EtherCAT working counter / frame loss: one miss holds the torques, N in a row trip."""
+
+    trip_count: int
+    misses: int = 0
+
+    def check(self, bus_ok: bool) -> Finding | None:
+        self.misses = 0 if bus_ok else self.misses + 1
+        if self.misses >= self.trip_count:
+            return "bus_frame_loss", float(self.misses), float(self.trip_count)
+        return None
+
+
+def drive_fault(motor_code: int, load_code: int) -> Finding | None:
+    """A drive reports a fault (0x6041 bit 3) with its 0x603F code: the value is the code."""
+    if motor_code:
+        return "drive_fault_motor", float(motor_code), 0.0
+    if load_code:
+        return "drive_fault_load", float(load_code), 0.0
+    return None
+
+
+@dataclass
+class FollowingError:
+    """LinuxCNC-style speed-dependent window on the motor-side following error.
+
+    window = max(min_rad, max_rad * |speed command| / overspeed), as LinuxCNC's
+    MIN_FERROR / FERROR. A position experiment judges its position error; a velocity
+    experiment judges the integral of its velocity error (the position it lags behind).
+    """
+
+    min_rad: float
+    max_rad: float
+    top_speed_rad_s: float
+    dt_s: float
+    integrated_rad: float = 0.0
+
+    def restart(self) -> None:
+        self.integrated_rad = 0.0
+
+    def check(self, is_position: bool, row: Any) -> Finding | None:
+        if is_position:
+            error = row[ch.ERR_POS]
+        else:
+            self.integrated_rad += row[ch.ERR_VEL] * self.dt_s
+            error = self.integrated_rad
+        window = self.max_rad * abs(row[ch.CTRL_VREF]) / self.top_speed_rad_s
+        window = window if window > self.min_rad else self.min_rad
+        if abs(error) > window:
+            return "following_error", error, window
+        return None
+
+
+@dataclass
+class SoftLimits:
+    """Position soft limits on both axes, judged on the predicted stopping point
+    phi + w*|w| / (2 * safe-stop deceleration), so that braking ends inside them."""
+
+    min_rad: float | None
+    max_rad: float | None
+    decel_rad_s2: float
+
+    def outside(self, position_rad: float) -> bool:
+        return ((self.min_rad is not None and position_rad < self.min_rad)
+                or (self.max_rad is not None and position_rad > self.max_rad))
+
+    def check(self, motor_rad: float, motor_rad_s: float, load_rad: float, load_rad_s: float) -> Finding | None:
+        for axis, position, velocity in (("motor", motor_rad, motor_rad_s), ("load", load_rad, load_rad_s)):
+            stop_at = position + velocity * abs(velocity) / (2.0 * self.decel_rad_s2)
+            if self.outside(stop_at):
+                limit = self.max_rad if self.max_rad is not None and stop_at > self.max_rad else self.min_rad
+                return f"position_soft_limit_{axis}", stop_at, float(limit)
+        return None
+
+
+@dataclass
+class Oscillation:
+    """A growing twist envelope, or torque sign chatter, judged over fixed windows.
+
+    Envelope: the peak |twist| of each window; `growing_windows` windows in a row each
+    `growth` times the previous one, with a peak above `floor_rad`, trip. Chatter: the
+    torque request changes sign (beyond a floor) `sign_changes` times in one window.
+    """
+
+    window_cycles: int
+    growth: float
+    growing_windows: int
+    floor_rad: float
+    sign_changes: int
+    torque_floor_nm: float
+    count: int = 0
+    peak_rad: float = 0.0
+    previous_peak_rad: float = 0.0
+    growing: int = 0
+    changes: int = 0
+    last_sign: int = 0
+
+    def restart(self) -> None:
+        self.count = self.growing = self.changes = self.last_sign = 0
+        self.peak_rad = self.previous_peak_rad = 0.0
+
+    def check(self, twist_rad: float, torque_nm: float) -> Finding | None:
+        magnitude = abs(twist_rad)
+        if magnitude > self.peak_rad:
+            self.peak_rad = magnitude
+        if torque_nm > self.torque_floor_nm or torque_nm < -self.torque_floor_nm:
+            sign = 1 if torque_nm > 0 else -1
+            if sign != self.last_sign and self.last_sign != 0:
+                self.changes += 1
+            self.last_sign = sign
+        self.count += 1
+        return self._window_end() if self.count >= self.window_cycles else None
+
+    def _window_end(self) -> Finding | None:
+        peak, previous, changes = self.peak_rad, self.previous_peak_rad, self.changes
+        grew = peak > self.floor_rad and peak > self.growth * previous
+        self.growing = self.growing + 1 if grew else 0
+        self.previous_peak_rad, self.peak_rad, self.count, self.changes = peak, 0.0, 0, 0
+        if self.growing >= self.growing_windows:
+            return "oscillation_twist", peak, self.growth * previous
+        if changes >= self.sign_changes:
+            return "oscillation_chatter", float(changes), float(self.sign_changes)
+        return None
+
+
+class Interlocks:
+    """The second layer, built from the effective limits; owned by the supervisor."""
+
+    def __init__(self, lim: EffectiveLimits, dt_s: float) -> None:
+        max_step = lim.encoder_max_step_rad or 2.0 * lim.overspeed_rad_s * dt_s
+        self.encoder = EncoderPlausibility(max_step)
+        self.timing = LoopTiming(dt_s, lim.overrun_trip_count, lim.stall_trip_s)
+        self.bus = BusHealth(lim.bus_miss_trip_count)
+        self.following = FollowingError(lim.following_error_min_rad, lim.following_error_max_rad,
+                                        lim.overspeed_rad_s, dt_s)
+        self.soft = SoftLimits(lim.position_min_rad, lim.position_max_rad, lim.decel_rad_s2)
+        window = max(2, round(lim.oscillation_window_s / dt_s))
+        self.oscillation = Oscillation(window, lim.oscillation_growth, lim.oscillation_growing_windows,
+                                       lim.oscillation_floor_rad, lim.chatter_sign_changes,
+                                       lim.chatter_floor_share * lim.torque_limit_nm)
+
+    def restart(self, s: Any) -> None:
+        """A new run: every history starts from the measured state."""
+        self.encoder.restart(s.motor_position_rad, s.load_position_rad)
+        self.timing.in_a_row = self.bus.misses = 0
+        self.following.restart()
+        self.oscillation.restart()
+
+    def check_always(self, s: Any, gap_s: float | None) -> Finding | None:
+        found = drive_fault(s.drive_fault_code, s.load_drive_fault_code) or self.bus.check(s.bus_ok)
+        if found is None and s.bus_ok:  # a lost frame carries no new positions to judge
+            found = self.encoder.check(s.motor_position_rad, s.load_position_rad)
+        if found is None and gap_s is not None:
+            found = self.timing.check(gap_s)
+        return found
+
+    def check_running(self, s: Any, twist_rad: float, is_position: bool, row: Any) -> Finding | None:
+        return (self.following.check(is_position, row)
+                or self.soft.check(s.motor_position_rad, s.motor_velocity_rad_s,
+                                   s.load_position_rad, s.load_velocity_rad_s)
+                or self.oscillation.check(twist_rad, row[ch.CTRL_OUT]))
