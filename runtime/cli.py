@@ -29,6 +29,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="simulator only: step the cycle without waiting for deadlines (deterministic)")
     run.add_argument("--connect", nargs="?", const="", default=None, metavar="URL",
                      help="stream to a running rerun viewer (default URL when none is given)")
+    run.add_argument("--inject", action="append", default=[], metavar="FAULT[:k=v,...]", dest="injections",
+                     help="inject a fault for teaching, e.g. encoder_jump:axis=load,value=0.5,at_s=1 "
+                          "(repeatable; see docs/safety.md)")
     serve = sub.add_parser("serve", help="run the runtime server for consoles")
     serve.add_argument("--rig", default="sim-paper", help="rig file or name (default: sim-paper)")
     serve.add_argument("--socket", type=Path, help="Unix socket path (default: $MOTIONBENCH_SOCKET or per user)")
@@ -97,7 +100,7 @@ def _run(args: argparse.Namespace) -> int:
 
     code, _summary = run_headless(args.preset, rig=args.rig, overrides=tuple(args.overrides), save=args.save,
                                   summary_path=args.summary, as_fast_as_possible=args.as_fast_as_possible,
-                                  connect_url=args.connect)
+                                  connect_url=args.connect, injections=tuple(args.injections))
     return code
 
 

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from runtime.backends.faults import parse_fault
 from runtime.config.load import Experiment, load_preset
 from runtime.errors import MotionbenchError
 from runtime.metrics import experiment_metrics, timing_stats
@@ -17,7 +18,7 @@ from runtime.server import Runtime, RunRecord
 def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, ...] = (),
                  save: Path | None = None, summary_path: Path | None = None,
                  as_fast_as_possible: bool = False, connect_url: str | None = None,
-                 out: TextIO = sys.stderr) -> tuple[int, dict[str, Any]]:
+                 out: TextIO = sys.stderr, injections: tuple[str, ...] = ()) -> tuple[int, dict[str, Any]]:
     """Run one preset to its end; returns (exit code, summary).
 
     Exit code 0 on success, 2 when an interlock tripped, 130 when interrupted.
@@ -25,6 +26,7 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
         ConfigError: the preset, rig or overrides are not valid (nothing started).
     """
     experiment = load_preset(preset, rig, overrides)
+    faults = [parse_fault(text) for text in injections]  # refused before anything starts
     runtime = Runtime(experiment.rig, as_fast_as_possible=as_fast_as_possible,
                       exit_when_idle=True, seed=experiment.preset.seed)
     interrupted = False
@@ -33,6 +35,8 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
         print(f"motionbench: {experiment.preset.name} on {experiment.rig.name}, "
               f"real-time: {runtime.realtime_report.get('mode')}", file=out)
         run = runtime.start_run(experiment, save, connect_url)
+        for fault in faults:  # scheduled at their at_s in run time (default: at once)
+            runtime.inject(fault.kind, fault.axis, fault.value, fault.at_s, fault.duration_s)
         interrupted = _follow(runtime, run, out)
     finally:
         runtime.close()

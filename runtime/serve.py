@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from runtime.config.load import list_presets, load_preset, load_rig
-from runtime.errors import CommandRefused, ConfigError
+from runtime.errors import CommandRefused, ConfigError, MotionbenchError
 from runtime.ipc.protocol import Request, default_socket_path
 from runtime.ipc.server import CommandServer
 from runtime.server import Runtime
@@ -81,6 +81,13 @@ class CommandHandler:
         forwarder.disconnect_viewer()
         return {}
 
+    def _inject(self, kind: str, axis: str = "motor", value: float | None = None,
+                at_s: float | None = None, duration_s: float | None = None) -> dict[str, Any]:
+        return self.runtime.inject(kind, axis, value, at_s, duration_s)
+
+    def _clear_faults(self) -> dict[str, Any]:
+        return self.runtime.clear_faults()
+
     def _presets(self) -> dict[str, Any]:
         return {"presets": [{"path": str(p), "name": n, "description": d} for p, n, d in list_presets()]}
 
@@ -104,7 +111,16 @@ async def serve(rig: str, socket_path: Path | None = None) -> None:
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, handler.shutdown.set)
+        # the E-stop as a signal to the runtime (DESIGN 7): `kill -USR1 <pid>` safe-stops and latches
+        loop.add_signal_handler(signal.SIGUSR1, lambda: asyncio.ensure_future(_signal_estop(runtime)))
         await handler.shutdown.wait()
     finally:
         await server.stop()
         runtime.close()
+
+
+async def _signal_estop(runtime: Runtime) -> None:
+    try:
+        await asyncio.to_thread(runtime.call, "estop", "SIGUSR1 to the runtime")
+    except MotionbenchError as exc:  # e.g. the loop is gone: nothing left to stop
+        print(f"motionbench runtime: E-stop signal: {exc}", flush=True)

@@ -26,7 +26,7 @@ from runtime.errors import CommandRefused, MotionbenchError
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
 from runtime.safety.supervisor import STATE_NAMES
-from runtime.telemetry.events import EventRing
+from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.ring import SignalRing
 
@@ -78,6 +78,7 @@ class Runtime:
         self.fault: str | None = None
         self.log: list[str] = []  # events outside runs (e.g. reset), for status
         self._exited = threading.Event()
+        self.heartbeats_blocked = False  # fault injection: console heartbeats are not relayed
 
     # -- lifecycle ---------------------------------------------------------------
 
@@ -168,6 +169,8 @@ class Runtime:
 
     def heartbeat(self) -> None:
         """A console is alive: keep its session; from now on its silence trips the bench."""
+        if self.heartbeats_blocked:  # an injected heartbeat loss: the loop sees the console go silent
+            return
         self.control["heartbeat_s"] = time.monotonic()
         self.control["heartbeat_required"] = 1.0
 
@@ -184,7 +187,35 @@ class Runtime:
         if run is not None:
             status["run"] = {"preset": run.experiment.preset.name, "ended": run.ended.is_set(),
                              "save": str(run.save_path) if run.save_path else None, **run.info}
+        # the runtime's own heartbeat for the console: the loop's cycle counter and how old
+        # its last snapshot is; a console that sees age_s grow (or the counter stand) shows
+        # the runtime as stalled or gone
+        status["runtime_heartbeat"] = {"loop_cycle": int(snap["loop_cycle"]),
+                                       "age_s": max(0.0, time.monotonic() - snap["alive_s"]) if snap["alive_s"] else None,
+                                       "loop_alive": self.process.is_alive()}
         return status
+
+    def inject(self, kind: str, axis: str = "motor", value: float | None = None, at_s: float | None = None,
+               duration_s: float | None = None) -> dict[str, Any]:
+        """Inject a fault (runtime/backends/faults.py); heartbeat_loss here, the rest in the loop.
+
+        Raises:
+            CommandRefused: the fault is not valid or cannot be injected now.
+        """
+        from runtime.backends.faults import make_fault
+
+        spec = make_fault(kind, axis, value, at_s, duration_s)
+        if spec.kind != "heartbeat_loss":
+            return self.call("inject", spec.kind, spec.axis, value, at_s, duration_s)
+        self.heartbeats_blocked = True
+        self.control["heartbeat_required"] = 1.0  # watched from now on, console or not
+        self.log.append("inject: heartbeat_loss (console heartbeats no longer relayed)")
+        return {"injected": spec.describe()}
+
+    def clear_faults(self) -> dict[str, Any]:
+        """End every injected fault; heartbeats are relayed again."""
+        self.heartbeats_blocked = False
+        return self.call("clear_faults")
 
     # -- internals -------------------------------------------------------------------
 
@@ -215,6 +246,11 @@ class Runtime:
         run, forwarder = self.run, self.forwarder
         if run is None or run.ended.is_set():
             return
+        if forwarder is not None and info.get("fault"):  # the loop could not record this itself
+            forwarder.drain_once()
+            last = run.blocks[-1][-1] if run.blocks and len(run.blocks[-1]) else None
+            cycle, t = (int(last[0]), float(last[1])) if last is not None else (0, 0.0)
+            forwarder.note(Event(cycle, t, "fault", f"run ended: {info['fault']}", {"error": info["fault"]}))
         if forwarder is not None:
             forwarder.stop()  # drains every row and event left, completes the file
             self.forwarder = None

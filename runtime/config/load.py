@@ -16,6 +16,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from runtime.config.safety_rules import safety_problems
 from runtime.config.schema import Preset, Rig
 from runtime.errors import ConfigError
 
@@ -219,6 +220,7 @@ def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
             "the preset must declare allow_console_loss: true"
         )
     problems += _check_tunables(preset, source)
+    problems += safety_problems(preset, rig, source)
     return problems
 
 

@@ -129,7 +129,7 @@ class Limits(Strict):
     oscillation_growth: Annotated[float, Field(gt=1, le=100)] = 1.3  # peak ratio of successive windows
     oscillation_growing_windows: Annotated[int, Field(ge=1, le=1000)] = 3
     oscillation_floor_rad: Annotated[float, Field(gt=0, le=10)] = 0.005  # twist peaks below this never count
-    chatter_sign_changes: Annotated[int, Field(ge=2, le=100000)] = 20  # per window, torque above the floor
+    chatter_sign_changes: Annotated[int, Field(ge=2, le=100000)] = 8  # per window, torque above the floor
     chatter_floor_share: Annotated[float, Field(gt=0, le=1)] = 0.2  # of torque_limit_nm
 
     @model_validator(mode="after")

@@ -179,6 +179,10 @@ def _overrides(value: Any, field: str) -> dict[str, Any]:
     return out
 
 
+def _optional_number(value: Any, field: str) -> int | float | None:
+    return None if value is None else _finite_number(value, field)
+
+
 def _req(check: _Check) -> _Field:
     return _Field(check)
 
@@ -205,6 +209,15 @@ ARG_SCHEMAS: dict[str, dict[str, _Field]] = {
     "disconnect_viewer": {},
     "presets": {},
     "shutdown": {},
+    # fault injection for tests and teaching (runtime/backends/faults.py)
+    "inject": {
+        "kind": _req(_name),
+        "axis": _opt(_name, lambda: "motor"),
+        "value": _opt(_optional_number, lambda: None),
+        "at_s": _opt(_optional_number, lambda: None),
+        "duration_s": _opt(_optional_number, lambda: None),
+    },
+    "clear_faults": {},
 }
 """Argument schema of every command; keys not listed are refused."""
 

@@ -127,6 +127,8 @@ class Loop:
     def _cmd_set(self, path: str, value: float) -> dict[str, Any]:
         if self.chain is None or self.supervisor.state != RUNNING:
             raise CommandRefused("no experiment is running")
+        if isinstance(value, bool) or not isinstance(path, str):
+            raise CommandRefused(f"set {path!r}: value must be a finite number, got {value!r}")
         bounds = self.chain.preset.tunable.get(path)
         if bounds is None:
             raise CommandRefused(f"{path} is not tunable in {self.chain.preset.name}")

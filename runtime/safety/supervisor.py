@@ -70,7 +70,7 @@ class EffectiveLimits:
     oscillation_growth: float = 1.3
     oscillation_growing_windows: int = 3
     oscillation_floor_rad: float = 0.005
-    chatter_sign_changes: int = 20
+    chatter_sign_changes: int = 8
     chatter_floor_share: float = 0.2
 
     @classmethod
@@ -119,10 +119,27 @@ class SafeStop:
     still_s: float = 0.0  # how long both axes have been below the standstill speed
     dwell_s: float = 0.1  # keep braking this long at standstill, so the bench is at rest, not coasting
 
+    motor_start_rad_s: float = 0.0
+    load_start_rad_s: float = 0.0
+
     def begin(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> None:
         self.motor_ramp_rad_s = motor_velocity_rad_s
         self.load_ramp_rad_s = load_velocity_rad_s
+        self.motor_start_rad_s, self.load_start_rad_s = abs(motor_velocity_rad_s), abs(load_velocity_rad_s)
         self.elapsed_s = self.still_s = 0.0
+
+    def speeding_up(self, motor_velocity_rad_s: float, load_velocity_rad_s: float, dead_axis: int = 0) -> bool:
+        """Brake-ramp monitoring (SS1 with SBR): an axis faster than when braking began,
+        beyond a margin, means the brake drives it (a wrong encoder sign, a delay that
+        makes the brake loop oscillate): then torque off at once instead of braking on."""
+        margin = 5.0 * self.limits.standstill_rad_s
+        motor_fast = dead_axis != 1 and abs(motor_velocity_rad_s) > self.motor_start_rad_s * 1.1 + margin
+        load_fast = dead_axis != 2 and abs(load_velocity_rad_s) > self.load_start_rad_s * 1.1 + margin
+        return motor_fast or load_fast
+
+    def ramp_limit_rad_s(self) -> float:
+        """The speed above which `speeding_up` fires, for the faster-starting axis."""
+        return max(self.motor_start_rad_s, self.load_start_rad_s) * 1.1 + 5.0 * self.limits.standstill_rad_s
 
     def torques(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> tuple[float, float]:
         step = self.limits.decel_rad_s2 * self.dt_s
@@ -260,6 +277,13 @@ class Supervisor:
                                                 twist_rad, motor_torque_nm, load_torque_nm)
         if trip is not None:
             self._latch(trip, motor_velocity_rad_s, load_velocity_rad_s)
+        if self.state != RUNNING and self.torque_on and self._stop.speeding_up(
+                motor_velocity_rad_s, load_velocity_rad_s, self.dead_axis):
+            # the brake drives the bench instead of stopping it: latch, and torque off now
+            speed = max(abs(motor_velocity_rad_s), abs(load_velocity_rad_s))
+            self._latch(Trip("safe_stop_ramp", speed, self._stop.ramp_limit_rad_s(), time_s, cycle),
+                        motor_velocity_rad_s, load_velocity_rad_s)
+            self.torque_on = False
         if self.state == RUNNING:
             if not self.hold:
                 self._held = (self._clamp(motor_torque_nm), self._clamp(load_torque_nm))
@@ -289,8 +313,10 @@ class Supervisor:
     def _latch(self, trip: Trip, w_m: float, w_l: float) -> None:
         self.pending_trip = None
         if self.state == TRIPPED:
-            if len(self.consequential) < 32 and (not self.consequential or
-                                                 self.consequential[-1].interlock != trip.interlock):
+            # a fault that keeps firing is one fault: keep each interlock once, first time seen
+            seen = trip.interlock == self.first_trip.interlock if self.first_trip else False
+            seen = seen or any(t.interlock == trip.interlock for t in self.consequential)
+            if len(self.consequential) < 32 and not seen:
                 self.consequential.append(trip)
             return
         self.first_trip = trip

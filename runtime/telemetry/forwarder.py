@@ -250,6 +250,15 @@ class Forwarder:
         for rec in streams:
             rec.send_columns(EVENTS_ENTITY, indexes=indexes, columns=columns)
 
+    def note(self, event: Event) -> None:
+        """Record an event that did not come through the event ring (the ring has one
+        writer, the loop): e.g. the server noting that the loop process died."""
+        with self._lock:
+            streams = self._streams()
+            if streams:
+                self._send_events([event], streams)
+            self.events_sent += 1
+
     # ----------------------------------------------------------------- thread
 
     def start(self) -> None:

@@ -42,6 +42,8 @@ FULL_ARGS: dict[str, dict] = {
     "disconnect_viewer": {},
     "presets": {},
     "shutdown": {},
+    "inject": {"kind": "encoder_jump", "axis": "load", "value": 0.5, "at_s": 1.0, "duration_s": None},
+    "clear_faults": {},
 }
 
 
@@ -328,6 +330,9 @@ VALID_ARGS = {
     "disconnect_viewer": st.just({}),
     "presets": st.just({}),
     "shutdown": st.just({}),
+    "inject": st.fixed_dictionaries({"kind": names, "axis": names, "value": st.none() | finite,
+                                     "at_s": st.none() | finite, "duration_s": st.none() | finite}),
+    "clear_faults": st.just({}),
 }
 valid_requests = st.sampled_from(sorted(COMMANDS)).flatmap(
     lambda cmd: st.builds(Request, st.integers(min_value=0, max_value=MAX_INT), st.just(cmd), VALID_ARGS[cmd]))

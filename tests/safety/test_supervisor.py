@@ -101,7 +101,9 @@ def test_first_fault_kept_and_consequential_apart() -> None:
     sup.apply(1, 0.001, 0.0, 0.0, 0.06, 0.0, 0.0)
     sup.apply(2, 0.002, 400.0, 0.0, 0.06, 0.0, 0.0)
     assert sup.first_trip.interlock == "shaft_twist"
-    assert [t.interlock for t in sup.consequential] == ["overspeed_motor"]
+    # 0 -> 400 rad/s while braking: the brake-ramp monitor also cuts the torque
+    assert [t.interlock for t in sup.consequential] == ["overspeed_motor", "safe_stop_ramp"]
+    assert not sup.torque_on
 
 
 def test_normal_stop_is_not_latched() -> None:
