@@ -24,6 +24,8 @@ RUNNING = 1  # an experiment writes the torques
 STOPPING = 2  # a normal stop: braking, not latched
 TRIPPED = 3  # latched: braking, then torque off until reset
 STATE_NAMES = {IDLE: "idle", RUNNING: "running", STOPPING: "stopping", TRIPPED: "tripped"}
+# trips whose reaction is torque off at once: braking needs the data exchange that failed
+TORQUE_OFF_TRIPS = frozenset({"bus_frame_loss"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -321,6 +323,8 @@ class Supervisor:
             return
         self.first_trip = trip
         self.state = TRIPPED
+        if trip.interlock in TORQUE_OFF_TRIPS:
+            self.torque_on = False
         if self.torque_on:
             self._stop.begin(w_m, w_l)
 
