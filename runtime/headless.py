@@ -34,9 +34,10 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
         runtime.start()
         print(f"motionbench: {experiment.preset.name} on {experiment.rig.name}, "
               f"real-time: {runtime.realtime_report.get('mode')}", file=out)
+        for fault in faults:  # scheduled for the run at their at_s (default: at its start)
+            runtime.inject(fault.kind, fault.axis, fault.value, 0.0 if fault.at_s is None else fault.at_s,
+                           fault.duration_s)
         run = runtime.start_run(experiment, save, connect_url)
-        for fault in faults:  # scheduled at their at_s in run time (default: at once)
-            runtime.inject(fault.kind, fault.axis, fault.value, fault.at_s, fault.duration_s)
         interrupted = _follow(runtime, run, out)
     finally:
         runtime.close()

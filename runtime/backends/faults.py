@@ -149,17 +149,21 @@ class FaultInjector:
 
     # -- control (between cycles) ---------------------------------------------------------
 
-    def inject(self, spec: FaultSpec, now_s: float) -> None:
-        """Start `spec` now, or schedule it for run time `spec.at_s` if that is later."""
+    def inject(self, spec: FaultSpec, now_s: float) -> list[FaultSpec]:
+        """Start `spec` now, or schedule it for run time `spec.at_s` if that is later;
+        returns the faults started now."""
         if spec.kind not in BACKEND_FAULTS:
             raise CommandRefused(f"{spec.kind} is not a backend fault ({', '.join(BACKEND_FAULTS)})")
         if spec.kind == "external_torque" and not hasattr(self.inner, "set_external_torque"):
             raise CommandRefused("external_torque needs the simulator backend")
+        started = []
         if spec.at_s is not None and spec.at_s > now_s:
             self.scheduled.append(spec)
         else:
             self._start(spec)
+            started.append(spec)
         self._rebind()
+        return started
 
     def clear(self) -> None:
         """End every fault, scheduled or active."""
@@ -168,9 +172,9 @@ class FaultInjector:
             self._end(fault)
         self._rebind()
 
-    def tick(self, run_time_s: float) -> None:
+    def tick(self, run_time_s: float) -> list[FaultSpec]:
         """Start the scheduled faults that are due (the loop calls this once per cycle
-        while something is scheduled) and count down the active ones."""
+        while something is scheduled) and count down the active ones; returns those started."""
         due = [spec for spec in self.scheduled if spec.at_s is not None and spec.at_s <= run_time_s]
         for spec in due:
             self.scheduled.remove(spec)
@@ -182,6 +186,7 @@ class FaultInjector:
                     self._end(fault)
         if due or not self.busy:
             self._rebind()
+        return due
 
     @property
     def busy(self) -> bool:

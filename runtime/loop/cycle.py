@@ -144,18 +144,21 @@ class Loop:
         spec = make_fault(kind, axis, value, at_s, duration_s)
         if spec.kind == "heartbeat_loss":
             raise CommandRefused("heartbeat_loss is injected by the runtime server, not the loop")
+        # between runs a fault with at_s is scheduled for the next run (run time starts at 0)
+        now_s = self.run_time() if self.recording else -1.0
         if spec.kind == "unstable_gains":
-            if self.chain is None or self.supervisor.state != RUNNING:
-                raise CommandRefused("inject unstable_gains: no experiment is running")
-            if spec.at_s is not None and spec.at_s > self.run_time():
+            if spec.at_s is not None and spec.at_s > now_s:
                 self.loop_faults.append(spec)
+            elif self.chain is None or self.supervisor.state != RUNNING:
+                raise CommandRefused("inject unstable_gains: no experiment is running (give at_s for the next run)")
             else:
                 self._unstable_gains(spec)
         elif self.injector is None:
             raise CommandRefused("this backend has no fault injection layer")
         else:
-            self.injector.inject(spec, self.run_time())
-            self._event("inject", spec.describe(), {"kind": spec.kind, "axis": spec.axis, "value": spec.value})
+            for started in self.injector.inject(spec, now_s):
+                self._event("inject", started.describe(), {"kind": started.kind, "axis": started.axis,
+                                                           "value": started.value})
         self.faults_pending = True
         return {"injected": spec.describe()}
 
@@ -178,7 +181,9 @@ class Loop:
                 self._unstable_gains(spec)
         injector = self.injector
         if injector is not None and injector.busy:
-            injector.tick(t)
+            for started in injector.tick(t):
+                self._event("inject", started.describe(), {"kind": started.kind, "axis": started.axis,
+                                                           "value": started.value})
         self.faults_pending = bool(self.loop_faults) or (injector is not None and injector.busy)
 
     def _receive(self) -> None:
@@ -351,6 +356,9 @@ class Loop:
                 "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
                 "dropped": self.ring.dropped()}
         self._event("end", "run ended" + (" (tripped)" if info["tripped"] else ""), {"tripped": info["tripped"]})
+        self.loop_faults.clear()  # scheduled faults belong to the run; active ones stay until cleared
+        if self.injector is not None:
+            self.injector.scheduled.clear()
         if not self.orphaned:
             self.conn.send(("ended", info))
         if self.exit_when_idle or self.orphaned:

@@ -135,13 +135,13 @@ class SafeStop:
         beyond a margin, means the brake drives it (a wrong encoder sign, a delay that
         makes the brake loop oscillate): then torque off at once instead of braking on."""
         margin = 5.0 * self.limits.standstill_rad_s
-        motor_fast = dead_axis != 1 and abs(motor_velocity_rad_s) > self.motor_start_rad_s * 1.1 + margin
-        load_fast = dead_axis != 2 and abs(load_velocity_rad_s) > self.load_start_rad_s * 1.1 + margin
+        motor_fast = dead_axis != 1 and abs(motor_velocity_rad_s) > self.motor_start_rad_s * 1.05 + margin
+        load_fast = dead_axis != 2 and abs(load_velocity_rad_s) > self.load_start_rad_s * 1.05 + margin
         return motor_fast or load_fast
 
     def ramp_limit_rad_s(self) -> float:
         """The speed above which `speeding_up` fires, for the faster-starting axis."""
-        return max(self.motor_start_rad_s, self.load_start_rad_s) * 1.1 + 5.0 * self.limits.standstill_rad_s
+        return max(self.motor_start_rad_s, self.load_start_rad_s) * 1.05 + 5.0 * self.limits.standstill_rad_s
 
     def torques(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> tuple[float, float]:
         step = self.limits.decel_rad_s2 * self.dt_s
