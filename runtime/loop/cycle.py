@@ -23,6 +23,7 @@ from runtime.errors import CommandRefused
 from runtime.experiment import ExperimentChain
 from runtime.loop.control import ControlBlock
 from runtime.loop.realtime import now_ns, sleep_until
+from runtime.safety.interlocks import error_code_words
 from runtime.safety.supervisor import IDLE, RUNNING, TRIPPED, EffectiveLimits, Supervisor
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.ring import SignalRing
@@ -219,6 +220,15 @@ class Loop:
         causes = []
         if self.control["heartbeat_required"] and self._heartbeat_age() > self.heartbeat_timeout_s:
             causes.append("console heartbeat still missing")
+        s = self.sensors
+        for axis, code in (("motor", s.drive_fault_code), ("load", s.load_drive_fault_code)):
+            if code:
+                causes.append(f"{axis} drive still reports {error_code_words(code)}")
+        if not s.bus_ok:
+            causes.append("the bus data exchange is still incomplete")
+        if self.supervisor.interlocks.soft.outside(s.motor_position_rad) or \
+                self.supervisor.interlocks.soft.outside(s.load_position_rad):
+            causes.append("an axis stands outside the position soft limits")
         return causes
 
     # -- the cycle ----------------------------------------------------------------------
