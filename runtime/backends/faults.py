@@ -159,8 +159,8 @@ class FaultInjector:
         started = []
         if spec.at_s is not None and spec.at_s > now_s:
             self.scheduled.append(spec)
-        else:
-            self._start(spec)
+        else:  # between cycles: the next tick counts down before the fault's first cycle
+            self._start(spec, extra_cycles=1)
             started.append(spec)
         self._rebind()
         return started
@@ -175,15 +175,15 @@ class FaultInjector:
     def tick(self, run_time_s: float) -> list[FaultSpec]:
         """Start the scheduled faults that are due (the loop calls this once per cycle
         while something is scheduled) and count down the active ones; returns those started."""
-        due = [spec for spec in self.scheduled if spec.at_s is not None and spec.at_s <= run_time_s]
-        for spec in due:
-            self.scheduled.remove(spec)
-            self._start(spec)
-        for fault in list(self.active):
+        for fault in list(self.active):  # count down first: a fault lasts `remaining` whole cycles
             if fault.remaining > 0:
                 fault.remaining -= 1
                 if fault.remaining == 0:
                     self._end(fault)
+        due = [spec for spec in self.scheduled if spec.at_s is not None and spec.at_s <= run_time_s]
+        for spec in due:
+            self.scheduled.remove(spec)
+            self._start(spec)
         if due or not self.busy:
             self._rebind()
         return due
@@ -192,8 +192,8 @@ class FaultInjector:
     def busy(self) -> bool:
         return bool(self.active or self.scheduled)
 
-    def _start(self, spec: FaultSpec) -> None:
-        cycles = -1 if spec.duration_s is None else max(1, round(spec.duration_s / self.period_s))
+    def _start(self, spec: FaultSpec, extra_cycles: int = 0) -> None:
+        cycles = -1 if spec.duration_s is None else max(1, round(spec.duration_s / self.period_s)) + extra_cycles
         fault = _Active(replace(spec, at_s=None), cycles)
         self.active.append(fault)
         self.injected += 1

@@ -168,13 +168,19 @@ class SoftLimits:
         return ((self.min_rad is not None and position_rad < self.min_rad)
                 or (self.max_rad is not None and position_rad > self.max_rad))
 
+    @property
+    def enabled(self) -> bool:
+        return self.min_rad is not None or self.max_rad is not None
+
     def check(self, motor_rad: float, motor_rad_s: float, load_rad: float, load_rad_s: float) -> Finding | None:
-        for axis, position, velocity in (("motor", motor_rad, motor_rad_s), ("load", load_rad, load_rad_s)):
-            stop_at = position + velocity * abs(velocity) / (2.0 * self.decel_rad_s2)
-            if self.outside(stop_at):
-                limit = self.max_rad if self.max_rad is not None and stop_at > self.max_rad else self.min_rad
-                return f"position_soft_limit_{axis}", stop_at, float(limit)
-        return None
+        return self._axis("motor", motor_rad, motor_rad_s) or self._axis("load", load_rad, load_rad_s)
+
+    def _axis(self, axis: str, position_rad: float, velocity_rad_s: float) -> Finding | None:
+        stop_at = position_rad + velocity_rad_s * abs(velocity_rad_s) / (2.0 * self.decel_rad_s2)
+        if not self.outside(stop_at):
+            return None
+        limit = self.max_rad if self.max_rad is not None and stop_at > self.max_rad else self.min_rad
+        return f"position_soft_limit_{axis}", stop_at, float(limit)
 
 
 @dataclass
@@ -238,6 +244,7 @@ class Interlocks:
         self.following = FollowingError(lim.following_error_min_rad, lim.following_error_max_rad,
                                         lim.overspeed_rad_s, dt_s)
         self.soft = SoftLimits(lim.position_min_rad, lim.position_max_rad, lim.decel_rad_s2)
+        self.soft_on = self.soft.enabled  # off unless set (DESIGN 7): not even a call per cycle
         window = max(2, round(lim.oscillation_window_s / dt_s))
         self.oscillation = Oscillation(window, lim.oscillation_growth, lim.oscillation_growing_windows,
                                        lim.oscillation_floor_rad, lim.chatter_sign_changes,
@@ -251,15 +258,20 @@ class Interlocks:
         self.oscillation.restart()
 
     def check_always(self, s: Any, gap_s: float | None) -> Finding | None:
-        found = drive_fault(s.drive_fault_code, s.load_drive_fault_code) or self.bus.check(s.bus_ok)
-        if found is None and s.bus_ok:  # a lost frame carries no new positions to judge
-            found = self.encoder.check(s.motor_position_rad, s.load_position_rad)
+        # once per cycle: the healthy path is a few comparisons and two calls
+        if s.drive_fault_code or s.load_drive_fault_code:
+            return drive_fault(s.drive_fault_code, s.load_drive_fault_code)
+        if not s.bus_ok:  # a lost frame carries no new positions to judge
+            return self.bus.check(False)
+        self.bus.misses = 0
+        found = self.encoder.check(s.motor_position_rad, s.load_position_rad)
         if found is None and gap_s is not None:
             found = self.timing.check(gap_s)
         return found
 
     def check_running(self, s: Any, twist_rad: float, is_position: bool, row: Any) -> Finding | None:
-        return (self.following.check(is_position, row)
-                or self.soft.check(s.motor_position_rad, s.motor_velocity_rad_s,
-                                   s.load_position_rad, s.load_velocity_rad_s)
-                or self.oscillation.check(twist_rad, row[ch.CTRL_OUT]))
+        found = self.following.check(is_position, row) or self.oscillation.check(twist_rad, row[ch.CTRL_OUT])
+        if found is None and self.soft_on:
+            found = self.soft.check(s.motor_position_rad, s.motor_velocity_rad_s,
+                                    s.load_position_rad, s.load_velocity_rad_s)
+        return found

@@ -102,6 +102,9 @@ CASES = {
         "console_heartbeat", "velocity-pi", onset_s=0.0, detect_s=0.002, below=heartbeat_fresh, above=heartbeat_old),
     "estop": Case(
         "estop", "velocity-pi", onset_s=0.0, detect_s=0.002, above=lambda bench: bench.command("estop", "test")),
+    "oscillation_twist": Case(  # a frozen motor encoder under the cascade: the shaft mode grows
+        "oscillation_twist", "position-cascade", onset_s=1.0, detect_s=0.5,
+        above=inject(("encoder_freeze", "motor", None, 1.0))),
     "oscillation_chatter": Case(
         "oscillation_chatter", "velocity-pi", onset_s=1.0, detect_s=0.2,
         below=inject(("unstable_gains", "motor", 0.2, 1.0)), above=inject(("unstable_gains", "motor", 2.0, 1.0))),
@@ -246,3 +249,32 @@ def test_oscillation_growing_twist_envelope() -> None:
     checks.restart()
     steady = 0.02 * np.sin(263.0 * t)  # a large but steady oscillation is the twist limit's business
     assert not any(checks.check(x, 0.0) for x in steady)
+
+
+def test_one_lost_frame_holds_the_previous_torques(tmp_path: Path) -> None:
+    bench = Bench(experiment(tmp_path, "velocity-pi"))
+    try:
+        bench.inject("bus_loss", "motor", None, 1.0, 0.002)  # two frames lost at t = 1.0 s
+        bench.start()
+        bench.step(1100)
+        sig = bench.signals()
+        k = int(np.flatnonzero(sig["bus.ok"] == 0.0)[0])
+        assert sig["time_s"][k] == pytest.approx(1.0) and np.all(sig["bus.ok"][k:k + 2] == 0.0)
+        for name in ("motor.torque_cmd_nm", "load.torque_cmd_nm"):  # held, not recomputed from stale data
+            assert sig[name][k] == sig[name][k - 1] and sig[name][k + 1] == sig[name][k - 1]
+        assert sig["bus.ok"][k + 2] == 1.0 and bench.supervisor.first_trip is None
+    finally:
+        bench.close()
+
+
+@pytest.mark.parametrize("scheduled", [True, False])
+def test_a_fault_lasts_exactly_its_duration(tmp_path: Path, scheduled: bool) -> None:
+    bench = Bench(experiment(tmp_path, "velocity-pi"))
+    try:
+        bench.start()
+        bench.step(500)
+        bench.inject("bus_loss", "motor", None, 1.0 if scheduled else None, 0.002)
+        bench.step(600)
+        assert int(np.sum(bench.signals()["bus.ok"] == 0.0)) == 2
+    finally:
+        bench.close()
