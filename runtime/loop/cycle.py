@@ -16,14 +16,14 @@ from typing import Any
 
 from runtime import channels as ch
 from runtime.backends.base import PlantBackend, Sensors
-from runtime.backends.faults import FaultInjector, FaultSpec, make_fault
+from runtime.backends.faults import FaultInjector, FaultSpec
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
 from runtime.errors import CommandRefused
 from runtime.experiment import ExperimentChain
 from runtime.loop.control import ControlBlock
 from runtime.loop.realtime import now_ns, sleep_until
-from runtime.safety.interlocks import error_code_words
+from runtime.loop.safety_commands import SafetyCommands
 from runtime.safety.supervisor import IDLE, RUNNING, TRIPPED, EffectiveLimits, Supervisor
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.ring import SignalRing
@@ -31,7 +31,7 @@ from runtime.telemetry.ring import SignalRing
 SNAPSHOT_EVERY = 20  # cycles between live snapshots in the control block
 
 
-class Loop:
+class Loop(SafetyCommands):
     """Owns the backend and the supervisor; runs experiments one after another."""
 
     def __init__(self, backend: PlantBackend, rig: Rig, ring: SignalRing, events: EventRing,
@@ -72,6 +72,7 @@ class Loop:
             self.conn.send(("reply", False, str(exc)))
 
     def _cmd_start(self, experiment: Experiment) -> dict[str, Any]:
+        self.previous_wake_ns = None  # building a chain takes its time: not a stall of the loop
         chain = ExperimentChain(experiment)  # may raise on a bad spec: before anything moves
         self.supervisor.limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
         self.supervisor.__post_init__()
@@ -84,7 +85,6 @@ class Loop:
             self.supervisor.state, self.supervisor.torque_on = IDLE, False
             raise CommandRefused(outside)
         self.supervisor.restart(self.sensors)
-        self.previous_wake_ns = None  # building the chain took its time; the run's timing starts now
         chain.start(self.sensors)
         self.chain, self.run_cycle, self.overruns, self.recording = chain, 0, 0, True
         self.heartbeat_timeout_s = self.supervisor.limits.heartbeat_timeout_s
@@ -139,79 +139,6 @@ class Loop:
         self._event("parameter", f"{path} = {value:g}", {"path": path, "value": float(value)})
         return {"path": path, "value": float(value), "cycle": self.run_cycle}
 
-    def _cmd_inject(self, kind: str, axis: str = "motor", value: float | None = None,
-                    at_s: float | None = None, duration_s: float | None = None) -> dict[str, Any]:
-        """Inject a fault (runtime/backends/faults.py) now or at run time `at_s`."""
-        spec = make_fault(kind, axis, value, at_s, duration_s)
-        if spec.kind == "heartbeat_loss":
-            raise CommandRefused("heartbeat_loss is injected by the runtime server, not the loop")
-        # between runs a fault with at_s is scheduled for the next run (run time starts at 0)
-        now_s = self.run_time() if self.recording else -1.0
-        if spec.kind == "unstable_gains":
-            if spec.at_s is not None and spec.at_s > now_s:
-                self.loop_faults.append(spec)
-            elif self.chain is None or self.supervisor.state != RUNNING:
-                raise CommandRefused("inject unstable_gains: no experiment is running (give at_s for the next run)")
-            else:
-                self._unstable_gains(spec)
-        elif self.injector is None:
-            raise CommandRefused("this backend has no fault injection layer")
-        else:
-            for started in self.injector.inject(spec, now_s):
-                self._event("inject", started.describe(), {"kind": started.kind, "axis": started.axis,
-                                                           "value": started.value})
-        self.faults_pending = True
-        return {"injected": spec.describe()}
-
-    def _cmd_clear_faults(self) -> dict[str, Any]:
-        if self.injector is not None:
-            self.injector.clear()
-        self.loop_faults.clear()
-        self._event("inject", "every injected fault cleared", {})
-        return {}
-
-    def _unstable_gains(self, spec: FaultSpec) -> None:
-        """Velocity-loop kp set to `value` beyond any tunable bound (a teaching fault)."""
-        self.chain.pid.set_gain("kp", spec.value)
-        self._event("inject", spec.describe(), {"kind": spec.kind, "kp": spec.value})
-
-    def _tick_faults(self, t: float) -> None:
-        for spec in [f for f in self.loop_faults if f.at_s is not None and f.at_s <= t]:
-            self.loop_faults.remove(spec)
-            if self.chain is not None and self.supervisor.state == RUNNING:
-                self._unstable_gains(spec)
-        injector = self.injector
-        if injector is not None and injector.busy:
-            for started in injector.tick(t):
-                self._event("inject", started.describe(), {"kind": started.kind, "axis": started.axis,
-                                                           "value": started.value})
-        self.faults_pending = bool(self.loop_faults) or (injector is not None and injector.busy)
-
-    def _receive(self) -> None:
-        """One command from the pipe; a closed pipe means the server died: safe stop, exit."""
-        try:
-            message = self.conn.recv()
-        except (EOFError, OSError):
-            self._server_lost()
-            return
-        self.handle(message)
-
-    def _server_lost(self) -> None:
-        if self.orphaned:
-            return
-        self.orphaned = True
-        if self.supervisor.state in (IDLE, TRIPPED) and not self.supervisor.torque_on:
-            self.quit = True
-        else:
-            self.supervisor.trip("server_lost", 1.0, 0.0, self.run_time(), self.run_cycle)
-
-    def _trip_data(self, trip: Any) -> dict[str, Any]:
-        data = asdict(trip)
-        if trip.interlock.startswith("oscillation") and self.chain is not None:
-            pid = self.chain.pid  # the gains that oscillated, flagged for the operator
-            data["gains_flagged"] = {name: getattr(pid, name, None) for name in ("kp", "ki", "kd")}
-        return data
-
     def _cmd_quit(self) -> dict[str, Any]:
         self.quit = True
         return {}
@@ -220,15 +147,7 @@ class Loop:
         causes = []
         if self.control["heartbeat_required"] and self._heartbeat_age() > self.heartbeat_timeout_s:
             causes.append("console heartbeat still missing")
-        s = self.sensors
-        for axis, code in (("motor", s.drive_fault_code), ("load", s.load_drive_fault_code)):
-            if code:
-                causes.append(f"{axis} drive still reports {error_code_words(code)}")
-        if not s.bus_ok:
-            causes.append("the bus data exchange is still incomplete")
-        if self.supervisor.interlocks.soft.outside(s.motor_position_rad) or \
-                self.supervisor.interlocks.soft.outside(s.load_position_rad):
-            causes.append("an axis stands outside the position soft limits")
+        causes += self._equipment_causes()
         return causes
 
     # -- the cycle ----------------------------------------------------------------------

@@ -33,12 +33,15 @@ def read_back(path: Path):  # noqa: ANN201 - a readback.Recording
 
 def test_sigkill_of_the_loop_process_leaves_a_complete_recording(tmp_path: Path) -> None:
     exp = load_preset("velocity-pi", None, ("duration_s=30",))
-    runtime = Runtime(exp.rig, realtime=False)
+    runtime = Runtime(exp.rig)  # SCHED_FIFO where allowed: a loaded machine must not stall it into a trip
     runtime.start()
     path = tmp_path / "loop-killed.rrd"
     try:
         run = runtime.start_run(exp, path)
+        deadline = time.monotonic() + 30.0
         while runtime.control["run_time_s"] < 1.0:
+            assert not run.ended.is_set(), run.info  # the run must still be going when killed
+            assert time.monotonic() < deadline
             time.sleep(0.01)
         os.kill(runtime.process.pid, signal.SIGKILL)
         runtime.wait_run(timeout_s=30)
@@ -64,7 +67,7 @@ CHILD = textwrap.dedent("""
 
     def main():
         exp = load_preset("velocity-pi", None, ("duration_s=30",))
-        runtime = Runtime(exp.rig, realtime=False)
+        runtime = Runtime(exp.rig)
         runtime.start()
         print("loop", runtime.process.pid, flush=True)
         # a load torque the drives cannot brake: following error trips, braking lasts 2 s
@@ -93,8 +96,10 @@ def test_sigkill_of_the_forwarder_loses_at_most_200_ms_and_keeps_the_trip(tmp_pa
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     child = subprocess.Popen([sys.executable, str(script), str(path)], stdout=subprocess.PIPE, text=True, env=env)
     loop_pid, last_t, tripped_since = None, 0.0, None
+    deadline = time.monotonic() + 60.0
     try:
         for line in child.stdout:
+            assert time.monotonic() < deadline, "the child's run never tripped"
             word, *rest = line.split()
             if word == "loop":
                 loop_pid = int(rest[0])

@@ -88,9 +88,10 @@ CASES = {
         above=inject(("encoder_jump", "motor", 1.0, 1.0), ("encoder_jump", "load", 1.0, 1.0))),
     "loop_overrun": Case(
         "loop_overrun", "velocity-pi", onset_s=1.0, detect_s=0.010 * 1.6 + 0.001,
-        gap_below_s=0.0014, gap_above_s=0.0016),
+        rig={"limits.overrun_trip_count": 10}, gap_below_s=0.0014, gap_above_s=0.0016),
     "loop_stall": Case(
-        "loop_stall", "velocity-pi", onset_s=1.0, detect_s=0.001, gap_below_s=0.04, gap_above_s=0.06, gaps=1),
+        "loop_stall", "velocity-pi", onset_s=1.0, detect_s=0.001, rig={"limits.stall_trip_s": 0.05},
+        gap_below_s=0.04, gap_above_s=0.06, gaps=1),
     "bus_frame_loss": Case(
         "bus_frame_loss", "velocity-pi", onset_s=1.0, detect_s=0.004,
         below=inject(("bus_loss", "motor", None, 1.0, 0.002)), above=inject(("bus_loss", "motor", None, 1.0)),
