@@ -16,12 +16,14 @@ from typing import Any
 
 from runtime import channels as ch
 from runtime.backends.base import PlantBackend, Sensors
+from runtime.backends.faults import FaultInjector, FaultSpec
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
 from runtime.errors import CommandRefused
 from runtime.experiment import ExperimentChain
 from runtime.loop.control import ControlBlock
 from runtime.loop.realtime import now_ns, sleep_until
+from runtime.loop.safety_commands import SafetyCommands
 from runtime.safety.supervisor import IDLE, RUNNING, TRIPPED, EffectiveLimits, Supervisor
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.ring import SignalRing
@@ -29,7 +31,7 @@ from runtime.telemetry.ring import SignalRing
 SNAPSHOT_EVERY = 20  # cycles between live snapshots in the control block
 
 
-class Loop:
+class Loop(SafetyCommands):
     """Owns the backend and the supervisor; runs experiments one after another."""
 
     def __init__(self, backend: PlantBackend, rig: Rig, ring: SignalRing, events: EventRing,
@@ -52,6 +54,11 @@ class Loop:
         self.recording = False
         self.heartbeat_timeout_s = rig.limits.heartbeat_timeout_s
         self.run_info: dict[str, Any] = {}
+        self.previous_wake_ns: int | None = None  # for the loop-timing interlock (wall clock only)
+        self.injector = backend if isinstance(backend, FaultInjector) else None
+        self.loop_faults: list[FaultSpec] = []  # unstable gains waiting for their at_s
+        self.faults_pending = False  # something to tick at the top of the cycle
+        self.orphaned = False  # the server's end of the pipe is gone: safe stop, then exit
 
     # -- commands -------------------------------------------------------------------
 
@@ -65,6 +72,7 @@ class Loop:
             self.conn.send(("reply", False, str(exc)))
 
     def _cmd_start(self, experiment: Experiment) -> dict[str, Any]:
+        self.previous_wake_ns = None  # building a chain takes its time: not a stall of the loop
         chain = ExperimentChain(experiment)  # may raise on a bad spec: before anything moves
         self.supervisor.limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
         self.supervisor.__post_init__()
@@ -72,6 +80,11 @@ class Loop:
         if refusal:
             raise CommandRefused(refusal)
         self.backend.read(self.sensors)
+        outside = self.supervisor.enable_refusal(self.sensors.motor_position_rad, self.sensors.load_position_rad)
+        if outside:
+            self.supervisor.state, self.supervisor.torque_on = IDLE, False
+            raise CommandRefused(outside)
+        self.supervisor.restart(self.sensors)
         chain.start(self.sensors)
         self.chain, self.run_cycle, self.overruns, self.recording = chain, 0, 0, True
         self.heartbeat_timeout_s = self.supervisor.limits.heartbeat_timeout_s
@@ -115,6 +128,8 @@ class Loop:
     def _cmd_set(self, path: str, value: float) -> dict[str, Any]:
         if self.chain is None or self.supervisor.state != RUNNING:
             raise CommandRefused("no experiment is running")
+        if isinstance(value, bool) or not isinstance(path, str):
+            raise CommandRefused(f"set {path!r}: value must be a finite number, got {value!r}")
         bounds = self.chain.preset.tunable.get(path)
         if bounds is None:
             raise CommandRefused(f"{path} is not tunable in {self.chain.preset.name}")
@@ -132,6 +147,7 @@ class Loop:
         causes = []
         if self.control["heartbeat_required"] and self._heartbeat_age() > self.heartbeat_timeout_s:
             causes.append("console heartbeat still missing")
+        causes += self._equipment_causes()
         return causes
 
     # -- the cycle ----------------------------------------------------------------------
@@ -158,7 +174,7 @@ class Loop:
                 # nothing to simulate between runs: wait for a command instead of
                 # stepping the plant, so that a run starts from the same state every time
                 if self.conn.poll(0.01):
-                    self.handle(self.conn.recv())
+                    self._receive()
                 continue
             if not self.afap:
                 sleep_until(deadline)
@@ -169,8 +185,8 @@ class Loop:
                     self.overruns += 1
                 previous_wake = wake
             self.cycle(wake, lateness_us)
-            if self.loop_cycle % poll_every == 0 and self.conn.poll():
-                self.handle(self.conn.recv())
+            if self.loop_cycle % poll_every == 0 and not self.orphaned and self.conn.poll():
+                self._receive()
             deadline += self.period_ns
             if not self.afap and now_ns() > deadline:  # more than a period behind: skip, count
                 self.overruns += 1
@@ -179,6 +195,8 @@ class Loop:
     def cycle(self, wake_ns: int, lateness_us: float) -> None:
         """One cycle of the bench."""
         s, row, sup = self.sensors, self.row, self.supervisor
+        if self.faults_pending:
+            self._tick_faults(self.run_cycle * self.period_s)
         self.backend.read(s)
         twist = s.motor_position_rad - s.load_position_rad
         t = self.run_cycle * self.period_s
@@ -190,11 +208,14 @@ class Loop:
             tau_m = tau_l = 0.0
         if not self.afap and self.control.slots[1] and self._heartbeat_age() > self.heartbeat_timeout_s:
             self._heartbeat_lost(t)
+        gap_s = None if self.afap or self.previous_wake_ns is None else (wake_ns - self.previous_wake_ns) * 1e-9
+        self.previous_wake_ns = wake_ns
+        sup.watch(self.run_cycle, t, s, twist, gap_s, self.chain is not None and self.chain.is_position, row)
         first = sup.first_trip
         tau_m, tau_l = sup.apply(self.run_cycle, t, s.motor_velocity_rad_s, s.load_velocity_rad_s,
                                  twist, tau_m, tau_l)
         if sup.first_trip is not first:
-            self._event("trip", sup.first_trip.describe(), asdict(sup.first_trip))
+            self._event("trip", sup.first_trip.describe(), self._trip_data(sup.first_trip))
         if sup.torque_on != self.enabled:
             self._set_enabled(sup.torque_on)
         self.backend.write(tau_m, tau_l)
@@ -264,8 +285,12 @@ class Loop:
                 "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
                 "dropped": self.ring.dropped()}
         self._event("end", "run ended" + (" (tripped)" if info["tripped"] else ""), {"tripped": info["tripped"]})
-        self.conn.send(("ended", info))
-        if self.exit_when_idle:
+        self.loop_faults.clear()  # scheduled faults belong to the run; active ones stay until cleared
+        if self.injector is not None:
+            self.injector.scheduled.clear()
+        if not self.orphaned:
+            self.conn.send(("ended", info))
+        if self.exit_when_idle or self.orphaned:
             self.quit = True
 
     def _event(self, kind: str, text: str, data: dict[str, Any]) -> None:
