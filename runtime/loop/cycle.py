@@ -73,7 +73,10 @@ class Loop(SafetyCommands):
 
     def _cmd_start(self, experiment: Experiment) -> dict[str, Any]:
         self.previous_wake_ns = None  # building a chain takes its time: not a stall of the loop
-        chain = ExperimentChain(experiment)  # may raise on a bad spec: before anything moves
+        try:
+            chain = ExperimentChain(experiment)  # before anything moves
+        except ValueError as error:  # a design that cannot be built from this spec
+            raise CommandRefused(f"{experiment.preset.name}: {error}") from error
         self.supervisor.limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
         self.supervisor.__post_init__()
         refusal = self.supervisor.arm()
@@ -84,7 +87,9 @@ class Loop(SafetyCommands):
         if outside:
             self.supervisor.state, self.supervisor.torque_on = IDLE, False
             raise CommandRefused(outside)
-        self.supervisor.restart(self.sensors)
+        excitation = experiment.preset.excitation
+        self.supervisor.restart(self.sensors, judge_following=excitation is None or excitation.loop == "closed",
+                                judge_oscillation=excitation is None)
         chain.start(self.sensors)
         self.chain, self.run_cycle, self.overruns, self.recording = chain, 0, 0, True
         self.heartbeat_timeout_s = self.supervisor.limits.heartbeat_timeout_s

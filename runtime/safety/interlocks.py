@@ -18,6 +18,7 @@ Two groups, because they mean different things while the bench brakes:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -130,14 +131,23 @@ class FollowingError:
 
     window = max(min_rad, max_rad * |speed command| / overspeed), as LinuxCNC's
     MIN_FERROR / FERROR. A position experiment judges its position error; a velocity
-    experiment judges the integral of its velocity error (the position it lags behind).
+    experiment judges the position it fell behind over the last `LAG_WINDOW_S`: its
+    velocity error integrated with that leak. A plain integral would not do: it equals
+    the PI integrator's state, which holds a steady friction or load torque forever
+    (a low-gain identification loop at 20 rad/s holds about 1 rad), although the loop
+    follows perfectly; a runaway still grows the leaky integral within a few cycles.
     """
+
+    LAG_WINDOW_S = 0.25
 
     min_rad: float
     max_rad: float
     top_speed_rad_s: float
     dt_s: float
     integrated_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        self._leak = math.exp(-self.dt_s / self.LAG_WINDOW_S)
 
     def restart(self) -> None:
         self.integrated_rad = 0.0
@@ -146,7 +156,7 @@ class FollowingError:
         if is_position:
             error = row[ch.ERR_POS]
         else:
-            self.integrated_rad += row[ch.ERR_VEL] * self.dt_s
+            self.integrated_rad = self._leak * self.integrated_rad + row[ch.ERR_VEL] * self.dt_s
             error = self.integrated_rad
         window = self.max_rad * abs(row[ch.CTRL_VREF]) / self.top_speed_rad_s
         window = window if window > self.min_rad else self.min_rad
@@ -245,17 +255,24 @@ class Interlocks:
                                         lim.overspeed_rad_s, dt_s)
         self.soft = SoftLimits(lim.position_min_rad, lim.position_max_rad, lim.decel_rad_s2)
         self.soft_on = self.soft.enabled  # off unless set (DESIGN 7): not even a call per cycle
+        self.judge_following = self.judge_oscillation = True
         window = max(2, round(lim.oscillation_window_s / dt_s))
         self.oscillation = Oscillation(window, lim.oscillation_growth, lim.oscillation_growing_windows,
                                        lim.oscillation_floor_rad, lim.chatter_sign_changes,
                                        lim.chatter_floor_share * lim.torque_limit_nm)
 
-    def restart(self, s: Any) -> None:
-        """A new run: every history starts from the measured state."""
+    def restart(self, s: Any, *, judge_following: bool = True, judge_oscillation: bool = True) -> None:
+        """A new run: every history starts from the measured state.
+
+        An identification run switches off what judges the control and not the bench:
+        open loop has no reference to follow, and an excitation shakes the flexible mode
+        on purpose (the twist limit, overspeed and the torque limit still hold).
+        """
         self.encoder.restart(s.motor_position_rad, s.load_position_rad)
         self.timing.in_a_row = self.bus.misses = 0
         self.following.restart()
         self.oscillation.restart()
+        self.judge_following, self.judge_oscillation = judge_following, judge_oscillation
 
     def check_always(self, s: Any, gap_s: float | None) -> Finding | None:
         # once per cycle: the healthy path is a few comparisons and two calls
@@ -270,7 +287,11 @@ class Interlocks:
         return found
 
     def check_running(self, s: Any, twist_rad: float, is_position: bool, row: Any) -> Finding | None:
-        found = self.following.check(is_position, row) or self.oscillation.check(twist_rad, row[ch.CTRL_OUT])
+        found = None
+        if self.judge_following:
+            found = self.following.check(is_position, row)
+        if found is None and self.judge_oscillation:
+            found = self.oscillation.check(twist_rad, row[ch.CTRL_OUT])
         if found is None and self.soft_on:
             found = self.soft.check(s.motor_position_rad, s.motor_velocity_rad_s,
                                     s.load_position_rad, s.load_velocity_rad_s)

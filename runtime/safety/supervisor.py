@@ -211,9 +211,10 @@ class Supervisor:
                         f"[{soft.min_rad}, {soft.max_rad}] rad; move it inside first")
         return None
 
-    def restart(self, sensors: Any) -> None:
-        """A new run: the second layer's histories start from the measured state."""
-        self.interlocks.restart(sensors)
+    def restart(self, sensors: Any, *, judge_following: bool = True, judge_oscillation: bool = True) -> None:
+        """A new run: the second layer's histories start from the measured state
+        (the flags: `Interlocks.restart`)."""
+        self.interlocks.restart(sensors, judge_following=judge_following, judge_oscillation=judge_oscillation)
 
     def watch(self, cycle: int, time_s: float, sensors: Any, twist_rad: float, gap_s: float | None,
               is_position: bool, row: Any) -> None:

@@ -32,7 +32,8 @@ def read_back(path: Path):  # noqa: ANN201 - a readback.Recording
 
 
 def test_sigkill_of_the_loop_process_leaves_a_complete_recording(tmp_path: Path) -> None:
-    exp = load_preset("velocity-pi", None, ("duration_s=30",))
+    exp = load_preset("velocity-pi", None, ("duration_s=30", "safety.following_error_min_rad=0.3",
+                                               "safety.following_error_max_rad=0.3"))
     runtime = Runtime(exp.rig)  # SCHED_FIFO where allowed: a loaded machine must not stall it into a trip
     runtime.start()
     path = tmp_path / "loop-killed.rrd"
@@ -66,7 +67,8 @@ CHILD = textwrap.dedent("""
     from runtime.server import Runtime
 
     def main():
-        exp = load_preset("velocity-pi", None, ("duration_s=30",))
+        exp = load_preset("velocity-pi", None, ("duration_s=30", "safety.following_error_min_rad=0.3",
+                                               "safety.following_error_max_rad=0.3"))
         runtime = Runtime(exp.rig)
         runtime.start()
         print("loop", runtime.process.pid, flush=True)

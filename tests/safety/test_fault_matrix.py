@@ -31,7 +31,8 @@ MATRIX = [
     ("encoder_jump:axis=load,value=-1.0,at_s=1.0", {"encoder_jump_load"}),
     ("encoder_sign_flip:axis=motor,at_s=1.0", SENSOR_TRIPS | {"overspeed_motor"}),
     ("encoder_sign_flip:axis=load,at_s=1.0", SENSOR_TRIPS),
-    ("external_torque:axis=load,value=0.4,at_s=1.0", {"following_error", "torque_saturation"}),
+    # beyond the drives' 0.5 N*m: the loop loses the load (0.4 N*m it rejects, as it should)
+    ("external_torque:axis=load,value=0.8,at_s=1.0", {"following_error", "torque_saturation"}),
     ("external_torque:axis=motor,value=0.05,at_s=1.0,duration_s=1.0", None),
     ("added_delay:value=0.005,at_s=1.0", {"shaft_twist", "oscillation_twist", "oscillation_chatter"}),
     ("added_delay:value=0.002,at_s=1.0", {"velocity-pi": None,  # the slow PI loop tolerates 2 ms more
