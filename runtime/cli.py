@@ -29,6 +29,12 @@ def _parser() -> argparse.ArgumentParser:
                      help="simulator only: step the cycle without waiting for deadlines (deterministic)")
     run.add_argument("--connect", nargs="?", const="", default=None, metavar="URL",
                      help="stream to a running rerun viewer (default URL when none is given)")
+    virtual = sub.add_parser("virtual-drives", help="answer EtherCAT frames on IF as the rig's virtual drives")
+    virtual.add_argument("--ifname", required=True, help="the drives' end of the veth pair")
+    virtual.add_argument("--rig", required=True, help="rig file or name (backend ethercat)")
+    virtual.add_argument("--product-code", type=lambda text: int(text, 0), default=None,
+                         help="report this product code instead of the rig's (to test identity checks)")
+    virtual.add_argument("--no-complete-access", action="store_true", help="announce no CoE complete access")
     serve = sub.add_parser("serve", help="run the runtime server for consoles")
     serve.add_argument("--rig", default="sim-paper", help="rig file or name (default: sim-paper)")
     serve.add_argument("--socket", type=Path, help="Unix socket path (default: $MOTIONBENCH_SOCKET or per user)")
@@ -56,6 +62,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _check(args)
     if args.command == "run":
         return _run(args)
+    if args.command == "virtual-drives":
+        from runtime.virtual.__main__ import run_virtual_drives
+
+        return run_virtual_drives(args.ifname, args.rig, args.product_code, args.no_complete_access)
     if args.command == "serve":
         import asyncio
 

@@ -1,4 +1,4 @@
-"""Plant backends: the simulator and (later) EtherCAT drives, behind one Protocol."""
+"""Plant backends: the simulator and EtherCAT drives (pysoem), behind one Protocol."""
 
 from __future__ import annotations
 
@@ -15,4 +15,8 @@ def make_backend(rig: Rig, seed: int | None = None) -> PlantBackend:
         from runtime.backends.sim import SimBackend
 
         return SimBackend(rig, seed=seed)
+    if rig.backend == "ethercat":
+        from runtime.backends.ethercat import EtherCatBackend
+
+        return EtherCatBackend(rig)
     raise BackendError(f"rig {rig.name}: backend {rig.backend!r} is not available")

@@ -30,6 +30,10 @@ class Sensors:
     load_torque_nm: float = 0.0
     bus_ok: bool = True  # EtherCAT working counter as expected (always True on the simulator)
     drive_fault_code: int = 0  # CiA 402 0x603F error code, 0 when no drive reports a fault
+    # EtherCAT: working-counter misses in a row; while below the rig's wkc_trip_misses the
+    # inputs are held from the last good cycle and bus_ok stays True, at the limit (or when a
+    # drive is found out of OP) bus_ok turns False and the loop trips ("ethercat_bus")
+    bus_misses_in_row: int = 0
 
 
 @dataclass(frozen=True, slots=True)

@@ -117,17 +117,75 @@ class Limits(Strict):
     heartbeat_timeout_s: Annotated[float, Field(gt=0, le=60)] = 0.5
 
 
+class EthercatDrive(Strict):
+    """One CiA 402 drive on the bus and the scaling of its units to SI."""
+
+    position: Annotated[int, Field(ge=1, le=64)]  # slave position on the bus, 1 = next to the master
+    product_code: Annotated[int, Field(ge=0, le=0xFFFFFFFF)]
+    revision: Annotated[int, Field(ge=0, le=0xFFFFFFFF)] | None = None  # checked when set
+    encoder_counts_per_rev: Annotated[int, Field(ge=4, le=1 << 30)]  # 0x6064 increments per revolution
+    rated_torque_nm: Annotated[float, Field(gt=0, le=100)]  # 0x6076: 0x6071/0x6077 are per mille of it
+    velocity_rad_s_per_unit: Annotated[float, Field(gt=0, le=1.0)]  # one unit of 0x606C (rpm: 0.10472)
+    direction: Literal[1, -1] = 1  # -1 when the drive counts against the bench's positive sense
+
+
+class EthercatPdo(Strict):
+    """Which PDO objects carry the CST mapping (the mapped objects are fixed, DESIGN 8)."""
+
+    rx_pdo: Annotated[int, Field(ge=0x1600, le=0x17FF)] = 0x1600  # outputs, assigned in 0x1C12
+    tx_pdo: Annotated[int, Field(ge=0x1A00, le=0x1BFF)] = 0x1A00  # inputs, assigned in 0x1C13
+
+
+class VirtualDrives(Strict):
+    """Virtual drives on a veth pair, started by the backend when none answer."""
+
+    drives_ifname: Annotated[str, Field(min_length=1, max_length=15, pattern=r"^[A-Za-z0-9_.-]+$")]
+    start: bool = True  # create the veth pair and start the drives when none are running
+    complete_access: bool = True  # whether the drives announce CoE complete access (SII general)
+    serial_base: Annotated[int, Field(ge=0, le=0xFFFFFFF0)] = 1
+
+
+class EthercatOptions(Strict):
+    """The EtherCAT bus of a rig: interface, drives, mapping, watchdog, error handling."""
+
+    interface: Annotated[str, Field(min_length=1, max_length=15, pattern=r"^[A-Za-z0-9_.-]+$")]
+    vendor_id: Annotated[int, Field(ge=0, le=0xFFFFFFFF)] = 0x000000FB  # Maxon
+    motor: EthercatDrive  # drives the motor side (motor 1)
+    load: EthercatDrive  # drives the load side (motor 2)
+    pdo: EthercatPdo = Field(default_factory=EthercatPdo)
+    complete_access: Literal["auto", "on", "off"] = "auto"  # auto: as the drive's SII announces
+    sm_watchdog_ms: Annotated[float, Field(gt=0, le=6000)] = 100.0  # ESC 0x0420, set on each drive
+    distributed_clocks: bool = False  # SYNC0 at the loop period (drives that need DC)
+    wkc_trip_misses: Annotated[int, Field(ge=1, le=1000)] = 3  # misses in a row that trip; fewer hold
+    state_check_every: Annotated[int, Field(ge=1, le=100000)] = 100  # cycles between AL state reads
+    receive_timeout_us: Annotated[int, Field(ge=50, le=100000)] = 1000
+    virtual: VirtualDrives | None = None
+
+    @model_validator(mode="after")
+    def _distinct_positions(self) -> EthercatOptions:
+        if self.motor.position == self.load.position:
+            raise ValueError(f"motor and load drives share slave position {self.motor.position}")
+        return self
+
+
 class Rig(Strict):
     """A bench: which backend, its physics, its limits and its loop period."""
 
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: Annotated[str, Field(max_length=200)] = ""
-    backend: Literal["sim"]
+    backend: Literal["sim", "ethercat"]
     period_s: Annotated[float, Field(ge=1e-4, le=0.1)]
     plant: PlantParams
     sim: SimOptions = Field(default_factory=SimOptions)
     limits: Limits
     on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
+    ethercat: EthercatOptions | None = None  # required by backend "ethercat"
+
+    @model_validator(mode="after")
+    def _backend_section(self) -> Rig:
+        if self.backend == "ethercat" and self.ethercat is None:
+            raise ValueError("backend 'ethercat' needs an 'ethercat' section (interface, motor, load)")
+        return self
 
 
 # ------------------------------------------------------------------- references

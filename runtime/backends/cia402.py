@@ -1,0 +1,173 @@
+"""The CiA 402 drive state machine (IEC 61800-7-201), decoded and commanded in words.
+
+Pure functions of the statusword 0x6041 and the controlword 0x6040, shared by the
+EtherCAT backend (master side) and the virtual drives (device side).
+
+Master-side rules kept here (DESIGN 8): zero torque is written before enabling; the
+enable sequence is shutdown 0x06 -> switch on 0x07 -> enable operation 0x0F; a fault
+is reset only by a rising edge of controlword bit 7, sent on the operator's reset,
+never automatically.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+# controlword 0x6040 commands (bits 0..3, 7)
+CW_DISABLE_VOLTAGE = 0x0000
+CW_SHUTDOWN = 0x0006
+CW_SWITCH_ON = 0x0007
+CW_ENABLE_OPERATION = 0x000F
+CW_QUICK_STOP = 0x0002
+CW_FAULT_RESET = 0x0080  # acts on the rising edge of bit 7
+
+# statusword 0x6041 bits
+SW_READY_TO_SWITCH_ON = 0x0001
+SW_SWITCHED_ON = 0x0002
+SW_OPERATION_ENABLED = 0x0004
+SW_FAULT = 0x0008
+SW_VOLTAGE_ENABLED = 0x0010
+SW_QUICK_STOP = 0x0020  # 1 = quick stop NOT active
+SW_SWITCH_ON_DISABLED = 0x0040
+SW_WARNING = 0x0080
+SW_REMOTE = 0x0200
+SW_TARGET_REACHED = 0x0400
+
+
+class DriveState(Enum):
+    """The eight states of the CiA 402 power drive state machine."""
+
+    NOT_READY_TO_SWITCH_ON = "not ready to switch on"
+    SWITCH_ON_DISABLED = "switch on disabled"
+    READY_TO_SWITCH_ON = "ready to switch on"
+    SWITCHED_ON = "switched on"
+    OPERATION_ENABLED = "operation enabled"
+    QUICK_STOP_ACTIVE = "quick stop active"
+    FAULT_REACTION_ACTIVE = "fault reaction active"
+    FAULT = "fault"
+
+
+# (mask, value, state), CiA 402 table 30; the first match wins
+_DECODE = (
+    (0x4F, 0x00, DriveState.NOT_READY_TO_SWITCH_ON),
+    (0x4F, 0x40, DriveState.SWITCH_ON_DISABLED),
+    (0x6F, 0x21, DriveState.READY_TO_SWITCH_ON),
+    (0x6F, 0x23, DriveState.SWITCHED_ON),
+    (0x6F, 0x27, DriveState.OPERATION_ENABLED),
+    (0x6F, 0x07, DriveState.QUICK_STOP_ACTIVE),
+    (0x4F, 0x0F, DriveState.FAULT_REACTION_ACTIVE),
+    (0x4F, 0x08, DriveState.FAULT),
+)
+
+# statusword bits 0..6 that each state shows (device side), with bit 4 voltage enabled
+STATUSWORD_OF = {
+    DriveState.NOT_READY_TO_SWITCH_ON: 0x0000,
+    DriveState.SWITCH_ON_DISABLED: 0x0040,
+    DriveState.READY_TO_SWITCH_ON: 0x0021,
+    DriveState.SWITCHED_ON: 0x0023 | SW_VOLTAGE_ENABLED,
+    DriveState.OPERATION_ENABLED: 0x0027 | SW_VOLTAGE_ENABLED,
+    DriveState.QUICK_STOP_ACTIVE: 0x0007 | SW_VOLTAGE_ENABLED,
+    DriveState.FAULT_REACTION_ACTIVE: 0x000F,
+    DriveState.FAULT: 0x0008,
+}
+
+
+def decode_state(statusword: int) -> DriveState:
+    """The drive state a statusword shows."""
+    for mask, value, state in _DECODE:
+        if statusword & mask == value:
+            return state
+    raise ValueError(f"statusword 0x{statusword:04X} shows no CiA 402 state")  # unreachable: 0x4F covers all
+
+
+def is_fault(statusword: int) -> bool:
+    """Bit 3 of 0x6041: the drive reports a fault."""
+    return bool(statusword & SW_FAULT)
+
+
+def enable_step(statusword: int) -> int:
+    """The controlword that takes a drive one step towards operation enabled.
+
+    Never resets a fault: a drive in fault gets "disable voltage" and stays there until
+    the operator asks for `CW_FAULT_RESET` (see `EtherCatBackend.reset_faults`).
+    """
+    state = decode_state(statusword)
+    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE, DriveState.NOT_READY_TO_SWITCH_ON):
+        return CW_DISABLE_VOLTAGE
+    if state in (DriveState.SWITCH_ON_DISABLED, DriveState.QUICK_STOP_ACTIVE):
+        return CW_SHUTDOWN
+    if state is DriveState.READY_TO_SWITCH_ON:
+        return CW_SWITCH_ON
+    return CW_ENABLE_OPERATION  # switched on or already enabled
+
+
+def next_state(state: DriveState, controlword: int, previous_controlword: int) -> DriveState:
+    """Device side: the state after the drive reads `controlword` (transitions 2..12, 15).
+
+    A fault is left only on a rising edge of bit 7 (transition 15).
+    """
+    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
+        edge = controlword & CW_FAULT_RESET and not previous_controlword & CW_FAULT_RESET
+        return DriveState.SWITCH_ON_DISABLED if state is DriveState.FAULT and edge else state
+    if controlword & CW_FAULT_RESET:
+        return state  # bit 7 set outside fault: no transition until it is released
+    if not controlword & 0x02:  # disable voltage (transitions 7, 9, 10, 12)
+        return DriveState.SWITCH_ON_DISABLED
+    if not controlword & 0x04:  # quick stop (transitions 7, 10, 11)
+        if state is DriveState.OPERATION_ENABLED:
+            return DriveState.QUICK_STOP_ACTIVE
+        return DriveState.SWITCH_ON_DISABLED
+    command = controlword & 0x0F
+    if command in (0x06, 0x0E):  # shutdown (transitions 2, 6, 8)
+        if state is DriveState.QUICK_STOP_ACTIVE:
+            return state
+        return DriveState.READY_TO_SWITCH_ON
+    if command == 0x07:  # switch on (3) or disable operation (5)
+        if state in (DriveState.READY_TO_SWITCH_ON, DriveState.OPERATION_ENABLED, DriveState.SWITCHED_ON):
+            return DriveState.SWITCHED_ON
+        return state
+    if command == 0x0F:  # enable operation (4, 16), or switch on + enable (3 + 4)
+        if state in (DriveState.SWITCHED_ON, DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):
+            return DriveState.OPERATION_ENABLED
+        if state is DriveState.READY_TO_SWITCH_ON:
+            return DriveState.SWITCHED_ON
+        return state
+    return state
+
+
+# generic CiA 301 / CiA 402 error codes (0x603F); vendor codes fall back to their group
+ERROR_TEXT = {
+    0x0000: "no error",
+    0x1000: "generic error",
+    0x2310: "overcurrent",
+    0x3210: "DC link overvoltage",
+    0x3220: "DC link undervoltage",
+    0x4210: "power stage overtemperature",
+    0x6320: "parameter error",
+    0x7320: "position sensor error",
+    0x8130: "heartbeat / life guard error",
+    0x8250: "RPDO timeout",
+    0x8611: "following error",
+    0xFF01: "virtual drive: injected fault",
+}
+
+
+def error_text(code: int) -> str:
+    """An 0x603F error code in words, e.g. "0x2310 overcurrent"."""
+    words = ERROR_TEXT.get(code)
+    if words is None:
+        group = {0x2: "current", 0x3: "voltage", 0x4: "temperature", 0x5: "device hardware",
+                 0x6: "device software", 0x7: "additional modules", 0x8: "monitoring / communication",
+                 0xF: "additional functions"}.get(code >> 12, "manufacturer specific")
+        words = f"unlisted {group} error"
+    return f"0x{code:04X} {words}"
+
+
+def describe(statusword: int, error_code: int = 0) -> str:
+    """One line for the operator: state, warning and error in words."""
+    text = decode_state(statusword).value
+    if statusword & SW_WARNING:
+        text += ", warning"
+    if error_code:
+        text += f", error {error_text(error_code)}"
+    return text

@@ -1,0 +1,357 @@
+"""The EtherCAT backend: two CiA 402 drives in CST mode through pysoem (SOEM).
+
+The only module that imports pysoem (tests/test_borders.py). Bring-up, in SOEM's order
+(`ecx_config_init`, `ecx_config_map_group`, `ecx_statecheck`):
+
+1. open the interface; `config_init` enumerates the slaves (INIT -> PRE-OP);
+2. check each drive's identity (vendor, product code, revision if set) against the rig
+   and refuse a mismatch, naming what was found;
+3. `config_map`: SOEM calls `config_func` per slave in PRE-OP, where the CST mapping
+   is written (0x1C12/0x1C13 cleared, 0x1600/0x1A00 mapped, assigned again), with or
+   without CoE complete access; SOEM then reads the mapping back, programs SM2/SM3 and
+   the FMMUs, and requests SAFE-OP;
+4. SM watchdog (0x0420) set; optional distributed clocks (SYNC0 at the loop period);
+5. SAFE-OP checked; first process data with zero torque; OP requested and checked.
+
+Every cycle `write` sends the outputs and receives the inputs (LRW) and checks the
+working counter: a miss holds the last inputs (`Sensors.bus_misses_in_row` counts),
+`ethercat.wkc_trip_misses` in a row set `Sensors.bus_ok` False, which trips the loop
+(`ethercat_bus`); so does a drive found out of OP by the AL state read every
+`state_check_every` cycles. A drive fault (0x6041 bit 3) shows as
+`Sensors.drive_fault_code` (0x603F, `cia402.error_text` gives the words) and trips
+`drive_fault`. Nothing is reset or re-enabled automatically.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pysoem
+
+from runtime.backends import pdo
+from runtime.backends.base import BackendStatus, Sensors
+from runtime.backends.cia402 import error_text
+from runtime.backends.ethercat_axis import DriveAxis
+from runtime.config.schema import EthercatDrive, EthercatOptions, Rig
+from runtime.errors import BackendError
+
+SII_GENERAL, SII_END, SII_START_WORD, COE_SDO_CA = 30, 0xFFFF, 0x40, 0x20
+VIRTUAL_START_TIMEOUT_S = 10.0
+OP_ATTEMPTS = 200  # cycles of process data while waiting for OP
+
+
+def scaling_of(drive: EthercatDrive) -> pdo.Scaling:
+    return pdo.Scaling(drive.encoder_counts_per_rev, drive.rated_torque_nm, drive.velocity_rad_s_per_unit,
+                       drive.direction)
+
+
+def state_name(state: int) -> str:
+    names = {pysoem.INIT_STATE: "INIT", pysoem.PREOP_STATE: "PRE-OP", pysoem.BOOT_STATE: "BOOT",
+             pysoem.SAFEOP_STATE: "SAFE-OP", pysoem.OP_STATE: "OP"}
+    text = names.get(state & 0x0F, f"state 0x{state:02X}")
+    return text + (" + ERROR" if state & pysoem.STATE_ERROR else "")
+
+
+class EtherCatBackend:
+    """Two drives on EtherCAT (implements `runtime.backends.base.PlantBackend`)."""
+
+    def __init__(self, rig: Rig) -> None:
+        if rig.backend != "ethercat" or rig.ethercat is None:
+            raise BackendError(f"rig {rig.name!r} has backend {rig.backend!r}; EtherCAT needs 'ethercat'")
+        self.rig, self.bus, self.period_s = rig, rig.ethercat, rig.period_s
+        self.motor = DriveAxis("motor", scaling_of(self.bus.motor))
+        self.load = DriveAxis("load", scaling_of(self.bus.load))
+        self.master: pysoem.CdefMaster | None = None
+        self._virtual: subprocess.Popen[bytes] | None = None
+        self._created_veth = False
+        self._opened = self._enabled = False
+        self.misses_in_row = self.misses_total = self.cycles = 0
+        self.bus_error = ""  # why the bus is considered lost, "" while it is fine
+        self.expected_wkc = 0
+
+    # -- lifecycle -------------------------------------------------------------------
+
+    def open(self) -> None:
+        """Bring the bus to OP with both drives at zero torque (CiA 402 not enabled)."""
+        self._start_virtual_drives()
+        master = pysoem.Master()
+        try:
+            master.open(self.bus.interface)
+        except ConnectionError as exc:
+            raise BackendError(f"cannot open EtherCAT interface {self.bus.interface!r}: {exc} "
+                               "(raw sockets need root or CAP_NET_RAW)") from exc
+        self.master = master
+        try:
+            self._bring_up(master)
+        except BaseException:
+            self.close()
+            raise
+        self._opened = True
+
+    def _bring_up(self, master: pysoem.CdefMaster) -> None:
+        found = master.config_init()
+        if found <= 0:
+            raise BackendError(f"no EtherCAT slave answers on {self.bus.interface!r}")
+        self._check_identities(master)
+        for axis, drive in self._drives():
+            slave = master.slaves[drive.position - 1]
+            complete = self._complete_access(slave)
+            if not complete:
+                slave._disable_complete_access()  # SOEM reads the mapping back without CA too
+            slave.config_func = self._mapper(slave, complete)
+        master.config_map()
+        self._check_sizes(master)
+        for _, drive in self._drives():
+            master.slaves[drive.position - 1].set_watchdog("processdata", self.bus.sm_watchdog_ms)
+        if self.bus.distributed_clocks:
+            master.config_dc()
+            for _, drive in self._drives():
+                master.slaves[drive.position - 1].dc_sync(True, round(self.period_s * 1e9))
+        self._require_state(master, pysoem.SAFEOP_STATE, "after the PDO mapping")
+        self.expected_wkc = master.expected_wkc
+        self._exchange(0.0, 0.0)  # first process data: zero torque, drives not enabled
+        self._go_op(master)
+
+    def _drives(self) -> tuple[tuple[DriveAxis, EthercatDrive], ...]:
+        return (self.motor, self.bus.motor), (self.load, self.bus.load)
+
+    def _check_identities(self, master: pysoem.CdefMaster) -> None:
+        problems = []
+        for axis, drive in self._drives():
+            if drive.position > len(master.slaves):
+                problems.append(f"{axis.name} drive: no slave at position {drive.position} "
+                                f"({len(master.slaves)} found)")
+                continue
+            slave = master.slaves[drive.position - 1]
+            want = (self.bus.vendor_id, drive.product_code, drive.revision)
+            got = (slave.man, slave.id, slave.rev if drive.revision is not None else None)
+            if want != got:
+                problems.append(f"{axis.name} drive at position {drive.position} ({slave.name}): "
+                                f"vendor 0x{slave.man:08X}, product 0x{slave.id:08X}, revision 0x{slave.rev:08X}; "
+                                f"the rig expects vendor 0x{want[0]:08X}, product 0x{want[1]:08X}"
+                                + (f", revision 0x{want[2]:08X}" if want[2] is not None else ""))
+        if problems:
+            raise BackendError(f"rig {self.rig.name}: wrong drives on {self.bus.interface}, refusing to "
+                               "configure them: " + "; ".join(problems))
+
+    def _complete_access(self, slave: pysoem.CdefSlave) -> bool:
+        """Whether to use CoE complete access: the rig's choice, or what the SII announces."""
+        if self.bus.complete_access != "auto":
+            return self.bus.complete_access == "on"
+        word = SII_START_WORD
+        for _ in range(64):  # walk the SII categories to "general" (type 30)
+            kind, length = struct.unpack("<HH", slave.eeprom_read(word))
+            if kind == SII_END:
+                return False
+            if kind == SII_GENERAL:
+                return bool(slave.eeprom_read(word + 2 + 2)[1] & COE_SDO_CA)  # data byte 5: CoE details
+            word += 2 + length
+        return False
+
+    def _mapper(self, slave: pysoem.CdefSlave, complete: bool):  # noqa: ANN202 - pysoem callback
+        rx, tx = self.bus.pdo.rx_pdo, self.bus.pdo.tx_pdo
+
+        def config_func(position: int) -> None:
+            write_cst_mapping(slave, rx, tx, complete)
+
+        return config_func
+
+    def _check_sizes(self, master: pysoem.CdefMaster) -> None:
+        for axis, drive in self._drives():
+            slave = master.slaves[drive.position - 1]
+            sizes = (len(slave.output), len(slave.input))
+            if sizes != (pdo.RX_SIZE, pdo.TX_SIZE):
+                raise BackendError(f"{axis.name} drive ({slave.name}): process data is {sizes[0]} bytes out, "
+                                   f"{sizes[1]} in after mapping; CST needs {pdo.RX_SIZE} and {pdo.TX_SIZE}")
+
+    def _require_state(self, master: pysoem.CdefMaster, state: int, when: str) -> None:
+        if master.state_check(state, 50_000) == state:
+            return
+        master.read_state()
+        details = [f"{axis.name}: {state_name(master.slaves[d.position - 1].state)}, AL status "
+                   f"0x{master.slaves[d.position - 1].al_status:04X} "
+                   f"{pysoem.al_status_code_to_string(master.slaves[d.position - 1].al_status)}"
+                   for axis, d in self._drives()]
+        raise BackendError(f"drives did not reach {state_name(state)} {when}: " + "; ".join(details))
+
+    def _go_op(self, master: pysoem.CdefMaster) -> None:
+        master.state = pysoem.OP_STATE
+        master.write_state()
+        for _ in range(OP_ATTEMPTS):
+            self._exchange(0.0, 0.0)
+            if master.state_check(pysoem.OP_STATE, 1000) == pysoem.OP_STATE:
+                self.misses_in_row = 0
+                return
+        self._require_state(master, pysoem.OP_STATE, "when requested")
+
+    def enable(self) -> None:
+        """Start the CiA 402 enable sequence on both drives; torque follows once enabled."""
+        if not self._opened:
+            raise BackendError("cannot enable the EtherCAT drives: the bus is not open (call open() first)")
+        self.motor.enabled = self.load.enabled = self._enabled = True
+
+    def disable(self) -> None:
+        """Zero torque and shutdown (0x06) from the next cycle on."""
+        self.motor.enabled = self.load.enabled = self._enabled = False
+
+    def reset_faults(self) -> None:
+        """The operator's reset: one rising edge of bit 7 to each drive in fault. Never automatic."""
+        for axis in (self.motor, self.load):
+            if axis.fault_code:
+                axis.request_fault_reset()
+
+    # -- the cycle ---------------------------------------------------------------------------
+
+    def read(self, into: Sensors) -> None:
+        """The inputs received with the last exchange (held over a missed cycle)."""
+        m, l = self.motor, self.load
+        into.motor_position_rad, into.motor_velocity_rad_s, into.motor_torque_nm = (
+            m.position_rad, m.velocity_rad_s, m.torque_nm)
+        into.load_position_rad, into.load_velocity_rad_s, into.load_torque_nm = (
+            l.position_rad, l.velocity_rad_s, l.torque_nm)
+        into.bus_misses_in_row = self.misses_in_row
+        into.bus_ok = not self.bus_error and self.misses_in_row < self.bus.wkc_trip_misses
+        into.drive_fault_code = m.fault_code or l.fault_code
+
+    def write(self, motor_torque_nm: float, load_torque_nm: float) -> None:
+        """Send both torques and receive the inputs: one process-data exchange."""
+        if not self._opened:
+            raise BackendError("cannot write to the EtherCAT drives: the bus is not open (call open() first)")
+        if not (math.isfinite(motor_torque_nm) and math.isfinite(load_torque_nm)):
+            raise BackendError(f"torque command is not finite: motor {motor_torque_nm!r}, load {load_torque_nm!r} N*m")
+        self._exchange(motor_torque_nm, load_torque_nm)
+        self.cycles += 1
+        if self.cycles % self.bus.state_check_every == 0:
+            self._check_al_state()
+
+    def _exchange(self, motor_torque_nm: float, load_torque_nm: float) -> None:
+        master = self.master
+        slaves = master.slaves
+        motor_slave, load_slave = slaves[self.bus.motor.position - 1], slaves[self.bus.load.position - 1]
+        motor_slave.output = self.motor.outputs(motor_torque_nm)
+        load_slave.output = self.load.outputs(load_torque_nm)
+        master.send_processdata()
+        wkc = master.receive_processdata(self.bus.receive_timeout_us)
+        if wkc != self.expected_wkc:
+            self.misses_in_row += 1
+            self.misses_total += 1
+            if self.misses_in_row >= self.bus.wkc_trip_misses and not self.bus_error:
+                self.bus_error = (f"working counter {wkc} instead of {self.expected_wkc} "
+                                  f"for {self.misses_in_row} cycles in a row")
+            return
+        self.misses_in_row = 0
+        self.motor.take_inputs(motor_slave.input)
+        self.load.take_inputs(load_slave.input)
+
+    def _check_al_state(self) -> None:
+        master = self.master
+        if master.read_state() == pysoem.OP_STATE or self.bus_error:
+            return
+        lost = [f"{axis.name} drive {state_name(master.slaves[d.position - 1].state)} "
+                f"(AL status 0x{master.slaves[d.position - 1].al_status:04X} "
+                f"{pysoem.al_status_code_to_string(master.slaves[d.position - 1].al_status)})"
+                for axis, d in self._drives() if master.slaves[d.position - 1].state != pysoem.OP_STATE]
+        self.bus_error = "drive left OP: " + "; ".join(lost)
+
+    # -- status and shutdown ------------------------------------------------------------------
+
+    def status(self) -> BackendStatus:
+        parts = [self.motor.describe(), self.load.describe()]
+        if self.bus_error:
+            parts.insert(0, f"bus lost: {self.bus_error}")
+        fault = self.motor.fault_code or self.load.fault_code
+        if fault:
+            parts.append(f"drive fault {error_text(fault)}")
+        return BackendStatus(kind="ethercat", opened=self._opened, enabled=self._enabled,
+                             detail=f"{self.bus.interface}: " + "; ".join(parts),
+                             counters={"cycles": self.cycles, "wkc_misses": self.misses_total,
+                                       "wkc_misses_in_row": self.misses_in_row,
+                                       "expected_wkc": self.expected_wkc})
+
+    def close(self) -> None:
+        """Zero torque, drives shut down, bus to INIT, interface closed; then any virtual
+        drives this backend started are stopped and their veth pair removed."""
+        master, self.master = self.master, None
+        if master is not None:
+            self._shutdown_bus(master)
+        self._opened = self._enabled = False
+        self._stop_virtual_drives()
+
+    def _shutdown_bus(self, master: pysoem.CdefMaster) -> None:
+        self.master = master
+        try:
+            if self._opened:
+                self.disable()
+                for _ in range(3):
+                    self._exchange(0.0, 0.0)
+            master.state = pysoem.INIT_STATE
+            master.write_state()
+        finally:
+            self.master = None
+            master.close()
+
+    # -- virtual drives -------------------------------------------------------------------------
+
+    def _start_virtual_drives(self) -> None:
+        virtual = self.bus.virtual
+        if virtual is None or not virtual.start:
+            return
+        from runtime.virtual import control, veth
+
+        if control.running(virtual.drives_ifname):
+            return
+        self._created_veth = veth.create(self.bus.interface, virtual.drives_ifname)
+        rig_file = Path(tempfile.gettempdir()) / f"motionbench-virtual-{virtual.drives_ifname}-rig.json"
+        rig_file.write_text(self.rig.model_dump_json(), encoding="utf-8")
+        self._virtual = subprocess.Popen([sys.executable, "-m", "runtime.virtual", "--ifname",
+                                          virtual.drives_ifname, "--rig", str(rig_file)],
+                                         stdout=subprocess.DEVNULL, start_new_session=True)
+        deadline = time.monotonic() + VIRTUAL_START_TIMEOUT_S
+        while not control.running(virtual.drives_ifname):
+            if self._virtual.poll() is not None or time.monotonic() > deadline:
+                self._stop_virtual_drives()
+                raise BackendError(f"the virtual drives did not start on {virtual.drives_ifname}")
+            time.sleep(0.05)
+
+    def _stop_virtual_drives(self) -> None:
+        process, self._virtual = self._virtual, None
+        if process is not None:
+            process.terminate()
+            try:
+                process.wait(5.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        if self._created_veth:
+            from runtime.virtual import veth
+
+            veth.remove(self.bus.interface)
+            self._created_veth = False
+
+
+def write_cst_mapping(slave: pysoem.CdefSlave, rx_pdo: int, tx_pdo: int, complete: bool) -> None:
+    """Map and assign the CST PDOs in PRE-OP (called from SOEM through `config_func`).
+
+    Without complete access, CiA 301's order: assignment count 0, mapping count 0,
+    entries, mapping count, assignment entry, assignment count. With complete access,
+    each object in one transfer from subindex 0 (UINT8 count + padding byte, entries).
+    """
+    for assign, index, entries in ((pdo.RX_ASSIGN_INDEX, rx_pdo, pdo.RX_MAPPING),
+                                   (pdo.TX_ASSIGN_INDEX, tx_pdo, pdo.TX_MAPPING)):
+        if complete:
+            slave.sdo_write(index, 0, pdo.mapping_object_ca(entries), ca=True)
+            slave.sdo_write(assign, 0, pdo.assignment_object_ca(index), ca=True)
+            continue
+        slave.sdo_write(assign, 0, b"\x00")
+        slave.sdo_write(index, 0, b"\x00")
+        for sub, entry in enumerate(entries, start=1):
+            slave.sdo_write(index, sub, struct.pack("<I", entry))
+        slave.sdo_write(index, 0, bytes([len(entries)]))
+        slave.sdo_write(assign, 1, struct.pack("<H", index))
+        slave.sdo_write(assign, 0, b"\x01")

@@ -1,0 +1,69 @@
+"""One drive's cyclic logic, without the bus: what to send, how to read what came back.
+
+Kept apart from `ethercat.py` (the only module that imports pysoem) so that it is
+tested without a bus. Per cycle, `outputs` turns a torque [N*m] into the RxPDO bytes
+and `take_inputs` turns the TxPDO bytes into SI values. The CiA 402 rules of DESIGN 8:
+zero torque until the drive shows operation enabled; enable with 0x06 -> 0x07 -> 0x0F;
+a fault stays until `request_fault_reset` sends one rising edge of bit 7; never an
+automatic reset or re-enable.
+"""
+
+from __future__ import annotations
+
+from runtime.backends import cia402, pdo
+from runtime.backends.cia402 import DriveState
+
+GENERIC_FAULT = 0x1000  # reported when bit 3 is set but 0x603F holds 0
+
+
+class DriveAxis:
+    """The master's view of one drive."""
+
+    def __init__(self, name: str, scaling: pdo.Scaling) -> None:
+        self.name, self.scaling = name, scaling
+        self.enabled = False  # the loop wants torque on this axis
+        self.statusword = 0
+        self.error_code = 0
+        self.position_rad = self.velocity_rad_s = self.torque_nm = 0.0
+        self._reset_cycles = 0  # cycles left of a fault-reset pulse (bit 7 high, then low)
+        self.controlword = cia402.CW_SHUTDOWN
+
+    @property
+    def state(self) -> DriveState:
+        return cia402.decode_state(self.statusword)
+
+    @property
+    def fault_code(self) -> int:
+        """0x603F while the drive shows a fault (bit 3), else 0."""
+        if not cia402.is_fault(self.statusword):
+            return 0
+        return self.error_code or GENERIC_FAULT
+
+    def request_fault_reset(self) -> None:
+        """Send one rising edge of controlword bit 7 (the operator's reset)."""
+        self._reset_cycles = 4  # two cycles high, two low: an edge the drive cannot miss
+
+    def outputs(self, torque_nm: float) -> bytes:
+        """The RxPDO for this cycle; torque only while operation is enabled."""
+        if self._reset_cycles:
+            self._reset_cycles -= 1
+            self.controlword = cia402.CW_FAULT_RESET if self._reset_cycles >= 2 else cia402.CW_DISABLE_VOLTAGE
+        elif not self.enabled:
+            self.controlword = cia402.CW_SHUTDOWN if not cia402.is_fault(self.statusword) else cia402.CW_DISABLE_VOLTAGE
+        else:
+            self.controlword = cia402.enable_step(self.statusword)
+        on = self.enabled and self.state is DriveState.OPERATION_ENABLED
+        permille = self.scaling.torque_permille(torque_nm) if on else 0
+        return pdo.pack_rx(pdo.RxPdo(self.controlword, permille, 0, pdo.MODE_CST))
+
+    def take_inputs(self, data: bytes) -> None:
+        """Decode the TxPDO received this cycle."""
+        tx = pdo.unpack_tx(data)
+        s = self.scaling
+        self.statusword, self.error_code = tx.statusword, tx.error_code
+        self.position_rad = s.position_rad(tx.position_counts)
+        self.velocity_rad_s = s.velocity_rad_s(tx.velocity_units)
+        self.torque_nm = s.torque_nm(tx.torque_permille)
+
+    def describe(self) -> str:
+        return f"{self.name}: {cia402.describe(self.statusword, self.fault_code)}"
