@@ -26,6 +26,14 @@ from runtime.safety.supervisor import IDLE, RUNNING, TRIPPED, EffectiveLimits, S
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.ring import SignalRing
 
+def backend_causes(s: Sensors) -> list[str]:
+    """Backend faults still present, in words (a reset is refused while any is)."""
+    from runtime.backends.cia402 import error_text
+
+    causes = [] if s.bus_ok else ["EtherCAT bus lost (working counter or a drive out of OP)"]
+    return causes + ([f"drive fault {error_text(s.drive_fault_code)}"] if s.drive_fault_code else [])
+
+
 SNAPSHOT_EVERY = 20  # cycles between live snapshots in the control block
 
 
@@ -103,6 +111,9 @@ class Loop:
 
     def _cmd_reset(self) -> dict[str, Any]:
         s = self.sensors
+        reset_faults = getattr(self.backend, "reset_faults", None)  # EtherCAT: bit 7 edge, on request only
+        if reset_faults is not None and s.drive_fault_code:
+            reset_faults()
         causes = self._causes_present()
         refusal = self.supervisor.reset_refusal(s.motor_velocity_rad_s, s.load_velocity_rad_s,
                                                 s.motor_position_rad - s.load_position_rad, causes)
@@ -132,6 +143,7 @@ class Loop:
         causes = []
         if self.control["heartbeat_required"] and self._heartbeat_age() > self.heartbeat_timeout_s:
             causes.append("console heartbeat still missing")
+        causes += backend_causes(self.sensors)
         return causes
 
     # -- the cycle ----------------------------------------------------------------------
@@ -180,6 +192,8 @@ class Loop:
         """One cycle of the bench."""
         s, row, sup = self.sensors, self.row, self.supervisor
         self.backend.read(s)
+        if not s.bus_ok or s.drive_fault_code:  # EtherCAT bus lost or a drive in fault
+            self._backend_trip(s)
         twist = s.motor_position_rad - s.load_position_rad
         t = self.run_cycle * self.period_s
         if sup.state == RUNNING:
@@ -242,6 +256,17 @@ class Loop:
 
     def _heartbeat_age(self) -> float:
         return time.monotonic() - self.control.slots[0]
+
+    def _backend_trip(self, s: Sensors) -> None:
+        """Latch the bus or drive fault the backend reports (once; it holds until reset)."""
+        if self.supervisor.first_trip is not None or self.supervisor.pending_trip is not None:
+            return
+        t = self.run_time()
+        if not s.bus_ok:
+            trip = self.supervisor.trip("ethercat_bus", float(s.bus_misses_in_row), 0.0, t, self.run_cycle)
+        else:
+            trip = self.supervisor.trip("drive_fault", float(s.drive_fault_code), 0.0, t, self.run_cycle)
+        self._event("fault", self.backend.status().detail, asdict(trip))
 
     def _heartbeat_lost(self, t: float) -> None:
         if self.supervisor.state == IDLE or self.supervisor.state == TRIPPED:
