@@ -191,9 +191,16 @@ class EtherCatBackend:
         self._require_state(master, pysoem.OP_STATE, "when requested")
 
     def enable(self) -> None:
-        """Start the CiA 402 enable sequence on both drives; torque follows once enabled."""
+        """Start the CiA 402 enable sequence on both drives; torque follows once enabled.
+
+        Ignored after a bus error (torque stays off until the bus is opened again; the
+        loop has tripped on `Sensors.bus_ok`); a drive in fault stays disabled until
+        `reset_faults` and a new `enable`.
+        """
         if not self._opened:
             raise BackendError("cannot enable the EtherCAT drives: the bus is not open (call open() first)")
+        if self.bus_error:
+            return
         self.motor.enabled = self.load.enabled = self._enabled = True
 
     def disable(self) -> None:
@@ -242,8 +249,8 @@ class EtherCatBackend:
             self.misses_in_row += 1
             self.misses_total += 1
             if self.misses_in_row >= self.bus.wkc_trip_misses and not self.bus_error:
-                self.bus_error = (f"working counter {wkc} instead of {self.expected_wkc} "
-                                  f"for {self.misses_in_row} cycles in a row")
+                self._lose_bus(f"working counter {wkc} instead of {self.expected_wkc} "
+                               f"for {self.misses_in_row} cycles in a row")
             return
         self.misses_in_row = 0
         self.motor.take_inputs(motor_slave.input)
@@ -257,7 +264,12 @@ class EtherCatBackend:
                 f"(AL status 0x{master.slaves[d.position - 1].al_status:04X} "
                 f"{pysoem.al_status_code_to_string(master.slaves[d.position - 1].al_status)})"
                 for axis, d in self._drives() if master.slaves[d.position - 1].state != pysoem.OP_STATE]
-        self.bus_error = "drive left OP: " + "; ".join(lost)
+        self._lose_bus("drive left OP: " + "; ".join(lost))
+
+    def _lose_bus(self, why: str) -> None:
+        """Latch a bus error: torque off until the bus is opened again (never re-enabled here)."""
+        self.bus_error = why
+        self.disable()
 
     # -- status and shutdown ------------------------------------------------------------------
 

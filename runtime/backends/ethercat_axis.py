@@ -61,6 +61,8 @@ class DriveAxis:
         tx = pdo.unpack_tx(data)
         s = self.scaling
         self.statusword, self.error_code = tx.statusword, tx.error_code
+        if tx.statusword & cia402.SW_FAULT:
+            self.enabled = False  # a fault ends this enable: only a new enable() after a reset
         self.position_rad = s.position_rad(tx.position_counts)
         self.velocity_rad_s = s.velocity_rad_s(tx.velocity_units)
         self.torque_nm = s.torque_nm(tx.torque_permille)

@@ -1,0 +1,149 @@
+"""End to end over a veth pair: the real pysoem master (EtherCatBackend) against the
+virtual drives in their own process. Needs root for the veth pair and raw sockets."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import pytest
+
+from runtime.backends.base import Sensors
+from runtime.backends.ethercat import EtherCatBackend
+from runtime.config.schema import Rig
+from runtime.errors import BackendError
+
+pytestmark = pytest.mark.root
+
+
+def cycles(backend: EtherCatBackend, n: int, motor_nm: float = 0.0, load_nm: float = 0.0) -> Sensors:
+    """Run n process-data cycles (as fast as the bus answers) and return the last sensors."""
+    sensors = Sensors()
+    for _ in range(n):
+        backend.read(sensors)
+        backend.write(motor_nm, load_nm)
+    backend.read(sensors)
+    return sensors
+
+
+@pytest.fixture
+def bus(rig_on_pair: Callable[..., Rig], start_drives):  # noqa: ANN001, ANN201
+    """Virtual drives and an opened backend; yields (backend, drives)."""
+    rig = rig_on_pair()
+    drives = start_drives(rig)
+    backend = EtherCatBackend(rig)
+    backend.open()
+    yield backend, drives
+    backend.close()
+
+
+@pytest.mark.parametrize("drives_announce_ca", [True, False], ids=["complete-access", "no-complete-access"])
+@pytest.mark.parametrize("rig_ca", ["auto", "off"])
+def test_two_drives_mapped_to_op(rig_on_pair, start_drives, drives_announce_ca: bool, rig_ca: str) -> None:  # noqa: ANN001
+    rig = rig_on_pair(complete_access=rig_ca)
+    drives = start_drives(rig, *([] if drives_announce_ca else ["--no-complete-access"]))
+    backend = EtherCatBackend(rig)
+    backend.open()
+    try:
+        status = drives.request("status")
+        assert [d["al_state"] for d in status["drives"]] == ["OP", "OP"]
+        assert [d["station_address"] for d in status["drives"]] == [0x1001, 0x1002]
+        assert backend.expected_wkc == 6  # 2 drives x (2 for outputs + 1 for inputs)
+        slaves = backend.master.slaves
+        assert [(s.man, s.id) for s in slaves] == [(0xFB, 0x61500000)] * 2
+        assert [len(s.output) for s in slaves] == [7, 7] and [len(s.input) for s in slaves] == [14, 14]
+        assert [d["sm_watchdog_s"] for d in status["drives"]] == pytest.approx([0.1, 0.1])
+    finally:
+        backend.close()
+    assert [d["al_state"] for d in drives.request("status")["drives"]] == ["INIT", "INIT"]
+
+
+def test_wrong_identity_is_refused(rig_on_pair, start_drives) -> None:  # noqa: ANN001
+    rig = rig_on_pair()
+    drives = start_drives(rig, "--product-code", "0x00001234")
+    backend = EtherCatBackend(rig)
+    with pytest.raises(BackendError, match=r"wrong drives .* product 0x00001234, revision 0x00010000; the rig expects vendor "
+                                            r"0x000000FB, product 0x61500000"):
+        backend.open()
+    status = drives.request("status")
+    assert [d["al_state"] for d in status["drives"]] == ["INIT", "INIT"]  # sent back to INIT, never mapped
+    assert status["process_data_frames"] == 0
+
+
+def test_enable_sequence_and_torque_moves_the_shaft(bus) -> None:  # noqa: ANN001
+    backend, drives = bus
+    s = cycles(backend, 5, motor_nm=0.05)
+    assert s.motor_velocity_rad_s == 0.0  # not enabled: zero torque written
+    backend.enable()
+    s = cycles(backend, 3, motor_nm=0.05)
+    assert [d["cia402"] for d in drives.request("status")["drives"]] == ["operation enabled"] * 2
+    s = cycles(backend, 200, motor_nm=0.05)
+    # rigid-body estimate: 0.05 N*m over (Im + Il) for ~0.2 s, less the lag and friction
+    assert 5.0 < s.motor_velocity_rad_s < 8.5
+    assert s.motor_position_rad > 0.3 and s.bus_ok and s.drive_fault_code == 0
+    assert s.motor_torque_nm == pytest.approx(0.05, abs=2e-4)  # 0x6077 per mille of 0.17 N*m
+
+
+def test_one_missed_working_counter_is_held_several_trip(bus) -> None:  # noqa: ANN001
+    backend, drives = bus
+    backend.enable()
+    before = cycles(backend, 50, motor_nm=0.02)
+    drives.request("drop", frames=1)
+    held = cycles(backend, 1, motor_nm=0.02)
+    assert held.bus_misses_in_row == 1 and held.bus_ok
+    assert held.motor_position_rad == before.motor_position_rad  # inputs held, not made up
+    after = cycles(backend, 5, motor_nm=0.02)
+    assert after.bus_misses_in_row == 0 and after.bus_ok
+    drives.request("zero_wkc", frames=3)
+    lost = cycles(backend, 3, motor_nm=0.02)
+    assert lost.bus_misses_in_row == 3 and not lost.bus_ok
+    assert "working counter 0 instead of 6 for 3 cycles in a row" in backend.status().detail
+    cycles(backend, 20, motor_nm=0.02)
+    backend.enable()  # ignored: never re-enabled after a bus error
+    cycles(backend, 5, motor_nm=0.02)
+    assert [d["torque_command_nm"] for d in drives.request("status")["drives"]] == [0.0, 0.0]
+
+
+def test_drive_fault_shown_in_words_and_reset_only_on_request(bus) -> None:  # noqa: ANN001
+    backend, drives = bus
+    backend.enable()
+    cycles(backend, 10, motor_nm=0.02)
+    drives.request("fault", drive=2, code=0x2310)
+    s = cycles(backend, 50, motor_nm=0.02)
+    assert s.drive_fault_code == 0x2310
+    assert "load: fault, error 0x2310 overcurrent" in backend.status().detail
+    assert drives.request("status")["drives"][1]["cia402"] == "fault"  # 50 cycles: no automatic reset
+    backend.reset_faults()
+    s = cycles(backend, 10)
+    assert s.drive_fault_code == 0
+    status = drives.request("status")["drives"]
+    assert status[1]["cia402"] == "ready to switch on" and status[1]["torque_command_nm"] == 0.0  # shut down, not re-enabled
+    backend.enable()
+    cycles(backend, 5)
+    assert drives.request("status")["drives"][1]["cia402"] == "operation enabled"
+
+
+def test_sm_watchdog_after_the_master_stops(bus) -> None:  # noqa: ANN001
+    backend, drives = bus
+    backend.enable()
+    cycles(backend, 20, motor_nm=0.05)
+    time.sleep(0.3)  # the master stops sending: 3 watchdog times
+    status = drives.request("status")["drives"]
+    assert [(d["al_state"], d["al_error"], d["al_status_code"]) for d in status] == [("SAFE-OP", True, 0x1B)] * 2
+    assert [d["torque_command_nm"] for d in status] == [0.0, 0.0]
+    s = cycles(backend, 100, motor_nm=0.05)  # the master resumes: the state read finds SAFE-OP
+    assert not s.bus_ok and s.drive_fault_code == 0x8250
+    assert "drive left OP" in backend.status().detail and "0x8250 RPDO timeout" in backend.status().detail
+    assert [d["al_state"] for d in drives.request("status")["drives"]] == ["SAFE-OP", "SAFE-OP"]  # no re-OP
+
+
+def test_drive_power_cycle_loses_the_bus(bus) -> None:  # noqa: ANN001
+    backend, drives = bus
+    backend.enable()
+    cycles(backend, 20, motor_nm=0.02)
+    drives.request("power_cycle", drive=2)
+    s = cycles(backend, 5, motor_nm=0.02)
+    assert not s.bus_ok and s.bus_misses_in_row >= 3  # the load drive lost its FMMUs: WKC 3, not 6
+    status = drives.request("status")["drives"]
+    assert (status[1]["al_state"], status[1]["station_address"]) == ("INIT", 0)
+    assert status[0]["torque_command_nm"] == 0.0  # the other drive is shut down too
