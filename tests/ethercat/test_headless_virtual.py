@@ -1,0 +1,107 @@
+"""Headless runs through the real pysoem path against virtual drives (root, wall-clock pace).
+
+The same preset on the simulator rig and on the virtual drives must give the same
+responses: the virtual line applies the outputs of a frame over one period and answers
+with the state at its end (runtime/virtual/line.py), so the only differences left are
+the drive units: positions in whole encoder counts (2*pi/20000 rad), velocities in
+0.001 rpm, torques in per mille of the rated 0.17 N*m.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from runtime.config.schema import Rig
+from runtime.headless import run_headless
+from runtime.telemetry.readback import read_recording
+from runtime.virtual import control, veth
+
+pytestmark = [pytest.mark.root, pytest.mark.slow, pytest.mark.rt]
+ROOT = Path(__file__).resolve().parents[2]
+COUNT_RAD = 2 * np.pi / 20000
+
+
+def rig_file(rig: Rig, tmp_path: Path) -> str:
+    path = tmp_path / f"{rig.name}.json"
+    path.write_text(rig.model_dump_json(), encoding="utf-8")
+    return str(path)
+
+
+@pytest.fixture
+def self_starting_rig(rig_on_pair: Callable[..., Rig], tmp_path: Path) -> str:
+    """The virtual rig on the session's pair, starting its own drives (as ethercat-virtual.yaml does)."""
+    rig = rig_on_pair()
+    virtual = rig.ethercat.virtual.model_copy(update={"start": True})
+    rig = rig.model_copy(update={"ethercat": rig.ethercat.model_copy(update={"virtual": virtual})})
+    return rig_file(rig, tmp_path)
+
+
+def test_virtual_drives_match_the_simulator(self_starting_rig: str, tmp_path: Path, veth_pair) -> None:  # noqa: ANN001
+    code_sim, sim = run_headless("velocity-pi", save=tmp_path / "s.rrd")
+    code_ecat, ecat = run_headless("velocity-pi", rig=self_starting_rig, save=tmp_path / "v.rrd")
+    assert (code_sim, code_ecat) == (0, 0) and not ecat["tripped"]
+    assert not control.running(veth_pair[1])  # the drives the backend started are stopped again
+    a, b = read_recording(tmp_path / "s.rrd").signals, read_recording(tmp_path / "v.rrd").signals
+    assert len(a["motor.velocity_rad_s"]) == len(b["motor.velocity_rad_s"]) == ecat["cycles"]
+    # stated tolerances: well above the unit quantisation, far below the response (10 rad/s)
+    for channel, tolerance in (("motor.velocity_rad_s", 0.01), ("load.velocity_rad_s", 0.01),
+                               ("motor.position_rad", 3 * COUNT_RAD), ("load.position_rad", 3 * COUNT_RAD),
+                               ("motor.torque_cmd_nm", 0.5e-3)):
+        difference = np.max(np.abs(a[channel] - b[channel]))
+        assert difference < tolerance, f"{channel}: {difference:.3g} off the simulator"
+    for axis in ("motor", "load"):
+        for metric, value in sim["metrics"][axis].items():
+            assert ecat["metrics"][axis][metric] == pytest.approx(value, rel=0.01, abs=2e-3), (axis, metric)
+
+
+def _inject_later(ifname: str, delay_s: float, command: str, **args: object) -> threading.Timer:
+    timer = threading.Timer(delay_s, lambda: control.request(ifname, command, **args))
+    timer.start()
+    return timer
+
+
+def test_working_counter_loss_trips_the_run(rig_on_pair, start_drives, tmp_path: Path) -> None:  # noqa: ANN001
+    rig = rig_on_pair()
+    drives = start_drives(rig)
+    timer = _inject_later(drives.ifname, 1.0, "zero_wkc", frames=10)
+    code, summary = run_headless("velocity-pi", rig=rig_file(rig, tmp_path))
+    timer.join()
+    assert code == 2 and summary["tripped"]
+    assert summary["trips"][0]["interlock"] == "ethercat_bus"
+    assert summary["trips"][0]["value"] == 3.0  # tripped on the third miss in a row, not the first
+
+
+def test_drive_fault_trips_with_the_code_in_words(rig_on_pair, start_drives, tmp_path: Path) -> None:  # noqa: ANN001
+    rig = rig_on_pair()
+    drives = start_drives(rig)
+    timer = _inject_later(drives.ifname, 1.0, "fault", drive=1, code=0x2310)
+    code, summary = run_headless("velocity-pi", rig=rig_file(rig, tmp_path), save=tmp_path / "f.rrd")
+    timer.join()
+    assert code == 2 and summary["trips"][0]["interlock"] == "drive_fault"
+    assert summary["trips"][0]["value"] == 0x2310
+    events = [text for _, _, text in read_recording(tmp_path / "f.rrd").events]
+    assert any("0x2310 overcurrent" in text for text in events), events
+    assert drives.request("status")["drives"][0]["cia402"] == "fault"  # never reset automatically
+
+
+@pytest.mark.skipif(veth.exists("mbm0"), reason="mbm0 exists: another virtual bench is running here")
+def test_the_done_when_command(tmp_path: Path) -> None:
+    """`motionbench run presets/velocity-pi.yaml --rig presets/rigs/ethercat-virtual.yaml --headless
+    --save v.rrd`: the rig creates mbm0/mbv0 and starts its drives, and removes them afterwards."""
+    reason = veth.unavailable_reason()
+    if reason:
+        pytest.skip(f"needs a veth pair: {reason}")
+    out = tmp_path / "v.rrd"
+    result = subprocess.run([sys.executable, "-m", "runtime", "run", "presets/velocity-pi.yaml", "--rig",
+                             "presets/rigs/ethercat-virtual.yaml", "--headless", "--save", str(out)],
+                            cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert "velocity-pi on ethercat-virtual" in result.stdout + result.stderr and out.stat().st_size > 0
+    assert not veth.exists("mbm0")
