@@ -35,6 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     virtual.add_argument("--product-code", type=lambda text: int(text, 0), default=None,
                          help="report this product code instead of the rig's (to test identity checks)")
     virtual.add_argument("--no-complete-access", action="store_true", help="announce no CoE complete access")
+    virtual.add_argument("--create-veth", metavar="MASTER_IF",
+                         help="create the veth pair MASTER_IF/IF first (removed again at exit)")
     serve = sub.add_parser("serve", help="run the runtime server for consoles")
     serve.add_argument("--rig", default="sim-paper", help="rig file or name (default: sim-paper)")
     serve.add_argument("--socket", type=Path, help="Unix socket path (default: $MOTIONBENCH_SOCKET or per user)")
@@ -65,7 +67,8 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "virtual-drives":
         from runtime.virtual.__main__ import run_virtual_drives
 
-        return run_virtual_drives(args.ifname, args.rig, args.product_code, args.no_complete_access)
+        return run_virtual_drives(args.ifname, args.rig, args.product_code, args.no_complete_access,
+                                  args.create_veth)
     if args.command == "serve":
         import asyncio
 

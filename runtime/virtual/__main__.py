@@ -5,15 +5,31 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from pathlib import Path
 
 from runtime.config.load import load_rig
+from runtime.config.schema import Rig
+from runtime.virtual import veth
 from runtime.virtual.server import Server, build_line
 
 
 def run_virtual_drives(ifname: str, rig_name: str, product_code: int | None = None,
-                       no_complete_access: bool = False) -> int:
-    """Serve the rig's virtual drives on `ifname` until SIGTERM, SIGINT or `quit`."""
+                       no_complete_access: bool = False, create_veth: str | None = None) -> int:
+    """Serve the rig's virtual drives on `ifname` until SIGTERM, SIGINT or `quit`.
+
+    With `create_veth`, the pair create_veth/ifname is made first if missing and removed
+    at exit if it was made here.
+    """
     rig, path, _ = load_rig(rig_name)
+    created = veth.create(create_veth, ifname) if create_veth else False
+    try:
+        return _serve(ifname, rig, path, product_code, no_complete_access)
+    finally:
+        if created:
+            veth.remove(create_veth)
+
+
+def _serve(ifname: str, rig: Rig, path: Path, product_code: int | None, no_complete_access: bool) -> int:
     line = build_line(rig, product_code, False if no_complete_access else None)
     server = Server(ifname, line)
 
@@ -34,5 +50,6 @@ if __name__ == "__main__":
     parser.add_argument("--rig", required=True)
     parser.add_argument("--product-code", type=lambda text: int(text, 0), default=None)
     parser.add_argument("--no-complete-access", action="store_true")
+    parser.add_argument("--create-veth", metavar="MASTER_IF")
     a = parser.parse_args()
-    sys.exit(run_virtual_drives(a.ifname, a.rig, a.product_code, a.no_complete_access))
+    sys.exit(run_virtual_drives(a.ifname, a.rig, a.product_code, a.no_complete_access, a.create_veth))

@@ -3,6 +3,9 @@ virtual drives in their own process. Needs root for the veth pair and raw socket
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
@@ -12,6 +15,7 @@ from runtime.backends.base import Sensors
 from runtime.backends.ethercat import EtherCatBackend
 from runtime.config.schema import Rig
 from runtime.errors import BackendError
+from runtime.virtual import control, veth
 
 pytestmark = pytest.mark.root
 
@@ -147,3 +151,40 @@ def test_drive_power_cycle_loses_the_bus(bus) -> None:  # noqa: ANN001
     status = drives.request("status")["drives"]
     assert (status[1]["al_state"], status[1]["station_address"]) == ("INIT", 0)
     assert status[0]["torque_command_nm"] == 0.0  # the other drive is shut down too
+
+
+def test_late_replies_count_as_misses(bus) -> None:  # noqa: ANN001
+    backend, drives = bus
+    backend.enable()
+    cycles(backend, 10, motor_nm=0.02)
+    # 20 ms: well past the 1 ms receive timeout, and past SOEM's socket timeout, which Linux
+    # rounds up from 1 us to one jiffy (up to 4 ms): a reply 3 ms late is still caught
+    drives.request("delay", us=20000)
+    late = cycles(backend, 1, motor_nm=0.02)
+    assert late.bus_misses_in_row == 1 and late.bus_ok
+    late = cycles(backend, 2, motor_nm=0.02)
+    assert not late.bus_ok and "working counter" in backend.status().detail
+    drives.request("delay", us=0)
+
+
+def test_cli_creates_serves_and_removes_its_pair() -> None:
+    reason = veth.unavailable_reason()
+    if reason:
+        pytest.skip(f"needs a veth pair: {reason}")
+    master, drives = f"mbc{os.getpid() % 10000}m", f"mbc{os.getpid() % 10000}d"
+    process = subprocess.Popen([sys.executable, "-m", "runtime", "virtual-drives", "--ifname", drives,
+                                "--rig", "ethercat-virtual", "--create-veth", master])
+    try:
+        deadline = time.monotonic() + 10.0
+        while not control.running(drives):
+            assert process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        assert veth.exists(master) and veth.exists(drives)
+        assert [d["al_state"] for d in control.request(drives, "status")["drives"]] == ["INIT", "INIT"]
+        control.request(drives, "quit")
+        assert process.wait(5.0) == 0
+    finally:
+        if process.poll() is None:
+            process.terminate()
+            process.wait(5.0)
+    assert not veth.exists(master)
