@@ -12,14 +12,18 @@ from __future__ import annotations
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from runtime.config.load import load_preset
 from runtime.config.schema import Rig
+from runtime.errors import CommandRefused
 from runtime.headless import run_headless
+from runtime.server import Runtime
 from runtime.telemetry.readback import read_recording
 from runtime.virtual import control, veth
 
@@ -105,3 +109,37 @@ def test_the_done_when_command(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     assert "velocity-pi on ethercat-virtual" in result.stdout + result.stderr and out.stat().st_size > 0
     assert not veth.exists("mbm0")
+
+
+def _wait(condition, timeout_s: float = 10.0, what: str = "") -> None:  # noqa: ANN001
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def test_drive_fault_reset_needs_the_operator_and_does_not_re_enable(rig_on_pair, start_drives,  # noqa: ANN001
+                                                                   tmp_path: Path) -> None:
+    rig = rig_on_pair()
+    drives = start_drives(rig)
+    runtime = Runtime(rig)
+    runtime.start()
+    try:
+        runtime.start_run(load_preset("velocity-pi", rig_file(rig, tmp_path), ("duration_s=30",)))
+        _wait(lambda: drives.request("status")["drives"][0]["cia402"] == "operation enabled", what="enable")
+        drives.request("fault", drive=1, code=0x2310)
+        _wait(lambda: runtime.status()["state"] == "tripped", what="the trip")
+        _wait(lambda: not runtime.status()["live"]["torque_on"], what="torque off")
+        _wait(lambda: drives.request("status")["load_velocity_rad_s"] < 0.5, timeout_s=15, what="standstill")
+        time.sleep(1.0)
+        assert drives.request("status")["drives"][0]["cia402"] == "fault"  # held: no automatic reset
+        with pytest.raises(CommandRefused, match="drive fault 0x2310 overcurrent"):
+            runtime.call("reset")  # sends the reset edge; the fault is still shown this cycle
+        _wait(lambda: drives.request("status")["drives"][0]["cia402"] != "fault", what="the fault reset")
+        runtime.call("reset")
+        time.sleep(0.5)
+        status = drives.request("status")["drives"]
+        assert [d["cia402"] for d in status] == ["ready to switch on"] * 2  # reset, not re-enabled
+        assert runtime.status()["state"] == "idle"
+    finally:
+        runtime.close()
