@@ -49,7 +49,7 @@ ethercat:
   distributed_clocks: false
   wkc_trip_misses: 3
   state_check_every: 100
-  receive_timeout_us: 1000
+  receive_timeout_us: 5000      # the virtual drives share the CPU: wait for a late answer (docs/hardware.md)
   virtual:
     drives_ifname: mbv0
     start: true

@@ -157,9 +157,9 @@ def test_late_replies_count_as_misses(bus) -> None:  # noqa: ANN001
     backend, drives = bus
     backend.enable()
     cycles(backend, 10, motor_nm=0.02)
-    # 20 ms: well past the 1 ms receive timeout, and past SOEM's socket timeout, which Linux
+    # 30 ms: well past the rig's 5 ms receive timeout, and past SOEM's socket timeout, which Linux
     # rounds up from 1 us to one jiffy (up to 4 ms): a reply 3 ms late is still caught
-    drives.request("delay", us=20000)
+    drives.request("delay", us=30000)
     late = cycles(backend, 1, motor_nm=0.02)
     assert late.bus_misses_in_row == 1 and late.bus_ok
     late = cycles(backend, 2, motor_nm=0.02)
