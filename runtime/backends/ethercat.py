@@ -70,6 +70,7 @@ class EtherCatBackend:
         self.master: pysoem.CdefMaster | None = None
         self._virtual: subprocess.Popen[bytes] | None = None
         self._created_veth = False
+        self._rig_file: Path | None = None  # the rig as handed to virtual drives started here
         self._opened = self._enabled = False
         self.misses_in_row = self.misses_total = self.cycles = 0
         self.bus_error = ""  # why the bus is considered lost, "" while it is fine
@@ -321,6 +322,7 @@ class EtherCatBackend:
         self._created_veth = veth.create(self.bus.interface, virtual.drives_ifname)
         rig_file = Path(tempfile.gettempdir()) / f"motionbench-virtual-{virtual.drives_ifname}-rig.json"
         rig_file.write_text(self.rig.model_dump_json(), encoding="utf-8")
+        self._rig_file = rig_file
         self._virtual = subprocess.Popen([sys.executable, "-m", "runtime.virtual", "--ifname",
                                           virtual.drives_ifname, "--rig", str(rig_file)],
                                          stdout=subprocess.DEVNULL, start_new_session=True)
@@ -340,6 +342,9 @@ class EtherCatBackend:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait()
+        if self._rig_file is not None:
+            self._rig_file.unlink(missing_ok=True)
+            self._rig_file = None
         if self._created_veth:
             from runtime.virtual import veth
 

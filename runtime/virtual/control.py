@@ -1,7 +1,7 @@
 """The virtual drives' control socket: status queries and fault injection.
 
 A Unix datagram socket per interface, JSON one request -> one reply. Commands:
-`status`; `drop` {frames}; `zero_wkc` {frames}; `delay` {us}; `fault` {drive, code};
+`status`; `drop` {frames}; `zero_wkc` {frames}; `corrupt` {frames}; `delay` {us}; `fault` {drive, code};
 `power_cycle` {drive}; `quit`. Drives are numbered from 1 in bus order.
 """
 

@@ -31,6 +31,7 @@ class Faults:
 
     drop_frames: int = 0  # answer none of the next n frames
     zero_wkc_frames: int = 0  # answer the next n frames as if no slave had served them
+    corrupt_frames: int = 0  # answer the next n frames with a damaged datagram index
     delay_s: float = 0.0  # wait this long before every reply
 
 
@@ -73,6 +74,9 @@ class Line:
             self.faults.zero_wkc_frames -= 1
             for d in datagrams:
                 d.wkc = 0
+        if self.faults.corrupt_frames:  # a frame damaged on the wire whose FCS still passed:
+            self.faults.corrupt_frames -= 1  # the master cannot match it to what it sent
+            datagrams[0].idx ^= 0xFF
         return f.build_payload(datagrams)
 
     def _process_data(self, datagrams: list[f.Datagram], now_s: float) -> None:

@@ -114,6 +114,8 @@ class Server:
             line.faults.drop_frames = int(request["frames"])
         elif cmd == "zero_wkc":
             line.faults.zero_wkc_frames = int(request["frames"])
+        elif cmd == "corrupt":
+            line.faults.corrupt_frames = int(request["frames"])
         elif cmd == "delay":
             line.faults.delay_s = float(request["us"]) * 1e-6
         elif cmd == "fault":
@@ -123,7 +125,7 @@ class Server:
         elif cmd == "quit":
             self.quit = True
         elif cmd != "status":
-            raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, delay, fault, power_cycle, quit)")
+            raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, corrupt, delay, fault, power_cycle, quit)")
         return {"ok": True, "pid": os.getpid(), **line.describe()}
 
     def close(self) -> None:

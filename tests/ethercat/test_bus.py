@@ -44,7 +44,7 @@ def bus(rig_on_pair: Callable[..., Rig], start_drives):  # noqa: ANN001, ANN201
 @pytest.mark.parametrize("drives_announce_ca", [True, False], ids=["complete-access", "no-complete-access"])
 @pytest.mark.parametrize("rig_ca", ["auto", "off"])
 def test_two_drives_mapped_to_op(rig_on_pair, start_drives, drives_announce_ca: bool, rig_ca: str) -> None:  # noqa: ANN001
-    rig = rig_on_pair(complete_access=rig_ca)
+    rig = rig_on_pair(complete_access=rig_ca, sm_watchdog_ms=50.0)
     drives = start_drives(rig, *([] if drives_announce_ca else ["--no-complete-access"]))
     backend = EtherCatBackend(rig)
     backend.open()
@@ -56,7 +56,7 @@ def test_two_drives_mapped_to_op(rig_on_pair, start_drives, drives_announce_ca: 
         slaves = backend.master.slaves
         assert [(s.man, s.id) for s in slaves] == [(0xFB, 0x61500000)] * 2
         assert [len(s.output) for s in slaves] == [7, 7] and [len(s.input) for s in slaves] == [14, 14]
-        assert [d["sm_watchdog_s"] for d in status["drives"]] == pytest.approx([0.1, 0.1])
+        assert [d["sm_watchdog_s"] for d in status["drives"]] == pytest.approx([0.05, 0.05])  # 0x0420 set
     finally:
         backend.close()
     assert [d["al_state"] for d in drives.request("status")["drives"]] == ["INIT", "INIT"]
@@ -98,6 +98,10 @@ def test_one_missed_working_counter_is_held_several_trip(bus) -> None:  # noqa: 
     assert held.motor_position_rad == before.motor_position_rad  # inputs held, not made up
     after = cycles(backend, 5, motor_nm=0.02)
     assert after.bus_misses_in_row == 0 and after.bus_ok
+    drives.request("corrupt", frames=1)
+    corrupt = cycles(backend, 1, motor_nm=0.02)
+    assert corrupt.bus_misses_in_row == 1 and corrupt.bus_ok  # unmatched reply: a miss, held
+    cycles(backend, 2, motor_nm=0.02)
     drives.request("zero_wkc", frames=3)
     lost = cycles(backend, 3, motor_nm=0.02)
     assert lost.bus_misses_in_row == 3 and not lost.bus_ok

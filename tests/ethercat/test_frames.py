@@ -121,3 +121,6 @@ def test_injected_faults(line: Line) -> None:
     assert d.wkc == 0
     (d,) = run(line, datagram(f.BRD, 0, 0, b"\x00"))
     assert d.wkc == 3
+    line.faults.corrupt_frames = 1
+    (d,) = run(line, datagram(f.BRD, 0, 0, b"\x00", idx=0x21))
+    assert d.idx == 0xDE and d.wkc == 3  # served, but no longer the master's index 0x21
