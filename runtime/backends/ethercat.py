@@ -111,7 +111,9 @@ class EtherCatBackend:
         for _, drive in self._drives():
             master.slaves[drive.position - 1].set_watchdog("processdata", self.bus.sm_watchdog_ms)
         if self.bus.distributed_clocks:
-            master.config_dc()
+            if not master.config_dc():  # ESC feature 0x0008 bit 2 on no slave
+                raise BackendError(f"rig {self.rig.name}: distributed_clocks is on, but no drive on "
+                                   f"{self.bus.interface} supports distributed clocks")
             for _, drive in self._drives():
                 master.slaves[drive.position - 1].dc_sync(True, round(self.period_s * 1e9))
         self._require_state(master, pysoem.SAFEOP_STATE, "after the PDO mapping")

@@ -74,6 +74,14 @@ def test_wrong_identity_is_refused(rig_on_pair, start_drives) -> None:  # noqa: 
     assert status["process_data_frames"] == 0
 
 
+def test_distributed_clocks_are_refused_when_no_drive_has_them(rig_on_pair, start_drives) -> None:  # noqa: ANN001
+    rig = rig_on_pair(distributed_clocks=True)
+    drives = start_drives(rig)
+    with pytest.raises(BackendError, match="distributed_clocks is on, but no drive on .* supports"):
+        EtherCatBackend(rig).open()
+    assert drives.request("status")["process_data_frames"] == 0
+
+
 def test_enable_sequence_and_torque_moves_the_shaft(bus) -> None:  # noqa: ANN001
     backend, drives = bus
     s = cycles(backend, 5, motor_nm=0.05)
