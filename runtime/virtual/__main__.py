@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
@@ -29,9 +30,23 @@ def run_virtual_drives(ifname: str, rig_name: str, product_code: int | None = No
             veth.remove(create_veth)
 
 
+def answer_like_hardware(priority: int = 60) -> str:
+    """Run at SCHED_FIFO where allowed: an ESC answers in hardware, whatever else the
+    machine does, and SOEM gives a mailbox datagram a few ms before it counts it lost.
+    The server sleeps in select between frames, so it takes no core for itself."""
+    try:
+        if os.sched_getscheduler(0) == os.SCHED_FIFO:
+            return f"SCHED_FIFO {os.sched_getparam(0).sched_priority} (inherited)"
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        return f"normal scheduling ({exc.__class__.__name__}: {exc})"
+    return f"SCHED_FIFO {priority}"
+
+
 def _serve(ifname: str, rig: Rig, path: Path, product_code: int | None, no_complete_access: bool) -> int:
     line = build_line(rig, product_code, False if no_complete_access else None)
     server = Server(ifname, line)
+    scheduling = answer_like_hardware()
 
     def stop(signum: int, frame: object) -> None:
         server.quit = True
@@ -39,7 +54,7 @@ def _serve(ifname: str, rig: Rig, path: Path, product_code: int | None, no_compl
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     print(f"virtual drives of {rig.name} ({path}) on {ifname}: {len(line.drives)} drives, "
-          f"control socket {server.path}", flush=True)
+          f"control socket {server.path}, {scheduling}", flush=True)
     server.serve()
     return 0
 
