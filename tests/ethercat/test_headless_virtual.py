@@ -30,6 +30,9 @@ from runtime.virtual import control, veth
 pytestmark = [pytest.mark.root, pytest.mark.slow, pytest.mark.rt]
 ROOT = Path(__file__).resolve().parents[2]
 COUNT_RAD = 2 * np.pi / 20000
+# a shared CI machine can stall a process for tens of ms: a 1 s SM watchdog keeps such a
+# stall from tripping runs that test something else (the watchdog has its own test)
+LENIENT = {"sm_watchdog_ms": 1000.0}
 
 
 def rig_file(rig: Rig, tmp_path: Path) -> str:
@@ -41,7 +44,7 @@ def rig_file(rig: Rig, tmp_path: Path) -> str:
 @pytest.fixture
 def self_starting_rig(rig_on_pair: Callable[..., Rig], tmp_path: Path) -> str:
     """The virtual rig on the session's pair, starting its own drives (as ethercat-virtual.yaml does)."""
-    rig = rig_on_pair()
+    rig = rig_on_pair(**LENIENT)
     virtual = rig.ethercat.virtual.model_copy(update={"start": True})
     rig = rig.model_copy(update={"ethercat": rig.ethercat.model_copy(update={"virtual": virtual})})
     return rig_file(rig, tmp_path)
@@ -50,7 +53,7 @@ def self_starting_rig(rig_on_pair: Callable[..., Rig], tmp_path: Path) -> str:
 def test_virtual_drives_match_the_simulator(self_starting_rig: str, tmp_path: Path, veth_pair) -> None:  # noqa: ANN001
     code_sim, sim = run_headless("velocity-pi", save=tmp_path / "s.rrd")
     code_ecat, ecat = run_headless("velocity-pi", rig=self_starting_rig, save=tmp_path / "v.rrd")
-    assert (code_sim, code_ecat) == (0, 0) and not ecat["tripped"]
+    assert (code_sim, code_ecat) == (0, 0) and not ecat["tripped"], ecat["trips"]
     assert not control.running(veth_pair[1])  # the drives the backend started are stopped again
     a, b = read_recording(tmp_path / "s.rrd").signals, read_recording(tmp_path / "v.rrd").signals
     assert len(a["motor.velocity_rad_s"]) == len(b["motor.velocity_rad_s"]) == ecat["cycles"]
@@ -72,23 +75,23 @@ def _inject_later(ifname: str, delay_s: float, command: str, **args: object) -> 
 
 
 def test_working_counter_loss_trips_the_run(rig_on_pair, start_drives, tmp_path: Path) -> None:  # noqa: ANN001
-    rig = rig_on_pair()
+    rig = rig_on_pair(**LENIENT)
     drives = start_drives(rig)
     timer = _inject_later(drives.ifname, 1.0, "zero_wkc", frames=10)
     code, summary = run_headless("velocity-pi", rig=rig_file(rig, tmp_path))
     timer.join()
     assert code == 2 and summary["tripped"]
-    assert summary["trips"][0]["interlock"] == "ethercat_bus"
+    assert summary["trips"][0]["interlock"] == "ethercat_bus", summary["trips"]
     assert summary["trips"][0]["value"] == 3.0  # tripped on the third miss in a row, not the first
 
 
 def test_drive_fault_trips_with_the_code_in_words(rig_on_pair, start_drives, tmp_path: Path) -> None:  # noqa: ANN001
-    rig = rig_on_pair()
+    rig = rig_on_pair(**LENIENT)
     drives = start_drives(rig)
     timer = _inject_later(drives.ifname, 1.0, "fault", drive=1, code=0x2310)
     code, summary = run_headless("velocity-pi", rig=rig_file(rig, tmp_path), save=tmp_path / "f.rrd")
     timer.join()
-    assert code == 2 and summary["trips"][0]["interlock"] == "drive_fault"
+    assert code == 2 and summary["trips"][0]["interlock"] == "drive_fault", summary["trips"]
     assert summary["trips"][0]["value"] == 0x2310
     events = [text for _, _, text in read_recording(tmp_path / "f.rrd").events]
     assert any("0x2310 overcurrent" in text for text in events), events
@@ -120,7 +123,7 @@ def _wait(condition, timeout_s: float = 10.0, what: str = "") -> None:  # noqa: 
 
 def test_drive_fault_reset_needs_the_operator_and_does_not_re_enable(rig_on_pair, start_drives,  # noqa: ANN001
                                                                    tmp_path: Path) -> None:
-    rig = rig_on_pair()
+    rig = rig_on_pair(**LENIENT)
     drives = start_drives(rig)
     runtime = Runtime(rig)
     runtime.start()
