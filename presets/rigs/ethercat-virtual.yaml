@@ -45,7 +45,7 @@ ethercat:
     rated_torque_nm: 0.17
     velocity_rad_s_per_unit: 1.0471975511965976e-4
   complete_access: auto
-  sm_watchdog_ms: 100.0
+  sm_watchdog_ms: 1000.0          # 1 s: shared CI machines stall processes for 100 ms at times (real bench: 100)
   distributed_clocks: false
   wkc_trip_misses: 3
   state_check_every: 100

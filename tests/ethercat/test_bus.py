@@ -33,7 +33,7 @@ def cycles(backend: EtherCatBackend, n: int, motor_nm: float = 0.0, load_nm: flo
 @pytest.fixture
 def bus(rig_on_pair: Callable[..., Rig], start_drives):  # noqa: ANN001, ANN201
     """Virtual drives and an opened backend; yields (backend, drives)."""
-    rig = rig_on_pair()
+    rig = rig_on_pair(sm_watchdog_ms=100.0)  # the real bench's value; the watchdog test relies on it
     drives = start_drives(rig)
     backend = EtherCatBackend(rig)
     backend.open()

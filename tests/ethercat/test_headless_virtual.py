@@ -30,8 +30,8 @@ from runtime.virtual import control, veth
 pytestmark = [pytest.mark.root, pytest.mark.slow, pytest.mark.rt]
 ROOT = Path(__file__).resolve().parents[2]
 COUNT_RAD = 2 * np.pi / 20000
-# a shared CI machine can stall a process for tens of ms: a 1 s SM watchdog keeps such a
-# stall from tripping runs that test something else (the watchdog has its own test)
+# a shared CI machine can stall a process for 100 ms at times: a 1 s SM watchdog (as in
+# ethercat-virtual.yaml) keeps such a stall from tripping runs that test something else
 LENIENT = {"sm_watchdog_ms": 1000.0}
 
 
