@@ -34,6 +34,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--inject", action="append", default=[], metavar="FAULT[:k=v,...]", dest="injections",
                      help="inject a fault for teaching, e.g. encoder_jump:axis=load,value=0.5,at_s=1 "
                           "(repeatable; see docs/safety.md)")
+    virtual = sub.add_parser("virtual-drives", help="answer EtherCAT frames on IF as the rig's virtual drives")
+    virtual.add_argument("--ifname", required=True, help="the drives' end of the veth pair")
+    virtual.add_argument("--rig", required=True, help="rig file or name (backend ethercat)")
+    virtual.add_argument("--product-code", type=lambda text: int(text, 0), default=None,
+                         help="report this product code instead of the rig's (to test identity checks)")
+    virtual.add_argument("--no-complete-access", action="store_true", help="announce no CoE complete access")
+    virtual.add_argument("--create-veth", metavar="MASTER_IF",
+                         help="create the veth pair MASTER_IF/IF first (removed again at exit)")
     serve = sub.add_parser("serve", help="run the runtime server for consoles")
     serve.add_argument("--rig", default="sim-paper", help="rig file or name (default: sim-paper)")
     serve.add_argument("--socket", type=Path, help="Unix socket path (default: $MOTIONBENCH_SOCKET or per user)")
@@ -70,6 +78,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _check(args)
     if args.command == "run":
         return _run(args)
+    if args.command == "virtual-drives":
+        from runtime.virtual.__main__ import run_virtual_drives
+
+        return run_virtual_drives(args.ifname, args.rig, args.product_code, args.no_complete_access,
+                                  args.create_veth)
     if args.command == "serve":
         import asyncio
 

@@ -32,6 +32,7 @@ class Sensors:
     drive_fault_code: int = 0  # CiA 402 0x603F error code, 0 when no drive reports a fault
     # (the motor-side drive, axis 1; since the safety interlocks also the load-side one:)
     load_drive_fault_code: int = 0  # 0x603F of the load-side drive (axis 2), 0 when no fault
+    bus_misses_in_row: int = 0  # EtherCAT: missed exchanges in a row (inputs held), for the status
 
 
 # How a backend reports faults to the safety supervisor (runtime/safety/interlocks.py),

@@ -121,6 +121,9 @@ class Loop(SafetyCommands):
 
     def _cmd_reset(self) -> dict[str, Any]:
         s = self.sensors
+        reset_faults = getattr(self.backend, "reset_faults", None)  # EtherCAT: bit 7 edge, on request only
+        if reset_faults is not None and (s.drive_fault_code or s.load_drive_fault_code):
+            reset_faults()
         causes = self._causes_present()
         refusal = self.supervisor.reset_refusal(s.motor_velocity_rad_s, s.load_velocity_rad_s,
                                                 s.motor_position_rad - s.load_position_rad, causes)

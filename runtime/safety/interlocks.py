@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from runtime import channels as ch
+from runtime.backends.cia402 import error_text
 
 if TYPE_CHECKING:
     from runtime.safety.supervisor import EffectiveLimits
@@ -30,32 +31,9 @@ if TYPE_CHECKING:
 Finding = tuple[str, float, float]  # (interlock, value, threshold)
 
 
-# CiA 301 emergency error code classes (high byte of 0x603F), and the CiA 402 codes a
-# servo drive such as the MAXPOS reports most often; anything else shows its class.
-ERROR_CODE_WORDS = {
-    0x2310: "continuous overcurrent",
-    0x2320: "short circuit / earth leakage",
-    0x3210: "DC link overvoltage",
-    0x3220: "DC link undervoltage",
-    0x4210: "excess temperature (device)",
-    0x4310: "excess temperature (drive)",
-    0x5113: "supply voltage of the electronics too low",
-    0x7121: "motor blocked",
-    0x7305: "incremental sensor 1 fault",
-    0x8130: "life guard / heartbeat error",
-    0x8611: "following error (drive)",
-}
-ERROR_CLASS_WORDS = {
-    0x1: "generic error", 0x2: "current", 0x3: "voltage", 0x4: "temperature", 0x5: "device hardware",
-    0x6: "device software", 0x7: "additional modules", 0x8: "monitoring", 0x9: "external error",
-    0xF: "additional functions / device specific",
-}
-
-
-def error_code_words(code: int) -> str:
-    """The 0x603F error code in words, for the operator ("0x2310 continuous overcurrent")."""
-    words = ERROR_CODE_WORDS.get(code) or ERROR_CLASS_WORDS.get((code >> 12) & 0xF, "unknown class")
-    return f"0x{code & 0xFFFF:04X} {words}"
+# The 0x603F error code in words, for the operator ("0x2310 overcurrent"): one table
+# for every backend, kept with the CiA 402 logic.
+error_code_words = error_text
 
 
 @dataclass

@@ -58,7 +58,7 @@ def test_reset_refused_while_the_cause_remains_then_accepted(tmp_path: Path) -> 
         bench.run_until_ended(5.0)
         assert bench.supervisor.first_trip.interlock == "drive_fault_load"
         assert not bench.supervisor.torque_on
-        with pytest.raises(CommandRefused, match="load drive still reports 0x2310 continuous overcurrent"):
+        with pytest.raises(CommandRefused, match="load drive still reports 0x2310 overcurrent"):
             bench.command("reset")
         bench.command("clear_faults")  # the drive's fault is gone (a fault reset on the drive)
         bench.step(2)

@@ -1,0 +1,70 @@
+"""`motionbench virtual-drives --ifname IF --rig RIG` (also `python -m runtime.virtual`)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from pathlib import Path
+
+from runtime.config.load import load_rig
+from runtime.config.schema import Rig
+from runtime.virtual import veth
+from runtime.virtual.server import Server, build_line
+
+
+def run_virtual_drives(ifname: str, rig_name: str, product_code: int | None = None,
+                       no_complete_access: bool = False, create_veth: str | None = None) -> int:
+    """Serve the rig's virtual drives on `ifname` until SIGTERM, SIGINT or `quit`.
+
+    With `create_veth`, the pair create_veth/ifname is made first if missing and removed
+    at exit if it was made here.
+    """
+    rig, path, _ = load_rig(rig_name)
+    created = veth.create(create_veth, ifname) if create_veth else False
+    try:
+        return _serve(ifname, rig, path, product_code, no_complete_access)
+    finally:
+        if created:
+            veth.remove(create_veth)
+
+
+def answer_like_hardware(priority: int = 60) -> str:
+    """Run at SCHED_FIFO where allowed: an ESC answers in hardware, whatever else the
+    machine does, and SOEM gives a mailbox datagram a few ms before it counts it lost.
+    The server sleeps in select between frames, so it takes no core for itself."""
+    try:
+        if os.sched_getscheduler(0) == os.SCHED_FIFO:
+            return f"SCHED_FIFO {os.sched_getparam(0).sched_priority} (inherited)"
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        return f"normal scheduling ({exc.__class__.__name__}: {exc})"
+    return f"SCHED_FIFO {priority}"
+
+
+def _serve(ifname: str, rig: Rig, path: Path, product_code: int | None, no_complete_access: bool) -> int:
+    line = build_line(rig, product_code, False if no_complete_access else None)
+    server = Server(ifname, line)
+    scheduling = answer_like_hardware()
+
+    def stop(signum: int, frame: object) -> None:
+        server.quit = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    print(f"virtual drives of {rig.name} ({path}) on {ifname}: {len(line.drives)} drives, "
+          f"control socket {server.path}, {scheduling}", flush=True)
+    server.serve()
+    return 0
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(prog="python -m runtime.virtual")
+    parser.add_argument("--ifname", required=True)
+    parser.add_argument("--rig", required=True)
+    parser.add_argument("--product-code", type=lambda text: int(text, 0), default=None)
+    parser.add_argument("--no-complete-access", action="store_true")
+    parser.add_argument("--create-veth", metavar="MASTER_IF")
+    a = parser.parse_args()
+    sys.exit(run_virtual_drives(a.ifname, a.rig, a.product_code, a.no_complete_access, a.create_veth))
