@@ -147,6 +147,12 @@ class FaultInjector:
         self._scratch = Sensors()
         self._rebind()
 
+    def __getattr__(self, name: str) -> Any:
+        """A backend's optional capabilities (the EtherCAT drives' `reset_faults`) pass through."""
+        if name == "inner":  # not set yet: no recursion while constructing
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
     # -- control (between cycles) ---------------------------------------------------------
 
     def inject(self, spec: FaultSpec, now_s: float) -> list[FaultSpec]:
