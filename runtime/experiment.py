@@ -15,6 +15,7 @@ from runtime.blocks.cascade import build_cascade, build_velocity_loop
 from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.references import make_reference
 from runtime.config.load import LIVE_TUNABLE, Experiment
+from runtime.course.stages import CourseStages, uses_course
 from runtime.errors import CommandRefused
 
 
@@ -48,6 +49,10 @@ class ExperimentChain:
         source = spec.velocity_source
         self.estimator = EncoderVelocity(source.cutoff_hz, rig.period_s) if source.type == "encoder" else None
         self.origin_rad = 0.0
+        # the course's stages (issue 7): shaper, prefilter, filters, feedforward, load feedback
+        self.course = CourseStages(experiment, self.reference, limit) if uses_course(preset) else None
+        if self.course is not None:
+            self.reference = self.course.reference
 
     def start(self, sensors: Sensors) -> None:
         """Initialise every block from the measured state, so nothing jumps."""
@@ -58,11 +63,17 @@ class ExperimentChain:
             self.controller.reset(sensors.motor_position_rad, sensors.motor_velocity_rad_s)
         else:
             self.pid.reset(0.0)
+        if self.course is not None:
+            self.course.start(sensors)
 
     def step(self, t_s: float, s: Sensors, row: array) -> tuple[float, float]:
         """Motor and load torque requests for this cycle; writes the chain's signals."""
         velocity = s.motor_velocity_rad_s if self.estimator is None else self.estimator.update(s.motor_position_rad)
         value, rate, accel = self.reference.at(t_s)
+        course = self.course
+        if course is not None:
+            value, rate, accel = course.reference_at(t_s)
+            velocity = course.measure(velocity, s)
         if self.is_position:
             position_ref = self.origin_rad + value
             torque = self.controller.update(position_ref, rate, accel, s.motor_position_rad, velocity)
@@ -74,6 +85,9 @@ class ExperimentChain:
             torque = self.controller.update(value, velocity)
             velocity_ref = value
             row[ch.REF_VEL] = value
+        if course is not None:
+            torque = course.control(torque)
+            course.publish(row, self.origin_rad)
         pid = self.pid
         row[ch.ERR_VEL] = velocity_ref - velocity
         row[ch.CTRL_VREF] = velocity_ref

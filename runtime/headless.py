@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from runtime.config.load import Experiment, load_preset
+from runtime.course.lessons import lesson_metrics
 from runtime.errors import MotionbenchError
 from runtime.metrics import experiment_metrics, timing_stats
 from runtime.server import Runtime, RunRecord
@@ -92,12 +93,13 @@ def build_summary(experiment: Experiment, run: RunRecord, realtime: dict[str, An
     timing = timing_stats(signals["timing.lateness_us"], signals["timing.compute_us"]) if cycles else {}
     timing.update({"overruns": int(info.get("overruns", 0)), "realtime_mode": realtime.get("mode"),
                    "realtime": realtime})
+    lesson = lesson_metrics(experiment, signals) if cycles and preset.lesson else {}
     trips = [{"interlock": t["interlock"], "time_s": t["time_s"], "value": t["value"],
               "threshold": t["threshold"], "cycle": t["cycle"]} for t in info.get("trips", [])]
     return {"preset": preset.name, "rig": experiment.rig.name, "kind": preset.kind,
             "cycles": cycles, "duration_s": cycles * experiment.rig.period_s,
             "tripped": bool(info.get("tripped", False)), "trips": trips,
-            "fault": info.get("fault"), "metrics": metrics, "timing": timing,
+            "fault": info.get("fault"), "metrics": metrics, "lesson": lesson, "timing": timing,
             "dropped_rows": int(info.get("dropped", 0)),
             "recording": str(run.save_path) if run.save_path else None,
             "overrides": {k: v for k, v in experiment.overrides}, "finished_at": time.time()}
@@ -115,6 +117,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     for axis, m in summary["metrics"].items():
         lines.append(f"  {axis:5s} rise {_fmt(m['rise_time_s'], 's')}  overshoot {_fmt(m['overshoot_pct'], '%')}"
                      f"  settling {_fmt(m['settling_time_s'], 's')}  rms error {m['rms_error']:.4g}")
+    for name, value in summary.get("lesson", {}).items():
+        lines.append(f"  lesson {name}: " + ("-" if value is None else f"{value:.4g}"))
     t = summary["timing"]
     if "lateness_p99_us" in t:
         lines.append(f"  timing: lateness p50 {t['lateness_p50_us']:.1f} us, p99 {t['lateness_p99_us']:.1f} us, "

@@ -249,4 +249,8 @@ def make_reference(
         return SCurve(spec.distance, spec.max_rate, spec.max_accel, spec.max_jerk, spec.at_s)
     if isinstance(spec, schema.SequenceRef):
         return Sequence([make_reference(item) for item in spec.items])
+    if isinstance(spec, schema.PolynomialRef):
+        from runtime.blocks.profiles import PolynomialMove  # the course's snap-smooth move
+
+        return PolynomialMove(spec.distance, spec.duration_s, spec.at_s)
     raise TypeError(f"not a reference spec: {type(spec).__name__}")

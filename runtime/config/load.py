@@ -100,6 +100,7 @@ _UNION_TAGS = frozenset(
     {"step", "ramp", "trapezoid", "scurve", "sequence", "lowpass1", "lowpass2",
      "encoder", "drive", "velocity_pid", "cascade"}
 )
+_UNION_TAGS = _UNION_TAGS | {"polynomial", "notch", "biquad"}  # the course's (issue 7)
 
 
 def validate(model: type[BaseModel], data: Any, source: str) -> Any:
@@ -268,9 +269,17 @@ def load_preset(
     preset = validate(Preset, data, str(path) + (" (with --set)" if applied else ""))
     rig_obj, rig_path, rig_text = load_rig(rig if rig is not None else _rig_ref(preset, path))
     problems = check_against_rig(preset, rig_obj, str(path))
+    problems += course_problems(preset, rig_obj, path)
     if problems:
         raise ConfigError(problems)
     return Experiment(preset, rig_obj, path, rig_path, text, rig_text, applied)
+
+
+def course_problems(preset: Preset, rig: Rig, path: Path) -> list[str]:
+    """The course sections' checks against the rig (runtime.course.checks)."""
+    from runtime.course.checks import check_course  # the course builds on this module
+
+    return check_course(preset, rig, path)
 
 
 def _rig_ref(preset: Preset, preset_path: Path) -> str | Path:

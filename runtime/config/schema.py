@@ -168,7 +168,16 @@ class SCurveRef(Strict):
     max_jerk: Annotated[float, Field(gt=0, le=1e10)]
 
 
-SimpleRef = Annotated[Union[StepRef, RampRef, TrapezoidRef, SCurveRef], Field(discriminator="type")]
+class PolynomialRef(Strict):
+    """Rest-to-rest polynomial move of degree 9, smooth to the snap (runtime.blocks.profiles)."""
+
+    type: Literal["polynomial"]
+    at_s: NonNegative = 0.0
+    distance: Annotated[float, Field(ge=-1e4, le=1e4)]
+    duration_s: Annotated[float, Field(gt=0, le=1e4)]
+
+
+SimpleRef = Annotated[Union[StepRef, RampRef, TrapezoidRef, SCurveRef, PolynomialRef], Field(discriminator="type")]
 
 
 class SequenceRef(Strict):
@@ -179,7 +188,7 @@ class SequenceRef(Strict):
 
 
 Reference = Annotated[
-    Union[StepRef, RampRef, TrapezoidRef, SCurveRef, SequenceRef], Field(discriminator="type")
+    Union[StepRef, RampRef, TrapezoidRef, SCurveRef, SequenceRef, PolynomialRef], Field(discriminator="type")
 ]
 
 
@@ -246,6 +255,7 @@ class VelocityPid(Strict):
     velocity_source: VelocitySource = Field(default_factory=lambda: DriveVelocity(type="drive"))
     feedback_filter: Filter | None = None  # on the measured velocity
     torque_filter: Filter | None = None  # on the torque command (current reference)
+    feedback_side: Literal["motor", "load"] = "motor"  # load: non-collocated velocity feedback
 
 
 class Cascade(Strict):
@@ -260,6 +270,70 @@ class Cascade(Strict):
 
 
 Controller = Annotated[Union[VelocityPid, Cascade], Field(discriminator="type")]
+
+
+# ------------------------------------------------------------- course (issue 7)
+
+
+class NotchFilter(Strict):
+    """Eq. (8) S1: zeros at frequency_hz with depth_damping, poles there with width_damping."""
+
+    type: Literal["notch"]
+    frequency_hz: Annotated[float, Field(gt=0, le=1e5)]
+    depth_damping: Annotated[float, Field(ge=0, le=10)] = 0.0
+    width_damping: Annotated[float, Field(gt=0, le=10)] = 1.0
+
+
+class BiquadFilter(Strict):
+    """Eq. (8) S2 with unity DC gain: zeros (zero_frequency_hz, zero_damping), poles likewise."""
+
+    type: Literal["biquad"]
+    zero_frequency_hz: Annotated[float, Field(gt=0, le=1e5)]
+    zero_damping: Annotated[float, Field(ge=0, le=10)]
+    pole_frequency_hz: Annotated[float, Field(gt=0, le=1e5)]
+    pole_damping: Annotated[float, Field(gt=0, le=10)]
+
+
+CourseFilter = Annotated[Union[LowPass1, LowPass2, NotchFilter, BiquadFilter], Field(discriminator="type")]
+
+
+class ShaperSpec(Strict):
+    """Zero-vibration input shaper of eq. (10) on the reference.
+
+    Without frequency_hz the shaper is designed on the least damped flexible mode of the
+    preset's closed loop (runtime.course.loopmodel, the rig's plant or `model`)."""
+
+    type: Literal["zv", "zvd", "ei"]
+    frequency_hz: Annotated[float, Field(gt=0, le=1e4)] | None = None
+    damping: Annotated[float, Field(ge=0, lt=1)] | None = None  # with frequency_hz
+    frequency_error: Annotated[float, Field(gt=-0.9, le=10)] = 0.0  # design at (1 + error) * frequency
+    tolerance: Annotated[float, Field(ge=0, lt=1)] = 0.05  # EI: residual vibration allowed at the design point
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model file, default the rig's plant
+
+
+class FeedforwardSpec(Strict):
+    """Eq. (9): motor torque and motor references from the inverse of the load-side model."""
+
+    type: Literal["model_inverse"]
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model file, default the rig's plant
+    lead_s: Annotated[float, Field(ge=0, le=0.1)] | None = None  # default: delay + lag + dt/2
+
+
+class LessonMetric(Strict):
+    """One number of the summary's `lesson` section (runtime.course.lessons).
+
+    Signal metrics use `signal` minus `minus` (channel names) over [from_s, to_s]; model
+    metrics (largest_stable_gain, best_damping, closed_loop_damping, closed_loop_frequency)
+    use the linear model of the preset's loop."""
+
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_]+$")]
+    type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping",
+                  "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency"]
+    signal: Annotated[str, Field(max_length=64)] | None = None
+    minus: Annotated[str, Field(max_length=64)] | None = None
+    from_s: NonNegative = 0.0
+    to_s: Positive | None = None  # default: end of the run
+    kp_max: Annotated[float, Field(gt=0, le=100)] = 2.0  # gain sweep of the model metrics
 
 
 # ------------------------------------------------------------------------ preset
@@ -309,6 +383,12 @@ class Preset(Strict):
     metrics: MetricsSettings = Field(default_factory=MetricsSettings)
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None  # overrides the rig's sim seed
     allow_console_loss: bool = False  # may run on with on_console_loss: continue
+    prefilter: CourseFilter | None = None  # on the reference (value, rate and accel alike)
+    measurement_filter: CourseFilter | None = None  # on the fed-back velocity, after feedback_filter
+    control_filter: CourseFilter | None = None  # on the torque command, after torque_filter
+    shaper: ShaperSpec | None = None  # eq. (10) on the reference
+    feedforward: FeedforwardSpec | None = None  # eq. (9); the reference is then the load's motion
+    lesson: Annotated[list[LessonMetric], Field(max_length=50)] = Field(default_factory=list)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

@@ -1,0 +1,63 @@
+"""Load-time checks of the course sections: a bad combination never starts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from runtime.blocks.references import make_reference
+from runtime.blocks.profiles import check_smooth_enough
+from runtime.channels import INDEX
+from runtime.config.schema import Preset, Rig
+from runtime.errors import ConfigError
+
+_SIGNAL_TYPES = {"mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping"}
+
+
+def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
+    """One line per problem, naming the file and the field."""
+    source = str(path)
+    problems = _lesson_problems(preset, source)
+    if preset.feedforward is not None:
+        if preset.kind != "position":
+            problems.append(f"{source}: feedforward: eq. (9) needs kind 'position' (the reference is the load's motion)")
+        why = check_smooth_enough(make_reference(preset.reference), 4, "feedforward model_inverse")
+        if why:
+            problems.append(f"{source}: reference: {why}")
+        if preset.prefilter is not None:
+            problems.append(f"{source}: prefilter: not with a feedforward (filter the profile instead)")
+    for section in ("shaper", "feedforward"):
+        spec = getattr(preset, section)
+        if spec is not None and spec.model is not None:
+            problems += _model_problems(spec.model, path, f"{section}.model")
+    if preset.shaper is not None and (preset.shaper.frequency_hz is None) != (preset.shaper.damping is None):
+        problems.append(f"{source}: shaper: give frequency_hz and damping together, or neither (closed-loop mode)")
+    return problems
+
+
+def _lesson_problems(preset: Preset, source: str) -> list[str]:
+    problems = []
+    names = set()
+    for n, metric in enumerate(preset.lesson):
+        where = f"{source}: lesson.{n}"
+        if metric.name in names:
+            problems.append(f"{where}.name: {metric.name!r} is used twice")
+        names.add(metric.name)
+        if metric.type in _SIGNAL_TYPES and metric.signal is None:
+            problems.append(f"{where}.signal: a {metric.type} metric needs a signal (a channel name)")
+        for field in ("signal", "minus"):
+            name = getattr(metric, field)
+            if name is not None and name not in INDEX:
+                problems.append(f"{where}.{field}: unknown channel {name!r} (see runtime/channels.py)")
+        if metric.to_s is not None and metric.to_s <= metric.from_s:
+            problems.append(f"{where}.to_s: must be after from_s ({metric.from_s})")
+    return problems
+
+
+def _model_problems(model: str, path: Path, field: str) -> list[str]:
+    from runtime.course.models import load_model
+
+    try:
+        load_model(model, path)
+    except ConfigError as exc:
+        return [f"{path}: {field}: {line}" for line in exc.problems]
+    return []

@@ -1,0 +1,202 @@
+"""The linear discrete model of a preset's closed loop, for designs done at build time and
+for the model-based lesson metrics (closed-loop damping, largest stable gain).
+
+Plant: the simulator's own exact discretisation (runtime.backends.sim_plant.discretise:
+ZOH, fractional network delay, current-loop lag), motor torque command -> outputs
+(motor position, motor velocity, load position, load velocity). Controller: the velocity
+PI(D) of runtime.blocks.pid with its feedback and torque filters, the velocity source
+(drive or encoder difference), an optional position P loop and an optional
+control-action filter, each written as the discrete transfer function its block realises.
+Everything is a python-control state-space system with dt = the loop period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from runtime.backends.sim_plant import discretise
+from runtime.blocks.filters import LowPass1, LowPass2, lowpass1_alpha, _tustin_coefficients
+from runtime.blocks.biquad import Biquad
+from runtime.config.schema import PlantParams
+
+OUTPUTS = ("pm", "wm", "pl", "wl")
+
+
+def plant_ss(plant: PlantParams, dt_s: float) -> control.StateSpace:
+    """Motor torque command -> (pm, wm, pl, wl), exact at the samples."""
+    model = discretise(plant, dt_s)
+    n = len(model.states)
+    idx = {name: model.states.index(name) for name in OUTPUTS}
+    a = np.zeros((n + 1, n + 1))
+    a[:n, :n] = model.phi
+    a[:n, n] = model.gamma_old[:, 0]  # the previous command, held for the delay's fraction
+    b = np.zeros((n + 1, 1))
+    b[:n, 0] = model.gamma_new[:, 0]
+    b[n, 0] = 1.0
+    c = np.zeros((4, n + 1))
+    for row, name in enumerate(OUTPUTS):
+        c[row, idx[name]] = 1.0
+    sys = control.ss(a, b, c, np.zeros((4, 1)), dt_s)
+    for _ in range(model.whole_delay_periods):  # whole periods of delay: z^-1 each
+        sys = control.series(control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], dt_s), sys)
+    return sys
+
+
+def filter_tf(block: object, dt_s: float) -> control.TransferFunction:
+    """The discrete transfer function a filter block realises (None or Passthrough: 1)."""
+    if isinstance(block, LowPass1):
+        a = lowpass1_alpha(block.cutoff_hz, dt_s)
+        return control.tf([a, 0.0], [1.0, -(1.0 - a)], dt_s)
+    if isinstance(block, LowPass2):
+        b0, a1, a2 = _tustin_coefficients(block.cutoff_hz, block.damping, dt_s)
+        return control.tf([b0, 2 * b0, b0], [1.0, a1, a2], dt_s)
+    if isinstance(block, Biquad):
+        return control.tf([block.b0, block.b1, block.b2], [1.0, block.a1, block.a2], dt_s)
+    return control.tf([1.0], [1.0], dt_s)
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """The controller of a velocity or cascade loop, in numbers."""
+
+    kp: float  # N*m*s/rad
+    ki: float  # N*m/rad
+    kd: float = 0.0  # N*m*s^2/rad
+    derivative_filter_s: float = 0.0005
+    position_kp: float = 0.0  # 1/s, 0: no position loop
+    feedback_side: str = "motor"  # which velocity is fed back: "motor" or "load"
+    encoder_cutoff_hz: float | None = None  # None: the drive's velocity
+    feedback_filter: object = None
+    torque_filter: object = None
+    control_filter: object = None
+    measurement_filter: object = None
+
+
+def controller_ss(spec: LoopSpec, dt_s: float) -> control.StateSpace:
+    """(pm, wm, pl, wl) -> torque command, the negative of the feedback path (reference 0)."""
+    z = control.tf([1.0, 0.0], [1.0], dt_s)
+    pi = spec.kp + spec.ki * dt_s * z / (z - 1.0)
+    alpha = -math.expm1(-dt_s / spec.derivative_filter_s)
+    d = spec.kd * alpha * (z - 1.0) / (dt_s * (z - (1.0 - alpha)))
+    series = filter_tf(spec.torque_filter, dt_s) * filter_tf(spec.control_filter, dt_s)
+    velocity_path = -series * (pi + d) * filter_tf(spec.feedback_filter, dt_s) * filter_tf(spec.measurement_filter, dt_s)
+    p_index, w_index = (0, 1) if spec.feedback_side == "motor" else (2, 3)
+    paths = {}
+    if spec.encoder_cutoff_hz is not None:
+        a = lowpass1_alpha(spec.encoder_cutoff_hz, dt_s)
+        paths[p_index] = velocity_path * (a * (z - 1.0) / (dt_s * (z - (1.0 - a))))
+    else:
+        paths[w_index] = velocity_path
+    if spec.position_kp > 0.0:
+        position_path = -series * pi * spec.position_kp
+        paths[0] = position_path + paths[0] if 0 in paths else position_path
+    return _row(paths, dt_s)
+
+
+def _row(paths: dict[int, control.TransferFunction], dt_s: float) -> control.StateSpace:
+    """A 4-input, 1-output state-space system summing SISO paths (no shared states)."""
+    blocks = [control.ss(control.minreal(paths[i], verbose=False)) for i in sorted(paths)]
+    sys = control.append(*blocks) if len(blocks) > 1 else blocks[0]
+    a, b, c, d = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (sys.A, sys.B, sys.C, sys.D))
+    b_full = np.zeros((a.shape[0], 4))
+    d_full = np.zeros((1, 4))
+    for column, i in enumerate(sorted(paths)):
+        b_full[:, i] = b[:, column] if b.size else 0.0
+        d_full[0, i] = d[column, column]
+    return control.ss(a, b_full, c.sum(axis=0, keepdims=True), d_full, dt_s)
+
+
+def closed_loop_poles(plant: PlantParams, spec: LoopSpec, dt_s: float) -> np.ndarray:
+    """Discrete poles of the loop closed by the controller (positive feedback of its
+    negative path)."""
+    p, k = plant_ss(plant, dt_s), controller_ss(spec, dt_s)
+    closed = control.feedback(p, k, sign=+1)
+    return np.linalg.eigvals(np.asarray(closed.A))
+
+
+def continuous_modes(poles_z: np.ndarray, dt_s: float) -> list[tuple[float, float]]:
+    """(natural frequency [rad/s], damping) of every pole pair with positive imaginary part."""
+    modes = []
+    for zp in poles_z:
+        if abs(zp) < 1e-12 or zp.imag <= 1e-9:
+            continue
+        s = np.log(zp) / dt_s
+        wn = abs(s)
+        modes.append((float(wn), float(-s.real / wn)))
+    return sorted(modes)
+
+
+def is_stable(poles_z: np.ndarray) -> bool:
+    """All poles inside the unit circle, except the rigid positions' integrators (z = 1
+    exactly) that a velocity loop leaves alone."""
+    moving = poles_z[np.abs(poles_z - 1.0) > 1e-9]
+    return bool(np.all(np.abs(moving) < 1.0 - 1e-9))
+
+
+def flexible_mode(plant: PlantParams, spec: LoopSpec, dt_s: float, band_rad_s: tuple[float, float] = (40.0, 1500.0)) -> tuple[float, float]:
+    """The least damped oscillatory closed-loop mode in `band_rad_s`: (w [rad/s], damping)."""
+    modes = [m for m in continuous_modes(closed_loop_poles(plant, spec, dt_s), dt_s) if band_rad_s[0] <= m[0] <= band_rad_s[1]]
+    if not modes:
+        raise ValueError("the closed loop has no oscillatory mode in the band")
+    return min(modes, key=lambda m: m[1])
+
+
+def largest_stable_gain(plant: PlantParams, spec: LoopSpec, dt_s: float, kp_max: float = 10.0) -> float:
+    """The largest velocity kp [N*m*s/rad] (ki/kp kept) that leaves the loop stable, by
+    bisection on the closed-loop poles; the loop must be stable at a tiny kp."""
+    ratio = spec.ki / spec.kp if spec.kp > 0 else 0.0
+
+    def stable(kp: float) -> bool:
+        trial = LoopSpec(**{**spec.__dict__, "kp": kp, "ki": ratio * kp})
+        return is_stable(closed_loop_poles(plant, trial, dt_s))
+
+    low, high = kp_max * 1e-4, kp_max
+    if stable(high):
+        return high
+    for _ in range(40):
+        mid = math.sqrt(low * high)
+        low, high = (mid, high) if stable(mid) else (low, mid)
+    return low
+
+
+def best_damping(plant: PlantParams, spec: LoopSpec, dt_s: float, kp_max: float, points: int = 60) -> tuple[float, float]:
+    """(kp, damping): the velocity gain (ki/kp kept) in (0, kp_max] that damps the least
+    damped flexible mode most, on a log grid."""
+    ratio = spec.ki / spec.kp if spec.kp > 0 else 0.0
+    best = (0.0, -math.inf)
+    for kp in np.geomspace(kp_max / 1000.0, kp_max, points):
+        trial = LoopSpec(**{**spec.__dict__, "kp": float(kp), "ki": ratio * float(kp)})
+        poles = closed_loop_poles(plant, trial, dt_s)
+        if not is_stable(poles):
+            continue
+        try:
+            damping = flexible_mode(plant, trial, dt_s)[1]
+        except ValueError:
+            continue
+        if damping > best[1]:
+            best = (float(kp), damping)
+    return best
+
+
+def loop_spec(preset: object, dt_s: float) -> LoopSpec:
+    """The LoopSpec of a validated preset's controller and its course filters."""
+    from runtime.blocks.filters import make_filter
+    from runtime.course.stages import make_course_filter
+
+    c = preset.controller
+    v = c.velocity
+    source = c.velocity_source
+    return LoopSpec(
+        kp=v.kp, ki=v.ki, kd=v.kd, derivative_filter_s=v.derivative_filter_s,
+        position_kp=c.position.kp if c.type == "cascade" else 0.0,
+        feedback_side=getattr(c, "feedback_side", "motor"),
+        encoder_cutoff_hz=source.cutoff_hz if source.type == "encoder" else None,
+        feedback_filter=make_filter(c.feedback_filter, dt_s),
+        torque_filter=make_filter(c.torque_filter, dt_s),
+        control_filter=make_course_filter(preset.control_filter, dt_s),
+        measurement_filter=make_course_filter(preset.measurement_filter, dt_s),
+    )

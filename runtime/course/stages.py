@@ -1,0 +1,124 @@
+"""The stages the course adds to an experiment's chain (DESIGN section 4: reference ->
+shaper -> prefilter -> controller -> control-action filter -> + feedforward), built once
+from a validated preset; every per-cycle method is plain float arithmetic.
+
+    reference_at(t)   shaped reference (ShapedReference, exact delays), then the prefilter,
+                      or with a feedforward the motor references of eq. (9)
+    measure(w)        measurement filter on the fed-back velocity
+    control(tau)      control-action filter, + feedforward torque, clamped to the limit
+"""
+
+from __future__ import annotations
+
+from runtime import channels as ch
+from runtime.backends.base import Sensors
+from runtime.blocks.biquad import Biquad, biquad, notch
+from runtime.blocks.estimators import EncoderVelocity
+from runtime.blocks.feedforward import ModelInverseFeedforward, default_lead_s
+from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, make_filter
+from runtime.blocks.references import Reference
+from runtime.blocks.shapers import ShapedReference, design
+from runtime.config import schema
+from runtime.config.load import Experiment
+from runtime.course.models import design_plant
+
+Filter = LowPass1 | LowPass2 | Biquad | Passthrough
+
+
+def make_course_filter(spec: object, dt_s: float) -> Filter | None:
+    """A course filter (low-pass, notch or biquad of eq. (8)); None for none."""
+    if spec is None:
+        return None
+    if isinstance(spec, schema.NotchFilter):
+        return notch(spec.frequency_hz, spec.depth_damping, spec.width_damping, dt_s)
+    if isinstance(spec, schema.BiquadFilter):
+        return biquad(spec.zero_frequency_hz, spec.zero_damping, spec.pole_frequency_hz, spec.pole_damping, dt_s)
+    return make_filter(spec, dt_s)
+
+
+def uses_course(preset: schema.Preset) -> bool:
+    """True when the preset has any section this module builds."""
+    return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
+                                       preset.shaper, preset.feedforward)) or (
+        getattr(preset.controller, "feedback_side", "motor") == "load")
+
+
+def shaper_impulses(experiment: Experiment) -> tuple[tuple[float, float], ...]:
+    """The preset's shaper, designed on its given mode or on the closed loop's flexible mode."""
+    from runtime.course.loopmodel import flexible_mode, loop_spec  # python-control: build time only
+
+    spec, rig = experiment.preset.shaper, experiment.rig
+    if spec.frequency_hz is not None:
+        w, damping = 2.0 * 3.141592653589793 * spec.frequency_hz, spec.damping or 0.0
+    else:
+        plant = design_plant(spec.model, rig, experiment.preset_path)
+        w, damping = flexible_mode(plant, loop_spec(experiment.preset, rig.period_s), rig.period_s)
+    return design(spec.type, w * (1.0 + spec.frequency_error), damping, spec.tolerance)
+
+
+class CourseStages:
+    """The course's stages of one experiment (see the module docstring)."""
+
+    def __init__(self, experiment: Experiment, reference: Reference, torque_limit_nm: float) -> None:
+        preset, rig = experiment.preset, experiment.rig
+        dt = rig.period_s
+        self.impulses = shaper_impulses(experiment) if preset.shaper is not None else ()
+        self.reference = ShapedReference(reference, self.impulses) if self.impulses else reference
+        self.prefilter = None
+        if preset.prefilter is not None:
+            self.prefilter = tuple(make_course_filter(preset.prefilter, dt) for _ in range(3))
+        self.measurement = make_course_filter(preset.measurement_filter, dt)
+        self.control_filter = make_course_filter(preset.control_filter, dt)
+        self.feedforward = None
+        if preset.feedforward is not None:
+            plant = design_plant(preset.feedforward.model, rig, experiment.preset_path)
+            lead = preset.feedforward.lead_s if preset.feedforward.lead_s is not None else default_lead_s(plant, dt)
+            self.feedforward = ModelInverseFeedforward(plant, lead)
+        self.load_feedback = getattr(preset.controller, "feedback_side", "motor") == "load"
+        source = preset.controller.velocity_source
+        self.load_estimator = EncoderVelocity(source.cutoff_hz, dt) if source.type == "encoder" else None
+        self.limit = torque_limit_nm
+        self.target = 0.0  # the load's reference of a feedforward experiment, from the origin
+
+    def start(self, s: Sensors) -> None:
+        """Filters at rest (the reference starts at zero), the load estimator on the load."""
+        for block in (self.prefilter or ()) + (self.measurement, self.control_filter):
+            if block is not None:
+                block.reset(0.0)
+        if self.load_estimator is not None:
+            self.load_estimator.reset(s.load_position_rad)
+        if self.measurement is not None:
+            self.measurement.reset(s.load_velocity_rad_s if self.load_feedback else s.motor_velocity_rad_s)
+
+    def reference_at(self, t_s: float) -> tuple[float, float, float]:
+        """The controller's (value, rate, accel) at t_s."""
+        value, rate, accel = self.reference.at(t_s)
+        ff = self.feedforward
+        if ff is not None:
+            self.target = value
+            ff.update(self.reference, t_s)
+            return ff.motor_position_ref_rad, ff.motor_velocity_ref_rad_s, 0.0  # its torque replaces J*accel
+        pre = self.prefilter
+        if pre is not None:  # linear filters commute with d/dt: filter each derivative alike
+            return pre[0].update(value), pre[1].update(rate), pre[2].update(accel)
+        return value, rate, accel
+
+    def measure(self, velocity_rad_s: float, s: Sensors) -> float:
+        """The velocity fed back: the load's when non-collocated, then the measurement filter."""
+        if self.load_feedback:
+            velocity_rad_s = s.load_velocity_rad_s if self.load_estimator is None else self.load_estimator.update(s.load_position_rad)
+        return velocity_rad_s if self.measurement is None else self.measurement.update(velocity_rad_s)
+
+    def control(self, torque_nm: float) -> float:
+        """Control-action filter and feedforward torque, clamped to +-limit [N*m]."""
+        if self.control_filter is not None:
+            torque_nm = self.control_filter.update(torque_nm)
+        if self.feedforward is not None:
+            torque_nm += self.feedforward.torque_nm
+        limit = self.limit
+        return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm
+
+    def publish(self, row, origin_rad: float) -> None:
+        """With a feedforward the recorded reference is the load's motion (what is judged)."""
+        if self.feedforward is not None:
+            row[ch.REF_POS] = origin_rad + self.target
