@@ -327,13 +327,15 @@ class LessonMetric(Strict):
     use the linear model of the preset's loop."""
 
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_]+$")]
-    type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping",
+    type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
                   "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency"]
     signal: Annotated[str, Field(max_length=64)] | None = None
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
     to_s: Positive | None = None  # default: end of the run
     kp_max: Annotated[float, Field(gt=0, le=100)] = 2.0  # gain sweep of the model metrics
+    above_rad_s: NonNegative = 0.0  # dominant_frequency: look only above this frequency
+    near_rad_s: Positive | None = None  # closed_loop_*: the mode nearest this, not the least damped
 
 
 # ------------------------------------------------------------------------ preset

@@ -10,7 +10,7 @@ from runtime.channels import INDEX
 from runtime.config.schema import Preset, Rig
 from runtime.errors import ConfigError
 
-_SIGNAL_TYPES = {"mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping"}
+_SIGNAL_TYPES = {"mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency"}
 
 
 def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:

@@ -3,10 +3,12 @@ recorded signals and, for the model metrics, from the linear model of its loop.
 
 Signal metrics, on x = signal - minus over [from_s, to_s]:
     mean, rms, peak (max |x|)
-    vibration_rms        RMS of x after removing its least-squares line (residual vibration)
+    vibration_rms        RMS of x after removing its least-squares line or, with above_rad_s,
+                         high-passed there over the whole run (residual vibration)
     dominant_frequency   rad/s of the largest peak of the spectrum of the detrended x
-    decay_damping        damping ratio from the envelope's exponential decay (Hilbert envelope):
-                         sigma = -slope of log(envelope), zeta = sigma / sqrt(sigma^2 + w^2)
+    decay_damping        damping ratio and
+    natural_frequency    natural frequency [rad/s] of the dominant oscillation, from a least-squares
+                         fit of c0 + c1 t + A exp(-sigma t) sin(wd t + p): zeta = sigma/wn, wn = hypot(wd, sigma)
 Model metrics (runtime.course.loopmodel, the rig's plant):
     largest_stable_gain  velocity kp [N*m*s/rad] (ki/kp kept) at the stability limit
     best_damping         the best damping of the flexible mode over kp in (0, kp_max]
@@ -19,20 +21,25 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.signal import hilbert
+from scipy.optimize import curve_fit
+from scipy.signal import butter, sosfiltfilt
 
 from runtime.config.load import Experiment
 from runtime.config.schema import LessonMetric
 
 
 def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(t, x) over the window; a vibration_rms with above_rad_s is high-passed over the
+    whole run first, so that the window's edges leak nothing into the band."""
     t = signals["time_s"]
     to_s = metric.to_s if metric.to_s is not None else duration_s
     keep = (t >= metric.from_s) & (t <= to_s)
-    x = signals[metric.signal][keep]
+    x = signals[metric.signal]
     if metric.minus is not None:
-        x = x - signals[metric.minus][keep]
-    return t[keep], x
+        x = x - signals[metric.minus]
+    if metric.type == "vibration_rms":
+        x = highpass(t, x, metric.above_rad_s)
+    return t[keep], x[keep]
 
 
 def detrend(t: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -43,35 +50,65 @@ def detrend(t: np.ndarray, x: np.ndarray) -> np.ndarray:
     return x - (offset + slope * (t - t[0]))
 
 
-def dominant_frequency_rad_s(t: np.ndarray, x: np.ndarray) -> float:
-    """Frequency [rad/s] of the largest spectral peak (Hann window, 16x zero padding,
-    parabolic interpolation of the peak)."""
+def highpass(t: np.ndarray, x: np.ndarray, above_rad_s: float) -> np.ndarray:
+    """x through a zero-phase 4th-order Butterworth high-pass at `above_rad_s` (forward and
+    backward, so no lag); x itself when above_rad_s is 0."""
+    if above_rad_s <= 0.0 or len(x) < 32:
+        return x
+    dt = float(t[1] - t[0])
+    sos = butter(4, above_rad_s / (2.0 * math.pi), btype="highpass", fs=1.0 / dt, output="sos")
+    return sosfiltfilt(sos, x)
+
+
+def dominant_frequency_rad_s(t: np.ndarray, x: np.ndarray, above_rad_s: float = 0.0) -> float:
+    """Frequency [rad/s] of the largest spectral peak above `above_rad_s` (Hann window,
+    16x zero padding, parabolic interpolation of the peak)."""
     if len(x) < 8:
         return math.nan
     dt = float(t[1] - t[0])
     y = detrend(t, x) * np.hanning(len(x))
     n = 16 * len(x)
     spectrum = np.abs(np.fft.rfft(y, n))
-    k = int(np.argmax(spectrum[1:])) + 1
+    first = max(1, int(math.ceil(above_rad_s * n * dt / (2.0 * math.pi))))
+    k = int(np.argmax(spectrum[first:])) + first
     if 1 <= k < len(spectrum) - 1:
         a, b, c = np.log(spectrum[k - 1:k + 2] + 1e-300)
         k = k + 0.5 * (a - c) / (a - 2 * b + c)
     return float(2.0 * math.pi * k / (n * dt))
 
 
-def decay_damping(t: np.ndarray, x: np.ndarray) -> float:
-    """Damping ratio of the dominant oscillation from its envelope's decay."""
+def fit_damped_oscillation(t: np.ndarray, x: np.ndarray, above_rad_s: float = 0.0) -> tuple[float, float]:
+    """(natural frequency [rad/s], damping) of x ~ c0 + c1 t + A exp(-sigma t) sin(wd t + p),
+    least squares from the spectral peak as the first guess; wn = hypot(wd, sigma)."""
     if len(x) < 16:
-        return math.nan
+        return math.nan, math.nan
+    tt = t - t[0]
+    wd0 = dominant_frequency_rad_s(t, x, above_rad_s)
     y = detrend(t, x)
-    envelope = np.abs(hilbert(y))
-    edge = max(1, len(y) // 10)  # the Hilbert envelope is unreliable at the window's ends
-    tt, ee = t[edge:-edge], envelope[edge:-edge]
-    if len(ee) < 4 or np.any(ee <= 0):
-        return math.nan
-    sigma = -np.polyfit(tt, np.log(ee), 1)[0]
-    w = dominant_frequency_rad_s(t, x)
-    return float(sigma / math.hypot(sigma, w))
+    amplitude = float(np.max(np.abs(y))) or 1.0
+
+    def model(tau, c0, c1, a, sigma, wd, phase):
+        return c0 + c1 * tau + a * np.exp(-sigma * tau) * np.sin(wd * tau + phase)
+
+    best = None
+    for phase in (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi):
+        try:
+            p, _ = curve_fit(model, tt, x, p0=(float(np.mean(x)), 0.0, amplitude, 0.1 * wd0, wd0, phase), maxfev=4000)
+        except (RuntimeError, ValueError):
+            continue
+        cost = float(np.sum((model(tt, *p) - x) ** 2))
+        if best is None or cost < best[0]:
+            best = (cost, p)
+    if best is None:
+        return math.nan, math.nan
+    sigma, wd = best[1][3], abs(best[1][4])
+    wn = math.hypot(wd, sigma)
+    return wn, sigma / wn
+
+
+def decay_damping(t: np.ndarray, x: np.ndarray, above_rad_s: float = 0.0) -> float:
+    """Damping ratio of the dominant oscillation (fit_damped_oscillation)."""
+    return fit_damped_oscillation(t, x, above_rad_s)[1]
 
 
 def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
@@ -85,11 +122,13 @@ def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
     if kind == "peak":
         return float(np.max(np.abs(x)))
     if kind == "vibration_rms":
-        y = detrend(t, x)
+        y = x if metric.above_rad_s > 0.0 else detrend(t, x)
         return float(np.sqrt(np.mean(y * y)))
     if kind == "dominant_frequency":
-        return dominant_frequency_rad_s(t, x)
-    return decay_damping(t, x)
+        return dominant_frequency_rad_s(t, x, metric.above_rad_s)
+    if kind == "natural_frequency":
+        return fit_damped_oscillation(t, x, metric.above_rad_s)[0]
+    return decay_damping(t, x, metric.above_rad_s)
 
 
 def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
@@ -101,7 +140,7 @@ def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
         return loopmodel.largest_stable_gain(plant, spec, dt, metric.kp_max)
     if metric.type == "best_damping":
         return loopmodel.best_damping(plant, spec, dt, metric.kp_max)[1]
-    w, damping = loopmodel.flexible_mode(plant, spec, dt)
+    w, damping = loopmodel.flexible_mode(plant, spec, dt, near_rad_s=metric.near_rad_s)
     return damping if metric.type == "closed_loop_damping" else w
 
 

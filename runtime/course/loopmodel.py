@@ -137,11 +137,15 @@ def is_stable(poles_z: np.ndarray) -> bool:
     return bool(np.all(np.abs(moving) < 1.0 - 1e-9))
 
 
-def flexible_mode(plant: PlantParams, spec: LoopSpec, dt_s: float, band_rad_s: tuple[float, float] = (40.0, 1500.0)) -> tuple[float, float]:
-    """The least damped oscillatory closed-loop mode in `band_rad_s`: (w [rad/s], damping)."""
+def flexible_mode(plant: PlantParams, spec: LoopSpec, dt_s: float, band_rad_s: tuple[float, float] = (40.0, 1500.0),
+                  near_rad_s: float | None = None) -> tuple[float, float]:
+    """The least damped oscillatory closed-loop mode in `band_rad_s` (or the one nearest
+    `near_rad_s`): (w [rad/s], damping)."""
     modes = [m for m in continuous_modes(closed_loop_poles(plant, spec, dt_s), dt_s) if band_rad_s[0] <= m[0] <= band_rad_s[1]]
     if not modes:
         raise ValueError("the closed loop has no oscillatory mode in the band")
+    if near_rad_s is not None:
+        return min(modes, key=lambda m: abs(m[0] - near_rad_s))
     return min(modes, key=lambda m: m[1])
 
 
