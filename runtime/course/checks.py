@@ -29,6 +29,8 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
         spec = getattr(preset, section)
         if spec is not None and spec.model is not None:
             problems += _model_problems(spec.model, path, f"{section}.model")
+    for section in ("prefilter", "measurement_filter", "control_filter"):
+        problems += _filter_problems(getattr(preset, section), rig.period_s, f"{source}: {section}")
     if preset.shaper is not None and (preset.shaper.frequency_hz is None) != (preset.shaper.damping is None):
         problems.append(f"{source}: shaper: give frequency_hz and damping together, or neither (closed-loop mode)")
     return problems
@@ -60,4 +62,14 @@ def _model_problems(model: str, path: Path, field: str) -> list[str]:
         load_model(model, path)
     except ConfigError as exc:
         return [f"{path}: {field}: {line}" for line in exc.problems]
+    return []
+
+
+def _filter_problems(spec: object, dt_s: float, where: str) -> list[str]:
+    from runtime.course.stages import make_course_filter
+
+    try:
+        make_course_filter(spec, dt_s)
+    except ValueError as exc:
+        return [f"{where}: {exc}"]
     return []
