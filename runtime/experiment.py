@@ -53,6 +53,8 @@ class ExperimentChain:
         self.course = CourseStages(experiment, self.reference, limit) if uses_course(preset) else None
         if self.course is not None:
             self.reference = self.course.reference
+            if self.course.state_feedback is not None:  # LQR + observer in the place of the velocity PID
+                self.controller = self.pid = self.course.state_feedback
 
     def start(self, sensors: Sensors) -> None:
         """Initialise every block from the measured state, so nothing jumps."""

@@ -319,6 +319,31 @@ class FeedforwardSpec(Strict):
     lead_s: Annotated[float, Field(ge=0, le=0.1)] | None = None  # default: delay + lag + dt/2
 
 
+class DisturbanceObserverSpec(Strict):
+    """Motor-side disturbance observer on a rigid nominal inertia (runtime.blocks.dob)."""
+
+    type: Literal["rigid"]
+    cutoff_hz: Annotated[float, Field(gt=0, le=1e4)]  # bandwidth of Q
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
+
+
+class StateFeedbackSpec(Strict):
+    """State feedback from the motor encoder alone (runtime.blocks.statefeedback): LQR weights
+    on [twist, w_m - r, w_l - r, integral of w_m - r] and a steady-state Kalman observer.
+    Replaces the velocity_pid of the preset, which stays as the baseline (--set state_feedback=null)."""
+
+    type: Literal["lqr"]
+    q_twist: Annotated[float, Field(ge=0, le=1e12)] = 1e6  # 1/rad^2
+    q_velocity: Annotated[float, Field(ge=0, le=1e12)] = 1.0  # s^2/rad^2, each side
+    q_integral: Annotated[float, Field(ge=0, le=1e12)] = 1e5  # 1/rad^2
+    r_torque: Annotated[float, Field(gt=0, le=1e12)] = 1.0  # 1/(N*m)^2
+    observer: Literal["kalman"] = "kalman"
+    torque_noise_nm: Annotated[float, Field(gt=0, le=10)] = 0.1  # Kalman: motor-side process noise [N*m]
+    load_torque_noise_nm: Annotated[float, Field(ge=0, le=1e3)] = 1.0  # Kalman: load torque random walk [N*m per period]
+    measurement_noise_rad: Annotated[float, Field(gt=0, le=1)] = 9.07e-5  # one count / sqrt(12)
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
+
+
 class LessonMetric(Strict):
     """One number of the summary's `lesson` section (runtime.course.lessons).
 
@@ -328,7 +353,8 @@ class LessonMetric(Strict):
 
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_]+$")]
     type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
-                  "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency"]
+                  "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
+                  "state_feedback_damping"]
     signal: Annotated[str, Field(max_length=64)] | None = None
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
@@ -391,6 +417,8 @@ class Preset(Strict):
     shaper: ShaperSpec | None = None  # eq. (10) on the reference
     feedforward: FeedforwardSpec | None = None  # eq. (9); the reference is then the load's motion
     lesson: Annotated[list[LessonMetric], Field(max_length=50)] = Field(default_factory=list)
+    disturbance_observer: DisturbanceObserverSpec | None = None  # compensates the estimated load torque
+    state_feedback: StateFeedbackSpec | None = None  # replaces the velocity PID (kind velocity)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

@@ -25,7 +25,9 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
             problems.append(f"{source}: reference: {why}")
         if preset.prefilter is not None:
             problems.append(f"{source}: prefilter: not with a feedforward (filter the profile instead)")
-    for section in ("shaper", "feedforward"):
+    if preset.state_feedback is not None and preset.kind != "velocity":
+        problems.append(f"{source}: state_feedback: needs kind 'velocity' (it regulates the motor velocity)")
+    for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback"):
         spec = getattr(preset, section)
         if spec is not None and spec.model is not None:
             problems += _model_problems(spec.model, path, f"{section}.model")

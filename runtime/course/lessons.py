@@ -134,6 +134,9 @@ def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
 def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
     from runtime.course import loopmodel  # python-control: only when a preset asks
 
+    if metric.type == "state_feedback_damping":
+        return _state_feedback_damping(experiment)
+
     plant, dt = experiment.rig.plant, experiment.rig.period_s
     spec = loopmodel.loop_spec(experiment.preset, dt)
     if metric.type == "largest_stable_gain":
@@ -155,3 +158,13 @@ def lesson_metrics(experiment: Experiment, signals: dict[str, np.ndarray]) -> di
             value = _model_metric(metric, experiment)
         out[metric.name] = None if not math.isfinite(value) else value
     return out
+
+
+def _state_feedback_damping(experiment: Experiment) -> float:
+    """The smallest damping of the oscillatory regulator and observer poles of the design."""
+    from runtime.blocks.statefeedback import closed_loop_poles, damping_of
+    from runtime.course.stages import design_state_feedback
+
+    model, k, l = design_state_feedback(experiment)
+    modes = damping_of(closed_loop_poles(model, k, l), model.dt_s, (1.0, math.pi / model.dt_s))
+    return min(z for _, z in modes) if modes else 1.0

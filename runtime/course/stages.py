@@ -21,6 +21,12 @@ from runtime.blocks.shapers import ShapedReference, design
 from runtime.config import schema
 from runtime.config.load import Experiment
 from runtime.course.models import design_plant
+from runtime.blocks.dob import DisturbanceObserver
+from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, kalman_gain, lqr_gain,
+                                          regulator_model)
+from runtime.errors import CommandRefused
+
+import numpy as np
 
 Filter = LowPass1 | LowPass2 | Biquad | Passthrough
 
@@ -39,7 +45,8 @@ def make_course_filter(spec: object, dt_s: float) -> Filter | None:
 def uses_course(preset: schema.Preset) -> bool:
     """True when the preset has any section this module builds."""
     return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
-                                       preset.shaper, preset.feedforward)) or (
+                                       preset.shaper, preset.feedforward, preset.disturbance_observer,
+                                       preset.state_feedback)) or (
         getattr(preset.controller, "feedback_side", "motor") == "load")
 
 
@@ -79,6 +86,10 @@ class CourseStages:
         self.load_estimator = EncoderVelocity(source.cutoff_hz, dt) if source.type == "encoder" else None
         self.limit = torque_limit_nm
         self.target = 0.0  # the load's reference of a feedforward experiment, from the origin
+        self.motor_velocity = 0.0  # the motor-side velocity of this cycle, for the DOB
+        self.dob = build_dob(experiment, torque_limit_nm) if preset.disturbance_observer is not None else None
+        self.state_feedback = (StateFeedbackLoop(experiment, torque_limit_nm)
+                               if preset.state_feedback is not None else None)
 
     def start(self, s: Sensors) -> None:
         """Filters at rest (the reference starts at zero), the load estimator on the load."""
@@ -89,6 +100,10 @@ class CourseStages:
             self.load_estimator.reset(s.load_position_rad)
         if self.measurement is not None:
             self.measurement.reset(s.load_velocity_rad_s if self.load_feedback else s.motor_velocity_rad_s)
+        if self.dob is not None:
+            self.dob.reset(s.motor_velocity_rad_s)
+        if self.state_feedback is not None:
+            self.state_feedback.reset(s.motor_position_rad)
 
     def reference_at(self, t_s: float) -> tuple[float, float, float]:
         """The controller's (value, rate, accel) at t_s."""
@@ -105,6 +120,9 @@ class CourseStages:
 
     def measure(self, velocity_rad_s: float, s: Sensors) -> float:
         """The velocity fed back: the load's when non-collocated, then the measurement filter."""
+        self.motor_velocity = velocity_rad_s
+        if self.state_feedback is not None:
+            self.state_feedback.position_rad = s.motor_position_rad  # its only measurement
         if self.load_feedback:
             velocity_rad_s = s.load_velocity_rad_s if self.load_estimator is None else self.load_estimator.update(s.load_position_rad)
         return velocity_rad_s if self.measurement is None else self.measurement.update(velocity_rad_s)
@@ -115,6 +133,8 @@ class CourseStages:
             torque_nm = self.control_filter.update(torque_nm)
         if self.feedforward is not None:
             torque_nm += self.feedforward.torque_nm
+        if self.dob is not None:
+            torque_nm = self.dob.update(torque_nm, self.motor_velocity)
         limit = self.limit
         return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm
 
@@ -122,3 +142,53 @@ class CourseStages:
         """With a feedforward the recorded reference is the load's motion (what is judged)."""
         if self.feedforward is not None:
             row[ch.REF_POS] = origin_rad + self.target
+
+
+def build_dob(experiment: Experiment, torque_limit_nm: float) -> DisturbanceObserver:
+    """The preset's disturbance observer on the rigid inertia of its design plant."""
+    spec, rig = experiment.preset.disturbance_observer, experiment.rig
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    inertia = plant.motor_inertia_kg_m2 + plant.total_load_inertia_kg_m2
+    return DisturbanceObserver(inertia, spec.cutoff_hz, plant.current_loop_lag_s, plant.network_delay_s,
+                               rig.period_s, torque_limit_nm)
+
+
+def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarray, np.ndarray]:
+    """(model, K, L) of the preset's LQR + Kalman design."""
+    spec, rig = experiment.preset.state_feedback, experiment.rig
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    model = design_model(plant, rig.period_s)
+    ac, bc = regulator_model(model)
+    q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
+    k = lqr_gain(ac, bc, q, spec.r_torque)
+    l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
+    return model, k, l
+
+
+class StateFeedbackLoop:
+    """The LQR + observer in the place of the velocity loop: update(velocity_ref, velocity)
+    like a VelocityLoop (the velocity is ignored: the observer uses the motor position,
+    set each cycle by CourseStages.measure). p_term is the state part, i_term the
+    integrator's, d_term 0, for the recording."""
+
+    __slots__ = ("block", "position_rad", "p_term", "i_term", "d_term", "pid")
+
+    def __init__(self, experiment: Experiment, torque_limit_nm: float) -> None:
+        model, k, l = design_state_feedback(experiment)
+        self.block = ObserverStateFeedback(model, k, l, torque_limit_nm)
+        self.position_rad = 0.0
+        self.p_term = self.i_term = self.d_term = 0.0
+        self.pid = self
+
+    def update(self, velocity_ref: float, velocity_meas: float) -> float:
+        u = self.block.update(velocity_ref, self.position_rad)
+        self.i_term = self.block.integral_term
+        self.p_term = u - self.i_term
+        return u
+
+    def reset(self, position_rad: float = 0.0) -> None:
+        self.block.reset(position_rad)
+        self.position_rad = position_rad
+
+    def set_gain(self, name: str, value: float) -> None:
+        raise CommandRefused(f"state feedback has no live {name}: its gains come from the LQR design")

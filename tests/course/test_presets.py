@@ -98,3 +98,17 @@ def test_7_feedforward_tracks_the_load_ten_times_better_than_feedback_alone() ->
     # also against the cascade with its own rigid-body accel feedforward
     rigid = lesson("feedforward-snap", "feedforward=null", "controller.position.accel_feedforward=1.0")
     assert ff * 10 <= rigid["load_tracking_error_rms_rad"]
+
+
+def test_8_lqr_with_kalman_observer_damps_the_flexible_mode_to_half() -> None:
+    lqr, pi = lesson("lqr-observer"), lesson("collocated-pi")
+    assert lqr["design_min_damping"] >= 0.5  # every oscillatory regulator and observer pole
+    assert lqr["twist_ringing_damping"] >= 0.4  # measured on the simulated twist after the load step
+    assert pi["flexible_mode_damping"] < 0.25  # what the PI of lab 1 achieves
+    assert abs(lqr["motor_steady_error_rad_s"]) < 1e-3  # integral action and the load-torque state
+
+
+def test_9_disturbance_observer_halves_the_peak_velocity_error() -> None:
+    dob, alone = lesson("dob-disturbance"), lesson("dob-disturbance", "disturbance_observer=null")
+    assert dob["disturbance_peak_error_rad_s"] <= 0.5 * alone["disturbance_peak_error_rad_s"]
+    assert abs(dob["motor_steady_error_rad_s"]) < 0.01
