@@ -118,7 +118,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(f"  {axis:5s} rise {_fmt(m['rise_time_s'], 's')}  overshoot {_fmt(m['overshoot_pct'], '%')}"
                      f"  settling {_fmt(m['settling_time_s'], 's')}  rms error {m['rms_error']:.4g}")
     for name, value in summary.get("lesson", {}).items():
-        lines.append(f"  lesson {name}: " + ("-" if value is None else f"{value:.4g}"))
+        shown = ("-" if value is None else ", ".join(f"{v:.3g}" for v in value) if isinstance(value, list)
+                 else f"{value:.4g}")
+        lines.append(f"  lesson {name}: {shown}")
     t = summary["timing"]
     if "lateness_p99_us" in t:
         lines.append(f"  timing: lateness p50 {t['lateness_p50_us']:.1f} us, p99 {t['lateness_p99_us']:.1f} us, "

@@ -344,6 +344,25 @@ class StateFeedbackSpec(Strict):
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
 
 
+class IlcSpec(Strict):
+    """Iterative learning control over repeated trials inside one run (runtime.blocks.ilc).
+
+    Trial j runs the preset's reference from its own start (time j*(trial_s + rest_s)),
+    learning over trial_s; in rest_s the bench stands still under feedback alone, so that
+    every trial starts from the same state. The reference must return to its start."""
+
+    type: Literal["pd", "model"]
+    trials: Annotated[int, Field(ge=2, le=500)]
+    trial_s: Annotated[float, Field(gt=0, le=60)]
+    rest_s: Annotated[float, Field(ge=0, le=60)] = 0.3
+    kp: Annotated[float, Field(ge=0, le=1e4)] = 0.0  # PD-type: N*m/rad
+    kd: Annotated[float, Field(ge=0, le=1e3)] = 0.0  # PD-type: N*m*s/rad
+    lead_samples: Annotated[int, Field(ge=0, le=100)] = 0  # PD-type: error taken this many cycles ahead
+    alpha: Annotated[float, Field(gt=0, le=2)] = 1.0  # model-based: share of the inverse step
+    q_cutoff_hz: Annotated[float, Field(gt=0, le=1e4)] | None = None  # robustness filter Q
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model-based: default the rig's plant
+
+
 class LessonMetric(Strict):
     """One number of the summary's `lesson` section (runtime.course.lessons).
 
@@ -354,7 +373,7 @@ class LessonMetric(Strict):
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_]+$")]
     type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
                   "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
-                  "state_feedback_damping"]
+                  "state_feedback_damping", "trial_rms", "trial_improvement"]
     signal: Annotated[str, Field(max_length=64)] | None = None
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
@@ -419,6 +438,7 @@ class Preset(Strict):
     lesson: Annotated[list[LessonMetric], Field(max_length=50)] = Field(default_factory=list)
     disturbance_observer: DisturbanceObserverSpec | None = None  # compensates the estimated load torque
     state_feedback: StateFeedbackSpec | None = None  # replaces the velocity PID (kind velocity)
+    ilc: IlcSpec | None = None  # iterative learning over repeated trials (kind position)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

@@ -27,7 +27,9 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
             problems.append(f"{source}: prefilter: not with a feedforward (filter the profile instead)")
     if preset.state_feedback is not None and preset.kind != "velocity":
         problems.append(f"{source}: state_feedback: needs kind 'velocity' (it regulates the motor velocity)")
-    for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback"):
+    if preset.ilc is not None:
+        problems += _ilc_problems(preset, source)
+    for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback", "ilc"):
         spec = getattr(preset, section)
         if spec is not None and spec.model is not None:
             problems += _model_problems(spec.model, path, f"{section}.model")
@@ -75,3 +77,19 @@ def _filter_problems(spec: object, dt_s: float, where: str) -> list[str]:
     except ValueError as exc:
         return [f"{where}: {exc}"]
     return []
+
+
+def _ilc_problems(preset: Preset, source: str) -> list[str]:
+    spec = preset.ilc
+    problems = []
+    if preset.kind != "position":
+        problems.append(f"{source}: ilc: needs kind 'position' (it learns from the position error)")
+    needed = spec.trials * (spec.trial_s + spec.rest_s)
+    if preset.duration_s < needed - 1e-9:
+        problems.append(f"{source}: duration_s: {preset.duration_s} s is shorter than {spec.trials} trials of "
+                        f"{spec.trial_s + spec.rest_s} s ({needed:g} s)")
+    reference = make_reference(preset.reference)
+    if reference.end_s > spec.trial_s or abs(reference.at(spec.trial_s)[0]) > 1e-9:
+        problems.append(f"{source}: reference: an ILC trial's reference must end back at its start within "
+                        f"ilc.trial_s ({spec.trial_s} s): every trial starts from the same state")
+    return problems

@@ -152,6 +152,10 @@ def lesson_metrics(experiment: Experiment, signals: dict[str, np.ndarray]) -> di
     out: dict[str, Any] = {}
     duration = experiment.preset.duration_s
     for metric in experiment.preset.lesson:
+        if metric.type in ("trial_rms", "trial_improvement"):
+            rms = trial_rms(experiment, signals, metric.signal or "error.position_rad")
+            out[metric.name] = rms if metric.type == "trial_rms" else (rms[0] / rms[-1] if len(rms) > 1 and rms[-1] > 0 else None)
+            continue
         if metric.signal is not None:
             value = _signal_metric(metric, *_window(metric, signals, duration))
         else:
@@ -168,3 +172,19 @@ def _state_feedback_damping(experiment: Experiment) -> float:
     model, k, l = design_state_feedback(experiment)
     modes = damping_of(closed_loop_poles(model, k, l), model.dt_s, (1.0, math.pi / model.dt_s))
     return min(z for _, z in modes) if modes else 1.0
+
+
+def trial_rms(experiment: Experiment, signals: dict[str, np.ndarray], channel: str) -> list[float]:
+    """RMS of `channel` over the learning window of every complete ILC trial."""
+    spec = experiment.preset.ilc
+    if spec is None:
+        return []
+    t, x = signals["time_s"], signals[channel]
+    period = spec.trial_s + spec.rest_s
+    out = []
+    for j in range(spec.trials):
+        keep = (t >= j * period - 1e-9) & (t < j * period + spec.trial_s - 1e-9)
+        if np.count_nonzero(keep) < int(spec.trial_s / experiment.rig.period_s) - 1:
+            break  # the run ended before this trial did
+        out.append(float(np.sqrt(np.mean(x[keep] ** 2))))
+    return out

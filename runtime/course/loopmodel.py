@@ -204,3 +204,34 @@ def loop_spec(preset: object, dt_s: float) -> LoopSpec:
         control_filter=make_course_filter(preset.control_filter, dt_s),
         measurement_filter=make_course_filter(preset.measurement_filter, dt_s),
     )
+
+
+def process_sensitivity(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
+    """S(e^{jw dt}) from a torque added to the command to the motor position, loop closed,
+    regularised for inversion: returned as (|S|^2 + eps^2)/conj(S), eps = 1e-3 max|S|, which
+    is S wherever |S| >> eps and whose reciprocal conj(S)/(|S|^2 + eps^2) stays finite where S
+    vanishes (at DC the loop's integral action rejects any constant torque)."""
+    closed = control.feedback(plant_ss(plant, dt_s), controller_ss(spec, dt_s), sign=+1)
+    z = np.exp(1j * omega_rad_s * dt_s)
+    response = np.array([closed(zk)[0, 0] if closed.ninputs > 1 or closed.noutputs > 1 else closed(zk) for zk in z])
+    eps = 1e-3 * np.max(np.abs(response))
+    return (np.abs(response) ** 2 + eps * eps) / np.conj(response)  # 1/that is the regularised inverse
+
+
+def reference_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
+    """T(e^{jw dt}): motor position response to the position reference of a cascade,
+    T = -P_pm K_r / (1 - K P), K_r the reference's path (the position P loop)."""
+    if spec.position_kp <= 0.0:
+        raise ValueError("the reference response needs a position loop (controller type cascade)")
+    z = control.tf([1.0, 0.0], [1.0], dt_s)
+    pi = spec.kp + spec.ki * dt_s * z / (z - 1.0)
+    series = filter_tf(spec.torque_filter, dt_s) * filter_tf(spec.control_filter, dt_s)
+    reference_path = -series * pi * spec.position_kp  # acts on (pm - r): on r with the opposite sign
+    p, k = plant_ss(plant, dt_s), controller_ss(spec, dt_s)
+    out = []
+    for w in omega_rad_s:
+        zk = np.exp(1j * max(float(w), 1e-3) * dt_s)  # z = 1 is the positions' pole: evaluate next to it
+        pz = np.asarray(p(zk)).reshape(4)
+        kz = np.asarray(k(zk)).reshape(4)
+        out.append(-pz[0] * complex(np.asarray(reference_path(zk)).squeeze()) / (1.0 - kz @ pz))
+    return np.array(out)

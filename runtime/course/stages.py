@@ -22,6 +22,7 @@ from runtime.config import schema
 from runtime.config.load import Experiment
 from runtime.course.models import design_plant
 from runtime.blocks.dob import DisturbanceObserver
+from runtime.blocks.ilc import IterativeLearning
 from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, kalman_gain, lqr_gain,
                                           regulator_model)
 from runtime.errors import CommandRefused
@@ -46,7 +47,7 @@ def uses_course(preset: schema.Preset) -> bool:
     """True when the preset has any section this module builds."""
     return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
                                        preset.shaper, preset.feedforward, preset.disturbance_observer,
-                                       preset.state_feedback)) or (
+                                       preset.state_feedback, preset.ilc)) or (
         getattr(preset.controller, "feedback_side", "motor") == "load")
 
 
@@ -90,6 +91,14 @@ class CourseStages:
         self.dob = build_dob(experiment, torque_limit_nm) if preset.disturbance_observer is not None else None
         self.state_feedback = (StateFeedbackLoop(experiment, torque_limit_nm)
                                if preset.state_feedback is not None else None)
+        self.ilc = build_ilc(experiment) if preset.ilc is not None else None
+        self.ilc_period_s = (preset.ilc.trial_s + preset.ilc.rest_s) if preset.ilc is not None else 0.0
+        self.dt = dt
+        self.trial = 0  # index of the running trial
+        self.sample = -1  # cycle within the trial's learning window, -1 outside
+        self.origin_rad = 0.0
+        self.position_ref = 0.0  # the preset's position reference from the origin (before ILC)
+        self.motor_position = 0.0
 
     def start(self, s: Sensors) -> None:
         """Filters at rest (the reference starts at zero), the load estimator on the load."""
@@ -104,10 +113,16 @@ class CourseStages:
             self.dob.reset(s.motor_velocity_rad_s)
         if self.state_feedback is not None:
             self.state_feedback.reset(s.motor_position_rad)
+        self.origin_rad = s.motor_position_rad
 
     def reference_at(self, t_s: float) -> tuple[float, float, float]:
         """The controller's (value, rate, accel) at t_s."""
+        if self.ilc is not None:
+            t_s = self._trial_time(t_s)
         value, rate, accel = self.reference.at(t_s)
+        self.position_ref = value
+        if self.sample >= 0:  # serial ILC: the learnt correction goes onto the loop's reference
+            value += self.ilc.table[self.sample]
         ff = self.feedforward
         if ff is not None:
             self.target = value
@@ -118,9 +133,23 @@ class CourseStages:
             return pre[0].update(value), pre[1].update(rate), pre[2].update(accel)
         return value, rate, accel
 
+    def _trial_time(self, t_s: float) -> float:
+        """Time within the running trial; at a new trial's first cycle, learn from the last."""
+        trial = int(t_s / self.ilc_period_s + 1e-9)
+        if trial != self.trial:
+            self.trial = trial
+            self.ilc.learn()  # at standstill, between trials (outside the learning window)
+        local = t_s - trial * self.ilc_period_s
+        k = int(local / self.dt + 0.5)
+        self.sample = k if k < self.ilc.samples else -1
+        return local
+
     def measure(self, velocity_rad_s: float, s: Sensors) -> float:
         """The velocity fed back: the load's when non-collocated, then the measurement filter."""
         self.motor_velocity = velocity_rad_s
+        self.motor_position = s.motor_position_rad
+        if self.sample >= 0:
+            self.ilc.record(self.sample, self.origin_rad + self.position_ref - s.motor_position_rad)
         if self.state_feedback is not None:
             self.state_feedback.position_rad = s.motor_position_rad  # its only measurement
         if self.load_feedback:
@@ -135,13 +164,18 @@ class CourseStages:
             torque_nm += self.feedforward.torque_nm
         if self.dob is not None:
             torque_nm = self.dob.update(torque_nm, self.motor_velocity)
+
         limit = self.limit
         return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm
 
     def publish(self, row, origin_rad: float) -> None:
-        """With a feedforward the recorded reference is the load's motion (what is judged)."""
+        """With a feedforward the recorded reference is the load's motion, with ILC the
+        preset's reference before the learnt correction (what is judged)."""
         if self.feedforward is not None:
             row[ch.REF_POS] = origin_rad + self.target
+        if self.ilc is not None:  # the preset's reference and its error, not the learnt one's
+            row[ch.REF_POS] = origin_rad + self.position_ref
+            row[ch.ERR_POS] = origin_rad + self.position_ref - self.motor_position
 
 
 def build_dob(experiment: Experiment, torque_limit_nm: float) -> DisturbanceObserver:
@@ -192,3 +226,22 @@ class StateFeedbackLoop:
 
     def set_gain(self, name: str, value: float) -> None:
         raise CommandRefused(f"state feedback has no live {name}: its gains come from the LQR design")
+
+
+def build_ilc(experiment: Experiment) -> IterativeLearning:
+    """The preset's learning controller; the model-based one inverts the reference response
+    T of its loop model at the trial's FFT frequencies."""
+    spec, rig = experiment.preset.ilc, experiment.rig
+    dt = rig.period_s
+    samples = int(round(spec.trial_s / dt))
+    sensitivity = None
+    if spec.type == "model":
+        from runtime.course.loopmodel import loop_spec, reference_response
+
+        plant = design_plant(spec.model, rig, experiment.preset_path)
+        w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)  # the ILC's zero-padded FFT
+        t = reference_response(plant, loop_spec(experiment.preset, dt), dt, w)
+        eps = 1e-3 * np.max(np.abs(t))
+        sensitivity = (np.abs(t) ** 2 + eps * eps) / np.conj(t)  # 1/this = conj(T)/(|T|^2 + eps^2)
+    return IterativeLearning(spec.type, samples, dt, kp=spec.kp, kd=spec.kd, lead=spec.lead_samples,
+                             alpha=spec.alpha, q_cutoff_hz=spec.q_cutoff_hz, sensitivity=sensitivity)

@@ -112,3 +112,17 @@ def test_9_disturbance_observer_halves_the_peak_velocity_error() -> None:
     dob, alone = lesson("dob-disturbance"), lesson("dob-disturbance", "disturbance_observer=null")
     assert dob["disturbance_peak_error_rad_s"] <= 0.5 * alone["disturbance_peak_error_rad_s"]
     assert abs(dob["motor_steady_error_rad_s"]) < 0.01
+
+
+@pytest.mark.parametrize("preset", ["ilc-pd", "ilc-model"])
+def test_12_ilc_reduces_the_tracking_error_100_times_in_20_trials(preset: str) -> None:
+    m = lesson(preset)
+    trials = m["trial_error_rms_rad"]
+    assert len(trials) == 20
+    assert trials[0] >= 100 * trials[-1] and m["improvement"] >= 100
+    assert trials[1] < trials[0] / 3  # learning starts at once
+
+
+def test_12_model_based_ilc_learns_faster_than_pd_type() -> None:
+    pd, model = lesson("ilc-pd")["trial_error_rms_rad"], lesson("ilc-model")["trial_error_rms_rad"]
+    assert model[1] < pd[1] / 5
