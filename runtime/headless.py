@@ -118,7 +118,7 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(f"  {axis:5s} rise {_fmt(m['rise_time_s'], 's')}  overshoot {_fmt(m['overshoot_pct'], '%')}"
                      f"  settling {_fmt(m['settling_time_s'], 's')}  rms error {m['rms_error']:.4g}")
     for name, value in summary.get("lesson", {}).items():
-        shown = ("-" if value is None else ", ".join(f"{v:.3g}" for v in value) if isinstance(value, list)
+        shown = ("-" if value is None else ", ".join(_fmt_item(v) for v in value) if isinstance(value, list)
                  else f"{value:.4g}")
         lines.append(f"  lesson {name}: {shown}")
     t = summary["timing"]
@@ -129,6 +129,13 @@ def format_summary(summary: dict[str, Any]) -> str:
     if summary["recording"]:
         lines.append(f"  recording: {summary['recording']} (open with: rerun {summary['recording']})")
     return "\n".join(lines)
+
+
+def _fmt_item(value: Any) -> str:
+    """One entry of a lesson list: a number, or a row of a table as k=v pairs."""
+    if isinstance(value, dict):
+        return "(" + " ".join(f"{k}={'-' if v is None else f'{v:.3g}'}" for k, v in value.items()) + ")"
+    return f"{value:.3g}"
 
 
 def _fmt(value: float | None, unit: str) -> str:

@@ -373,7 +373,8 @@ class LessonMetric(Strict):
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_]+$")]
     type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
                   "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
-                  "state_feedback_damping", "trial_rms", "trial_improvement"]
+                  "state_feedback_damping", "trial_rms", "trial_improvement",
+                  "resonance_ratio_table", "resonance_ratio_optimum"]
     signal: Annotated[str, Field(max_length=64)] | None = None
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
@@ -381,6 +382,9 @@ class LessonMetric(Strict):
     kp_max: Annotated[float, Field(gt=0, le=100)] = 2.0  # gain sweep of the model metrics
     above_rad_s: NonNegative = 0.0  # dominant_frequency: look only above this frequency
     near_rad_s: Positive | None = None  # closed_loop_*: the mode nearest this, not the least damped
+    ratios: Annotated[list[Annotated[float, Field(gt=1, le=20)]], Field(max_length=40)] = Field(
+        default_factory=lambda: [1.3, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 3.5, 4.0])  # resonance_ratio_*: r of eq. (4)
+    target_damping: Annotated[float, Field(gt=0, lt=1)] = 0.25  # resonance_ratio_*: what the recipe must keep
 
 
 # ------------------------------------------------------------------------ preset

@@ -13,6 +13,11 @@ Model metrics (runtime.course.loopmodel, the rig's plant):
     largest_stable_gain  velocity kp [N*m*s/rad] (ki/kp kept) at the stability limit
     best_damping         the best damping of the flexible mode over kp in (0, kp_max]
     closed_loop_damping, closed_loop_frequency   of the least damped flexible mode at the preset's gains
+    resonance_ratio_table    per r in `ratios` (Il = Im (r^2 - 1)): best damping, the recipe's kp (the
+                             highest gain keeping target_damping) and its load-velocity bandwidth
+    resonance_ratio_optimum  the r whose recipe reaches the highest bandwidth
+Trial metrics (ILC presets): trial_rms (list, one RMS of `signal`, default error.position_rad,
+per trial), trial_improvement (first over last).
 """
 
 from __future__ import annotations
@@ -134,11 +139,17 @@ def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
 def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
     from runtime.course import loopmodel  # python-control: only when a preset asks
 
-    if metric.type == "state_feedback_damping":
-        return _state_feedback_damping(experiment)
-
     plant, dt = experiment.rig.plant, experiment.rig.period_s
     spec = loopmodel.loop_spec(experiment.preset, dt)
+    if metric.type == "state_feedback_damping":
+        return _state_feedback_damping(experiment)
+    if metric.type.startswith("resonance_ratio"):
+        rows = loopmodel.resonance_ratio_study(plant, spec, dt, list(metric.ratios), metric.target_damping, metric.kp_max)
+        if metric.type == "resonance_ratio_table":
+            return rows
+        feasible = [r for r in rows if r["bandwidth_rad_s"] is not None]
+        return max(feasible, key=lambda r: r["bandwidth_rad_s"])["r"] if feasible else math.nan
+
     if metric.type == "largest_stable_gain":
         return loopmodel.largest_stable_gain(plant, spec, dt, metric.kp_max)
     if metric.type == "best_damping":
@@ -160,7 +171,7 @@ def lesson_metrics(experiment: Experiment, signals: dict[str, np.ndarray]) -> di
             value = _signal_metric(metric, *_window(metric, signals, duration))
         else:
             value = _model_metric(metric, experiment)
-        out[metric.name] = None if not math.isfinite(value) else value
+        out[metric.name] = value if isinstance(value, list) else None if not math.isfinite(value) else value
     return out
 
 

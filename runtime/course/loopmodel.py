@@ -235,3 +235,60 @@ def reference_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_ra
         kz = np.asarray(k(zk)).reshape(4)
         out.append(-pz[0] * complex(np.asarray(reference_path(zk)).squeeze()) / (1.0 - kz @ pz))
     return np.array(out)
+
+
+def velocity_reference_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray,
+                                output: int = 3) -> np.ndarray:
+    """Response of output (0 pm, 1 wm, 2 pl, 3 wl) to the velocity reference of a velocity
+    loop: u = series * PI * r + K y, so y/r = P_out series PI / (1 - K P)."""
+    z = control.tf([1.0, 0.0], [1.0], dt_s)
+    pi = spec.kp + spec.ki * dt_s * z / (z - 1.0)
+    reference_path = filter_tf(spec.torque_filter, dt_s) * filter_tf(spec.control_filter, dt_s) * pi
+    p, k = plant_ss(plant, dt_s), controller_ss(spec, dt_s)
+    out = []
+    for w in omega_rad_s:
+        zk = np.exp(1j * max(float(w), 1e-3) * dt_s)
+        pz = np.asarray(p(zk)).reshape(4)
+        kz = np.asarray(k(zk)).reshape(4)
+        out.append(pz[output] * complex(np.asarray(reference_path(zk)).squeeze()) / (1.0 - kz @ pz))
+    return np.array(out)
+
+
+def bandwidth_rad_s(response: np.ndarray, omega_rad_s: np.ndarray) -> float:
+    """First frequency where |response| falls below 1/sqrt(2) of its low-frequency value."""
+    below = np.nonzero(np.abs(response) < np.abs(response[0]) / math.sqrt(2.0))[0]
+    return float(omega_rad_s[below[0]]) if len(below) else math.nan
+
+
+def min_damping(plant: PlantParams, spec: LoopSpec, dt_s: float) -> float:
+    """Smallest damping of the oscillatory closed-loop modes above 20 rad/s (-inf if unstable)."""
+    poles = closed_loop_poles(plant, spec, dt_s)
+    if not is_stable(poles):
+        return -math.inf
+    modes = [m for m in continuous_modes(poles, dt_s) if 20.0 < m[0] < math.pi / dt_s]
+    return min((m[1] for m in modes), default=1.0)
+
+
+def resonance_ratio_study(plant: PlantParams, spec: LoopSpec, dt_s: float, ratios: list[float],
+                          target_damping: float, kp_max: float = 0.3) -> list[dict[str, float | None]]:
+    """The same recipe on load inertias Il = Im (r^2 - 1), eq. (4): the collocated PI (ki/kp
+    kept) at the highest gain whose closed-loop modes all keep `target_damping`. Per r: the
+    best damping any gain reaches, the recipe's kp and the load-velocity bandwidth."""
+    ratio = spec.ki / spec.kp if spec.kp > 0 else 0.0
+    gains = np.geomspace(kp_max / 300.0, kp_max, 60)
+    omega = np.geomspace(0.5, 3000.0, 400)
+    rows = []
+    for r in ratios:
+        variant = plant.model_copy(update={"load_inertia_kg_m2": plant.motor_inertia_kg_m2 * (r * r - 1.0),
+                                           "flywheel": None})
+        damping = [min_damping(variant, LoopSpec(**{**spec.__dict__, "kp": float(g), "ki": ratio * float(g)}), dt_s)
+                   for g in gains]
+        ok = [g for g, d in zip(gains, damping) if d >= target_damping]
+        row: dict[str, float | None] = {"r": r, "best_damping": float(max(damping)), "kp": None, "bandwidth_rad_s": None}
+        if ok:
+            kp = float(max(ok))
+            trial = LoopSpec(**{**spec.__dict__, "kp": kp, "ki": ratio * kp})
+            row["kp"] = kp
+            row["bandwidth_rad_s"] = bandwidth_rad_s(velocity_reference_response(variant, trial, dt_s, omega), omega)
+        rows.append(row)
+    return rows

@@ -126,3 +126,14 @@ def test_12_ilc_reduces_the_tracking_error_100_times_in_20_trials(preset: str) -
 def test_12_model_based_ilc_learns_faster_than_pd_type() -> None:
     pd, model = lesson("ilc-pd")["trial_error_rms_rad"], lesson("ilc-model")["trial_error_rms_rad"]
     assert model[1] < pd[1] / 5
+
+
+def test_13_resonance_ratio_low_r_underdamped_high_r_sluggish_optimum_near_2() -> None:
+    m = lesson("resonance-ratio")
+    rows = {row["r"]: row for row in m["variants"]}
+    assert rows[1.3]["bandwidth_rad_s"] is None  # the recipe cannot damp r = 1.3 enough
+    assert rows[1.3]["best_damping"] < 0.25 <= rows[2.0]["best_damping"]
+    bandwidths = [row["bandwidth_rad_s"] for row in m["variants"] if row["bandwidth_rad_s"] is not None]
+    assert bandwidths == sorted(bandwidths, reverse=True)  # beyond the optimum every larger r is slower
+    assert rows[4.0]["bandwidth_rad_s"] < rows[2.0]["bandwidth_rad_s"] / 3
+    assert 1.5 <= m["optimum_r"] <= 2.5
