@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import control
 import numpy as np
@@ -27,7 +28,14 @@ OUTPUTS = ("pm", "wm", "pl", "wl")
 
 
 def plant_ss(plant: PlantParams, dt_s: float) -> control.StateSpace:
-    """Motor torque command -> (pm, wm, pl, wl), exact at the samples."""
+    """Motor torque command -> (pm, wm, pl, wl), exact at the samples (memoised: gain
+    sweeps rebuild the loop many times around the same plant)."""
+    return _plant_ss(plant.model_dump_json(), dt_s)
+
+
+@lru_cache(maxsize=32)
+def _plant_ss(plant_json: str, dt_s: float) -> control.StateSpace:
+    plant = PlantParams.model_validate_json(plant_json)
     model = discretise(plant, dt_s)
     n = len(model.states)
     idx = {name: model.states.index(name) for name in OUTPUTS}
@@ -275,8 +283,8 @@ def resonance_ratio_study(plant: PlantParams, spec: LoopSpec, dt_s: float, ratio
     kept) at the highest gain whose closed-loop modes all keep `target_damping`. Per r: the
     best damping any gain reaches, the recipe's kp and the load-velocity bandwidth."""
     ratio = spec.ki / spec.kp if spec.kp > 0 else 0.0
-    gains = np.geomspace(kp_max / 300.0, kp_max, 60)
-    omega = np.geomspace(0.5, 3000.0, 400)
+    gains = np.geomspace(kp_max / 300.0, kp_max, 40)
+    omega = np.geomspace(0.5, 3000.0, 150)
     rows = []
     for r in ratios:
         variant = plant.model_copy(update={"load_inertia_kg_m2": plant.motor_inertia_kg_m2 * (r * r - 1.0),
