@@ -363,6 +363,16 @@ class IlcSpec(Strict):
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model-based: default the rig's plant
 
 
+class RepetitiveSpec(Strict):
+    """Plug-in repetitive control on the motor velocity error (runtime.blocks.repetitive)."""
+
+    type: Literal["plug_in"]
+    period_s: Annotated[float, Field(gt=0, le=60)]  # the disturbance's period (one revolution at constant speed)
+    start_s: NonNegative = 0.0  # begin learning (once the speed is constant)
+    gain: Annotated[float, Field(ge=0, le=100)]  # kr [N*m per rad/s]
+    lead_samples: Annotated[int, Field(ge=0, le=1000)] = 0
+
+
 class LessonMetric(Strict):
     """One number of the summary's `lesson` section (runtime.course.lessons).
 
@@ -374,7 +384,7 @@ class LessonMetric(Strict):
     type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
                   "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
                   "state_feedback_damping", "trial_rms", "trial_improvement",
-                  "resonance_ratio_table", "resonance_ratio_optimum"]
+                  "resonance_ratio_table", "resonance_ratio_optimum", "periodic_rms"]
     signal: Annotated[str, Field(max_length=64)] | None = None
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
@@ -385,6 +395,7 @@ class LessonMetric(Strict):
     ratios: Annotated[list[Annotated[float, Field(gt=1, le=20)]], Field(max_length=40)] = Field(
         default_factory=lambda: [1.3, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 3.5, 4.0])  # resonance_ratio_*: r of eq. (4)
     target_damping: Annotated[float, Field(gt=0, lt=1)] = 0.25  # resonance_ratio_*: what the recipe must keep
+    period_s: Positive | None = None  # periodic_rms: the period over which the window is averaged
 
 
 # ------------------------------------------------------------------------ preset
@@ -443,6 +454,7 @@ class Preset(Strict):
     disturbance_observer: DisturbanceObserverSpec | None = None  # compensates the estimated load torque
     state_feedback: StateFeedbackSpec | None = None  # replaces the velocity PID (kind velocity)
     ilc: IlcSpec | None = None  # iterative learning over repeated trials (kind position)
+    repetitive: RepetitiveSpec | None = None  # against periodic disturbances (kind velocity)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

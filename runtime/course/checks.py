@@ -10,7 +10,8 @@ from runtime.channels import INDEX
 from runtime.config.schema import Preset, Rig
 from runtime.errors import ConfigError
 
-_SIGNAL_TYPES = {"mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency"}
+_SIGNAL_TYPES = {"mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
+                 "periodic_rms"}
 
 
 def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
@@ -29,6 +30,8 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
         problems.append(f"{source}: state_feedback: needs kind 'velocity' (it regulates the motor velocity)")
     if preset.ilc is not None:
         problems += _ilc_problems(preset, source)
+    if preset.repetitive is not None and preset.kind != "velocity":
+        problems.append(f"{source}: repetitive: needs kind 'velocity' (it acts on the velocity error)")
     for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback", "ilc"):
         spec = getattr(preset, section)
         if spec is not None and spec.model is not None:
@@ -54,6 +57,8 @@ def _lesson_problems(preset: Preset, source: str) -> list[str]:
             name = getattr(metric, field)
             if name is not None and name not in INDEX:
                 problems.append(f"{where}.{field}: unknown channel {name!r} (see runtime/channels.py)")
+        if metric.type == "periodic_rms" and metric.period_s is None:
+            problems.append(f"{where}.period_s: a periodic_rms metric needs the period to average over")
         if metric.to_s is not None and metric.to_s <= metric.from_s:
             problems.append(f"{where}.to_s: must be after from_s ({metric.from_s})")
     return problems

@@ -131,6 +131,8 @@ def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
         return float(np.sqrt(np.mean(y * y)))
     if kind == "dominant_frequency":
         return dominant_frequency_rad_s(t, x, metric.above_rad_s)
+    if kind == "periodic_rms":
+        return periodic_rms(t, x, metric.period_s)
     if kind == "natural_frequency":
         return fit_damped_oscillation(t, x, metric.above_rad_s)[0]
     return decay_damping(t, x, metric.above_rad_s)
@@ -199,3 +201,17 @@ def trial_rms(experiment: Experiment, signals: dict[str, np.ndarray], channel: s
             break  # the run ended before this trial did
         out.append(float(np.sqrt(np.mean(x[keep] ** 2))))
     return out
+
+
+def periodic_rms(t: np.ndarray, x: np.ndarray, period_s: float | None) -> float:
+    """RMS of the synchronous average of x over whole periods (the periodic part: what
+    repeats every period survives the average, noise does not), mean removed."""
+    if period_s is None or len(x) < 2:
+        return math.nan
+    n = int(round(period_s / float(t[1] - t[0])))
+    periods = len(x) // n
+    if periods < 1:
+        return math.nan
+    average = x[: periods * n].reshape(periods, n).mean(axis=0)
+    average = average - np.mean(average)
+    return float(np.sqrt(np.mean(average * average)))

@@ -23,6 +23,7 @@ from runtime.config.load import Experiment
 from runtime.course.models import design_plant
 from runtime.blocks.dob import DisturbanceObserver
 from runtime.blocks.ilc import IterativeLearning
+from runtime.blocks.repetitive import RepetitiveController
 from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, kalman_gain, lqr_gain,
                                           regulator_model)
 from runtime.errors import CommandRefused
@@ -47,7 +48,7 @@ def uses_course(preset: schema.Preset) -> bool:
     """True when the preset has any section this module builds."""
     return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
                                        preset.shaper, preset.feedforward, preset.disturbance_observer,
-                                       preset.state_feedback, preset.ilc)) or (
+                                       preset.state_feedback, preset.ilc, preset.repetitive)) or (
         getattr(preset.controller, "feedback_side", "motor") == "load")
 
 
@@ -92,6 +93,11 @@ class CourseStages:
         self.state_feedback = (StateFeedbackLoop(experiment, torque_limit_nm)
                                if preset.state_feedback is not None else None)
         self.ilc = build_ilc(experiment) if preset.ilc is not None else None
+        spec = preset.repetitive
+        self.repetitive = (RepetitiveController(int(round(spec.period_s / dt)), spec.gain, spec.lead_samples, dt)
+                           if spec is not None else None)
+        self.repetitive_start_s = spec.start_s if spec is not None else 0.0
+        self.velocity_ref = 0.0
         self.ilc_period_s = (preset.ilc.trial_s + preset.ilc.rest_s) if preset.ilc is not None else 0.0
         self.dt = dt
         self.trial = 0  # index of the running trial
@@ -121,6 +127,9 @@ class CourseStages:
             t_s = self._trial_time(t_s)
         value, rate, accel = self.reference.at(t_s)
         self.position_ref = value
+        self.velocity_ref = value
+        if self.repetitive is not None and not self.repetitive._on and t_s >= self.repetitive_start_s:
+            self.repetitive.start()
         if self.sample >= 0:  # serial ILC: the learnt correction goes onto the loop's reference
             value += self.ilc.table[self.sample]
         ff = self.feedforward
@@ -164,6 +173,8 @@ class CourseStages:
             torque_nm += self.feedforward.torque_nm
         if self.dob is not None:
             torque_nm = self.dob.update(torque_nm, self.motor_velocity)
+        if self.repetitive is not None:
+            torque_nm += self.repetitive.update(self.velocity_ref - self.motor_velocity)
 
         limit = self.limit
         return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm

@@ -1,0 +1,45 @@
+"""Plug-in repetitive control: the update law, its memory and its refusal of bad periods."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from runtime.blocks.repetitive import RepetitiveController
+
+
+def test_update_law_against_a_direct_evaluation() -> None:
+    n, kr, lead = 20, 0.3, 2
+    rc = RepetitiveController(n, kr, lead, 0.001)
+    rc.start()
+    e = np.sin(np.arange(200) * 2 * np.pi / n) + 0.1 * np.cos(np.arange(200) * 0.7)
+    v = np.zeros(200)
+    q = (0.25, 0.5, 0.25)
+    for k in range(200):
+        out = rc.update(float(e[k]))
+        expected = sum(q[i + 1] * ((v[k - n + i] if k - n + i >= 0 else 0.0)
+                                   + kr * (e[k - n + lead + i] if k - n + lead + i >= 0 else 0.0)) for i in (-1, 0, 1))
+        v[k] = expected
+        assert out == pytest.approx(expected, abs=1e-12)
+
+
+def test_a_constant_periodic_error_is_integrated_period_after_period() -> None:
+    """With no plant in the loop, each period adds kr * e (Q passes a constant exactly)."""
+    rc = RepetitiveController(10, 0.5, 0, 0.001)
+    rc.start()
+    outputs = [rc.update(1.0) for _ in range(65)]
+    assert outputs[0] == 0.0  # nothing learnt before one period has passed
+    assert outputs[64] - outputs[54] == pytest.approx(0.5, abs=1e-12)
+    assert outputs[54] - outputs[44] == pytest.approx(0.5, abs=1e-12)
+
+
+def test_off_until_started() -> None:
+    rc = RepetitiveController(10, 0.5, 0, 0.001)
+    assert all(rc.update(1.0) == 0.0 for _ in range(30))
+
+
+def test_bad_settings() -> None:
+    with pytest.raises(ValueError, match="at least 4"):
+        RepetitiveController(2, 0.5, 0, 0.001)
+    with pytest.raises(ValueError, match="lead"):
+        RepetitiveController(10, 0.5, 9, 0.001)
