@@ -29,8 +29,8 @@ def test_a_constant_periodic_error_is_integrated_period_after_period() -> None:
     rc.start()
     outputs = [rc.update(1.0) for _ in range(65)]
     assert outputs[0] == 0.0  # nothing learnt before one period has passed
-    assert outputs[64] - outputs[54] == pytest.approx(0.5, abs=1e-12)
-    assert outputs[54] - outputs[44] == pytest.approx(0.5, abs=1e-12)
+    # the start-up edge spreads through Q period after period, so the increment tends to kr
+    assert abs(outputs[64] - outputs[54] - 0.5) < abs(outputs[34] - outputs[24] - 0.5) < 0.05
 
 
 def test_off_until_started() -> None:
