@@ -29,8 +29,9 @@ def test_a_constant_periodic_error_is_integrated_period_after_period() -> None:
     rc.start()
     outputs = [rc.update(1.0) for _ in range(65)]
     assert outputs[0] == 0.0  # nothing learnt before one period has passed
-    # the start-up edge spreads through Q period after period, so the increment tends to kr
-    assert abs(outputs[64] - outputs[54] - 0.5) < abs(outputs[34] - outputs[24] - 0.5) < 0.05
+    # away from the start-up edge (which Q spreads a little each period) each period adds kr
+    assert outputs[34] - outputs[24] == pytest.approx(0.5, abs=1e-12)
+    assert max(abs(outputs[k + 10] - outputs[k] - 0.5) for k in range(40, 55)) < 0.02
 
 
 def test_off_until_started() -> None:
