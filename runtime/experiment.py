@@ -55,6 +55,8 @@ class ExperimentChain:
             self.reference = self.course.reference
             if self.course.state_feedback is not None:  # LQR + observer in the place of the velocity PID
                 self.controller = self.pid = self.course.state_feedback
+            if self.course.mimo is not None:  # both motors, modal: in the place of the velocity PID
+                self.controller = self.pid = self.course.mimo
 
     def start(self, sensors: Sensors) -> None:
         """Initialise every block from the measured state, so nothing jumps."""
@@ -100,6 +102,8 @@ class ExperimentChain:
         row[ch.CTRL_OUT] = torque
         disturbance = self.load_torque.at(t_s)[0]
         row[ch.DIST] = disturbance
+        if course is not None:  # with MIMO the second motor also controls
+            return torque, course.load_command(disturbance)
         return torque, disturbance
 
     def set_param(self, path: str, value: float) -> None:

@@ -373,6 +373,15 @@ class RepetitiveSpec(Strict):
     lead_samples: Annotated[int, Field(ge=0, le=1000)] = 0
 
 
+class MimoSpec(Strict):
+    """Both motors: modal decoupling (runtime.blocks.mimo). The preset's velocity PID then
+    drives the rigid body (gains scaled to the whole inertia as they are), and opposite
+    torques damp the twist."""
+
+    type: Literal["modal"]
+    twist_damping_nm_s_per_rad: Annotated[float, Field(ge=0, le=10)]
+
+
 class LessonMetric(Strict):
     """One number of the summary's `lesson` section (runtime.course.lessons).
 
@@ -455,6 +464,7 @@ class Preset(Strict):
     state_feedback: StateFeedbackSpec | None = None  # replaces the velocity PID (kind velocity)
     ilc: IlcSpec | None = None  # iterative learning over repeated trials (kind position)
     repetitive: RepetitiveSpec | None = None  # against periodic disturbances (kind velocity)
+    mimo: MimoSpec | None = None  # both motors control both sides of the shaft (kind velocity)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

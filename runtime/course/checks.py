@@ -30,6 +30,8 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
         problems.append(f"{source}: state_feedback: needs kind 'velocity' (it regulates the motor velocity)")
     if preset.ilc is not None:
         problems += _ilc_problems(preset, source)
+    if preset.mimo is not None and (preset.kind != "velocity" or preset.state_feedback is not None):
+        problems.append(f"{source}: mimo: needs kind 'velocity' and no state_feedback (it replaces the velocity PID)")
     if preset.repetitive is not None and preset.kind != "velocity":
         problems.append(f"{source}: repetitive: needs kind 'velocity' (it acts on the velocity error)")
     for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback", "ilc"):

@@ -23,6 +23,7 @@ from runtime.config.load import Experiment
 from runtime.course.models import design_plant
 from runtime.blocks.dob import DisturbanceObserver
 from runtime.blocks.ilc import IterativeLearning
+from runtime.blocks.mimo import ModalTwoMotor
 from runtime.blocks.repetitive import RepetitiveController
 from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, kalman_gain, lqr_gain,
                                           regulator_model)
@@ -48,7 +49,7 @@ def uses_course(preset: schema.Preset) -> bool:
     """True when the preset has any section this module builds."""
     return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
                                        preset.shaper, preset.feedforward, preset.disturbance_observer,
-                                       preset.state_feedback, preset.ilc, preset.repetitive)) or (
+                                       preset.state_feedback, preset.ilc, preset.repetitive, preset.mimo)) or (
         getattr(preset.controller, "feedback_side", "motor") == "load")
 
 
@@ -98,6 +99,7 @@ class CourseStages:
                            if spec is not None else None)
         self.repetitive_start_s = spec.start_s if spec is not None else 0.0
         self.velocity_ref = 0.0
+        self.mimo = build_mimo(experiment, torque_limit_nm) if preset.mimo is not None else None
         self.ilc_period_s = (preset.ilc.trial_s + preset.ilc.rest_s) if preset.ilc is not None else 0.0
         self.dt = dt
         self.trial = 0  # index of the running trial
@@ -161,6 +163,8 @@ class CourseStages:
             self.ilc.record(self.sample, self.origin_rad + self.position_ref - s.motor_position_rad)
         if self.state_feedback is not None:
             self.state_feedback.position_rad = s.motor_position_rad  # its only measurement
+        if self.mimo is not None:
+            self.mimo.load_velocity = s.load_velocity_rad_s
         if self.load_feedback:
             velocity_rad_s = s.load_velocity_rad_s if self.load_estimator is None else self.load_estimator.update(s.load_position_rad)
         return velocity_rad_s if self.measurement is None else self.measurement.update(velocity_rad_s)
@@ -178,6 +182,10 @@ class CourseStages:
 
         limit = self.limit
         return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm
+
+    def load_command(self, disturbance_nm: float) -> float:
+        """The second motor's torque: the preset's disturbance plus, with MIMO, its share."""
+        return disturbance_nm if self.mimo is None else disturbance_nm + self.mimo.load_torque_nm
 
     def publish(self, row, origin_rad: float) -> None:
         """With a feedforward the recorded reference is the load's motion, with ILC the
@@ -256,3 +264,13 @@ def build_ilc(experiment: Experiment) -> IterativeLearning:
         sensitivity = (np.abs(t) ** 2 + eps * eps) / np.conj(t)  # 1/this = conj(T)/(|T|^2 + eps^2)
     return IterativeLearning(spec.type, samples, dt, kp=spec.kp, kd=spec.kd, lead=spec.lead_samples,
                              alpha=spec.alpha, q_cutoff_hz=spec.q_cutoff_hz, sensitivity=sensitivity)
+
+
+def build_mimo(experiment: Experiment, torque_limit_nm: float) -> ModalTwoMotor:
+    """The two-motor modal controller on the rig's inertias, its rigid PID from the preset."""
+    from runtime.blocks.pid import Pid
+
+    preset, rig = experiment.preset, experiment.rig
+    pid = Pid.from_params(preset.controller.velocity, rig.period_s, 2.0 * torque_limit_nm)  # both motors push
+    return ModalTwoMotor(pid, rig.plant.motor_inertia_kg_m2, rig.plant.total_load_inertia_kg_m2,
+                         preset.mimo.twist_damping_nm_s_per_rad, torque_limit_nm)

@@ -143,3 +143,10 @@ def test_11_repetitive_control_reduces_the_periodic_velocity_error() -> None:
     """What it reaches today: about 2x over the PI alone, not the issue's 10x (see docs/course.md)."""
     rc, alone = lesson("repetitive-ripple"), lesson("repetitive-ripple", "repetitive=null")
     assert rc["periodic_error_after_rad_s"] < 0.6 * alone["periodic_error_after_rad_s"]
+
+
+def test_10_two_motors_move_without_twisting_and_damp_the_disturbance() -> None:
+    both, one = lesson("mimo-two-motors"), lesson("mimo-two-motors", "mimo=null")
+    assert both["step_twist_vibration_rad"] < 0.01 * one["step_twist_vibration_rad"]
+    assert both["disturbance_twist_vibration_rad"] < 0.6 * one["disturbance_twist_vibration_rad"]
+    assert abs(both["load_steady_error_rad_s"]) < 0.01
