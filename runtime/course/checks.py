@@ -77,7 +77,7 @@ def _model_problems(model: str, path: Path, field: str) -> list[str]:
 
 
 def _filter_problems(spec: object, dt_s: float, where: str) -> list[str]:
-    from runtime.course.stages import make_course_filter
+    from runtime.blocks.biquad import make_course_filter
 
     try:
         make_course_filter(spec, dt_s)

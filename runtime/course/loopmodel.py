@@ -197,7 +197,7 @@ def best_damping(plant: PlantParams, spec: LoopSpec, dt_s: float, kp_max: float,
 def loop_spec(preset: object, dt_s: float) -> LoopSpec:
     """The LoopSpec of a validated preset's controller and its course filters."""
     from runtime.blocks.filters import make_filter
-    from runtime.course.stages import make_course_filter
+    from runtime.blocks.biquad import make_course_filter
 
     c = preset.controller
     v = c.velocity

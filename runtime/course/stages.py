@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from runtime import channels as ch
 from runtime.backends.base import Sensors
-from runtime.blocks.biquad import Biquad, biquad, notch
+from runtime.blocks.biquad import Biquad, make_course_filter
 from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.feedforward import ModelInverseFeedforward, default_lead_s
 from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, make_filter
@@ -32,17 +32,6 @@ from runtime.errors import CommandRefused
 import numpy as np
 
 Filter = LowPass1 | LowPass2 | Biquad | Passthrough
-
-
-def make_course_filter(spec: object, dt_s: float) -> Filter | None:
-    """A course filter (low-pass, notch or biquad of eq. (8)); None for none."""
-    if spec is None:
-        return None
-    if isinstance(spec, schema.NotchFilter):
-        return notch(spec.frequency_hz, spec.depth_damping, spec.width_damping, dt_s)
-    if isinstance(spec, schema.BiquadFilter):
-        return biquad(spec.zero_frequency_hz, spec.zero_damping, spec.pole_frequency_hz, spec.pole_damping, dt_s)
-    return make_filter(spec, dt_s)
 
 
 def uses_course(preset: schema.Preset) -> bool:
