@@ -1,12 +1,15 @@
-# Lab 11 (paper, section 4.4): repetitive control against periodic disturbances. On the real
-# bench's simulator (sim-paper-real: torque ripple 24 and cogging 50 per motor revolution,
-# a load imbalance once per revolution, friction, quantization, noise) the PI of lab 1 runs
-# at a constant 1 rev/s; the disturbances then repeat every second. From 2 s on, the plug-in
-# repetitive controller learns the torque that cancels them, period after period.
-# Compare with the PI alone:  --set repetitive=null
+# Lab 11 (paper, section 4.4): repetitive control against periodic disturbances. On the rig
+# sim-paper-ripple (torque ripple 24 and cogging 50 per motor revolution, a load imbalance once
+# per revolution, Coulomb friction; no noise) the PI of lab 1 runs at a constant 1 rev/s, so
+# the disturbances repeat every second. From 2 s on, the repetitive controller learns the
+# torque that cancels them: one internal model per harmonic (orders 1, 24, 50), each learning
+# through the inverse of the loop model's response at its frequency.
+# Compare with the PI alone:        --set repetitive=null
+# and with the plug-in form (one internal model of the whole period, one gain and lead):
+#   --set repetitive.type=plug_in --set repetitive.gain=0.02 --set repetitive.lead_samples=5
 name: repetitive-ripple
-description: "Lab 11: plug-in repetitive control at 1 rev/s against ripple, cogging and imbalance; periodic velocity error"
-rig: sim-paper-real
+description: "Lab 11: repetitive control at 1 rev/s against ripple, cogging and imbalance; periodic velocity error"
+rig: sim-paper-ripple
 kind: velocity
 duration_s: 14.0
 reference: {type: ramp, at_s: 0.1, slope_per_s: 12.566370614359172, duration_s: 0.5}   # to 2 pi rad/s
@@ -15,7 +18,7 @@ controller:
   velocity: {kp: 0.04, ki: 0.3}
   velocity_source: {type: drive}
   torque_filter: {type: lowpass1, cutoff_hz: 500.0}
-repetitive: {type: plug_in, period_s: 1.0, start_s: 2.0, gain: 0.02, lead_samples: 5}
+repetitive: {type: harmonic, period_s: 1.0, start_s: 2.0, gain: 0.005, orders: [1, 24, 50]}
 metrics: {from_s: 0.1, to_s: 2.0, settle_band: 0.05}
 lesson:
   - {name: periodic_error_before_rad_s, type: periodic_rms, signal: error.velocity_rad_s, period_s: 1.0, from_s: 1.0, to_s: 2.0}

@@ -364,13 +364,18 @@ class IlcSpec(Strict):
 
 
 class RepetitiveSpec(Strict):
-    """Plug-in repetitive control on the motor velocity error (runtime.blocks.repetitive)."""
+    """Repetitive control on the motor velocity error (runtime.blocks.repetitive): plug_in
+    (internal model of the whole period, one gain and lead) or harmonic (the period's
+    harmonics `orders`, each with the inverse of the loop model's response there)."""
 
-    type: Literal["plug_in"]
+    type: Literal["plug_in", "harmonic"]
     period_s: Annotated[float, Field(gt=0, le=60)]  # the disturbance's period (one revolution at constant speed)
     start_s: NonNegative = 0.0  # begin learning (once the speed is constant)
     gain: Annotated[float, Field(ge=0, le=100)]  # kr [N*m per rad/s]
-    lead_samples: Annotated[int, Field(ge=0, le=1000)] = 0
+    lead_samples: Annotated[int, Field(ge=0, le=1000)] = 0  # plug_in
+    orders: Annotated[list[Annotated[int, Field(ge=1, le=500)]], Field(max_length=20)] = Field(
+        default_factory=lambda: [1, 24, 50])  # harmonic: per period (1 rev: imbalance, ripple, cogging)
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # harmonic: default the rig's plant
 
 
 class MimoSpec(Strict):

@@ -300,3 +300,16 @@ def resonance_ratio_study(plant: PlantParams, spec: LoopSpec, dt_s: float, ratio
             row["bandwidth_rad_s"] = bandwidth_rad_s(velocity_reference_response(variant, trial, dt_s, omega), omega)
         rows.append(row)
     return rows
+
+
+def torque_to_velocity_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
+    """Motor velocity response to a torque added to the loop's command, loop closed:
+    P_wm / (1 - K P)."""
+    p, k = plant_ss(plant, dt_s), controller_ss(spec, dt_s)
+    out = []
+    for w in omega_rad_s:
+        zk = np.exp(1j * max(float(w), 1e-3) * dt_s)
+        pz = np.asarray(p(zk)).reshape(4)
+        kz = np.asarray(k(zk)).reshape(4)
+        out.append(pz[1] / (1.0 - kz @ pz))
+    return np.array(out)

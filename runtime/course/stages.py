@@ -24,7 +24,7 @@ from runtime.course.models import design_plant
 from runtime.blocks.dob import DisturbanceObserver
 from runtime.blocks.ilc import IterativeLearning
 from runtime.blocks.mimo import ModalTwoMotor
-from runtime.blocks.repetitive import RepetitiveController
+from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
 from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, kalman_gain, lqr_gain,
                                           regulator_model)
 from runtime.errors import CommandRefused
@@ -84,8 +84,7 @@ class CourseStages:
                                if preset.state_feedback is not None else None)
         self.ilc = build_ilc(experiment) if preset.ilc is not None else None
         spec = preset.repetitive
-        self.repetitive = (RepetitiveController(int(round(spec.period_s / dt)), spec.gain, spec.lead_samples, dt)
-                           if spec is not None else None)
+        self.repetitive = build_repetitive(experiment) if spec is not None else None
         self.repetitive_start_s = spec.start_s if spec is not None else 0.0
         self.velocity_ref = 0.0
         self.mimo = build_mimo(experiment, torque_limit_nm) if preset.mimo is not None else None
@@ -263,3 +262,18 @@ def build_mimo(experiment: Experiment, torque_limit_nm: float) -> ModalTwoMotor:
     pid = Pid.from_params(preset.controller.velocity, rig.period_s, 2.0 * torque_limit_nm)  # both motors push
     return ModalTwoMotor(pid, rig.plant.motor_inertia_kg_m2, rig.plant.total_load_inertia_kg_m2,
                          preset.mimo.twist_damping_nm_s_per_rad, torque_limit_nm)
+
+
+def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicCanceller:
+    """The preset's repetitive controller; the harmonic one inverts the loop model's torque
+    to velocity response at each harmonic."""
+    spec, rig = experiment.preset.repetitive, experiment.rig
+    dt = rig.period_s
+    if spec.type == "plug_in":
+        return RepetitiveController(int(round(spec.period_s / dt)), spec.gain, spec.lead_samples, dt)
+    from runtime.course.loopmodel import loop_spec, torque_to_velocity_response
+
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    w0 = 2.0 * np.pi / spec.period_s
+    responses = torque_to_velocity_response(plant, loop_spec(experiment.preset, dt), dt, np.array(spec.orders) * w0)
+    return HarmonicCanceller(list(spec.orders), w0, [complex(r) for r in responses], spec.gain, dt)

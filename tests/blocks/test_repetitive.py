@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.blocks.repetitive import RepetitiveController
+import cmath
+import math
+
+from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
 
 
 def test_update_law_against_a_direct_evaluation() -> None:
@@ -44,3 +47,23 @@ def test_bad_settings() -> None:
         RepetitiveController(2, 0.5, 0, 0.001)
     with pytest.raises(ValueError, match="lead"):
         RepetitiveController(10, 0.5, 9, 0.001)
+
+
+def test_harmonic_canceller_converges_through_any_loop_phase() -> None:
+    """A loop that is a complex gain S at each harmonic (phase +60 and -120 deg): with the
+    inverse of S the cancelling torque converges to -D at both harmonics."""
+    dt, w0 = 0.001, 2 * math.pi
+    gains = {1: 20 * cmath.exp(1j * math.radians(60)), 24: 4 * cmath.exp(-1j * math.radians(120))}
+    d = {1: 0.004, 24: 0.002}
+    hc = HarmonicCanceller(list(gains), w0, list(gains.values()), 0.01, dt)
+    hc.start()
+    errors = []
+    for k in range(8000):
+        t = k * dt
+        # e = -Re(S_h (U_h + D_h) e^{j h w0 t}) summed, with U_h the canceller's phasors
+        e = -sum((gains[h] * (complex(hc._re[i], hc._im[i]) + d[h]) * cmath.exp(1j * h * w0 * t)).real
+                 for i, h in enumerate(gains))
+        errors.append(e)
+        hc.update(e)
+    assert max(abs(v) for v in errors[:300]) > 0.03  # the disturbance is felt at first
+    assert max(abs(v) for v in errors[-1000:]) < 1e-4

@@ -139,10 +139,12 @@ def test_13_resonance_ratio_low_r_underdamped_high_r_sluggish_optimum_near_2() -
     assert 1.5 <= m["optimum_r"] <= 2.5
 
 
-def test_11_repetitive_control_reduces_the_periodic_velocity_error() -> None:
-    """What it reaches today: about 2x over the PI alone, not the issue's 10x (see docs/course.md)."""
+def test_11_repetitive_control_cuts_the_periodic_velocity_error_ten_times() -> None:
     rc, alone = lesson("repetitive-ripple"), lesson("repetitive-ripple", "repetitive=null")
-    assert rc["periodic_error_after_rad_s"] < 0.6 * alone["periodic_error_after_rad_s"]
+    assert rc["periodic_error_after_rad_s"] * 10 <= alone["periodic_error_after_rad_s"]
+    assert rc["periodic_error_before_rad_s"] == pytest.approx(alone["periodic_error_before_rad_s"])  # off until 2 s
+    plug_in = lesson("repetitive-ripple", "repetitive.type=plug_in", "repetitive.gain=0.02", "repetitive.lead_samples=5")
+    assert plug_in["periodic_error_after_rad_s"] < 0.5 * alone["periodic_error_after_rad_s"]
 
 
 def test_10_two_motors_move_without_twisting_and_damp_the_disturbance() -> None:
