@@ -180,3 +180,19 @@ class ObserverStateFeedback:
         self._x, self._next = nxt, x  # swap the two preallocated lists
         self.output = u
         return u
+
+
+def discrete_poles(poles: list, dt_s: float) -> list[complex]:
+    """z = exp(s dt) of PoleSpec-like items (frequency_hz, damping): a pair for damping < 1,
+    one real pole at -w otherwise. Raises ValueError unless they make six poles."""
+    out: list[complex] = []
+    for p in poles:
+        w = 2.0 * math.pi * p.frequency_hz
+        if p.damping < 1.0:
+            s = complex(-p.damping * w, w * math.sqrt(1.0 - p.damping * p.damping))
+            out += [complex(np.exp(s * dt_s)), complex(np.exp(s.conjugate() * dt_s))]
+        else:
+            out.append(complex(math.exp(-w * dt_s)))
+    if len(out) != N - 1:
+        raise ValueError(f"pole placement needs {N - 1} regulator poles (pairs count two), got {len(out)}")
+    return out

@@ -327,12 +327,19 @@ class DisturbanceObserverSpec(Strict):
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
 
 
+class PoleSpec(Strict):
+    """A continuous-time pole pair (damping < 1) or a real pole (damping >= 1, at -w)."""
+
+    frequency_hz: Annotated[float, Field(gt=0, le=1e4)]
+    damping: Annotated[float, Field(gt=0, le=10)]
+
+
 class StateFeedbackSpec(Strict):
     """State feedback from the motor encoder alone (runtime.blocks.statefeedback): LQR weights
     on [twist, w_m - r, w_l - r, integral of w_m - r] and a steady-state Kalman observer.
     Replaces the velocity_pid of the preset, which stays as the baseline (--set state_feedback=null)."""
 
-    type: Literal["lqr"]
+    type: Literal["lqr", "poles"]  # poles: pole placement at `poles` (6 regulator poles in all)
     q_twist: Annotated[float, Field(ge=0, le=1e12)] = 1e6  # 1/rad^2
     q_velocity: Annotated[float, Field(ge=0, le=1e12)] = 1.0  # s^2/rad^2, each side
     q_integral: Annotated[float, Field(ge=0, le=1e12)] = 1e5  # 1/rad^2
@@ -341,6 +348,9 @@ class StateFeedbackSpec(Strict):
     torque_noise_nm: Annotated[float, Field(gt=0, le=10)] = 0.1  # Kalman: motor-side process noise [N*m]
     load_torque_noise_nm: Annotated[float, Field(ge=0, le=1e3)] = 1.0  # Kalman: load torque random walk [N*m per period]
     measurement_noise_rad: Annotated[float, Field(gt=0, le=1)] = 9.07e-5  # one count / sqrt(12)
+    poles: Annotated[list[PoleSpec], Field(max_length=6)] = Field(default_factory=lambda: [
+        PoleSpec(frequency_hz=10.0, damping=0.7), PoleSpec(frequency_hz=45.0, damping=0.6),
+        PoleSpec(frequency_hz=100.0, damping=1.0), PoleSpec(frequency_hz=200.0, damping=1.0)])
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
 
 

@@ -28,6 +28,10 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
             problems.append(f"{source}: prefilter: not with a feedforward (filter the profile instead)")
     if preset.state_feedback is not None and preset.kind != "velocity":
         problems.append(f"{source}: state_feedback: needs kind 'velocity' (it regulates the motor velocity)")
+    if preset.state_feedback is not None and preset.state_feedback.type == "poles":
+        count = sum(2 if p.damping < 1.0 else 1 for p in preset.state_feedback.poles)
+        if count != 6:
+            problems.append(f"{source}: state_feedback.poles: {count} poles given (pairs count two); the regulator has 6")
     if preset.ilc is not None:
         problems += _ilc_problems(preset, source)
     if preset.mimo is not None and (preset.kind != "velocity" or preset.state_feedback is not None):

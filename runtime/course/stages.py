@@ -25,7 +25,8 @@ from runtime.blocks.dob import DisturbanceObserver
 from runtime.blocks.ilc import IterativeLearning
 from runtime.blocks.mimo import ModalTwoMotor
 from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
-from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, kalman_gain, lqr_gain,
+from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, discrete_poles, kalman_gain,
+                                          lqr_gain, place_gain,
                                           regulator_model)
 from runtime.errors import CommandRefused
 
@@ -200,8 +201,11 @@ def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarr
     plant = design_plant(spec.model, rig, experiment.preset_path)
     model = design_model(plant, rig.period_s)
     ac, bc = regulator_model(model)
-    q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
-    k = lqr_gain(ac, bc, q, spec.r_torque)
+    if spec.type == "poles":
+        k = place_gain(ac, bc, discrete_poles(spec.poles, rig.period_s))
+    else:
+        q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
+        k = lqr_gain(ac, bc, q, spec.r_torque)
     l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
     return model, k, l
 

@@ -80,3 +80,17 @@ def test_dob_estimates_a_load_torque_on_the_plant() -> None:
         speeds.append(sim.load_velocity_rad_s)
     assert dob.estimate_nm == pytest.approx(0.02, rel=1e-3)
     assert abs(speeds[-1] - speeds[-100]) < 1e-3 * abs(speeds[-1])  # no more acceleration
+
+
+def test_discrete_poles_from_frequency_and_damping() -> None:
+    from runtime.config.schema import PoleSpec
+    from runtime.blocks.statefeedback import discrete_poles
+
+    poles = discrete_poles([PoleSpec(frequency_hz=10.0, damping=0.5), PoleSpec(frequency_hz=20.0, damping=0.7),
+                            PoleSpec(frequency_hz=50.0, damping=1.0), PoleSpec(frequency_hz=80.0, damping=2.0)], DT)
+    s = np.log(np.array(poles)) / DT
+    assert len(poles) == 6
+    assert abs(s[0]) == pytest.approx(2 * np.pi * 10.0) and -s[0].real / abs(s[0]) == pytest.approx(0.5)
+    assert s[4] == pytest.approx(-2 * np.pi * 50.0)
+    with pytest.raises(ValueError, match="6 regulator poles"):
+        discrete_poles([PoleSpec(frequency_hz=10.0, damping=0.5)], DT)

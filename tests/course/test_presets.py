@@ -152,3 +152,9 @@ def test_10_two_motors_move_without_twisting_and_damp_the_disturbance() -> None:
     assert both["step_twist_vibration_rad"] < 0.01 * one["step_twist_vibration_rad"]
     assert both["disturbance_twist_vibration_rad"] < 0.6 * one["disturbance_twist_vibration_rad"]
     assert abs(both["load_steady_error_rad_s"]) < 0.01
+
+
+def test_8_pole_placement_alternative_keeps_the_damping() -> None:
+    m = lesson("lqr-observer", "state_feedback.type=poles")
+    assert m["design_min_damping"] >= 0.5 and m["twist_ringing_damping"] >= 0.4
+    assert abs(m["motor_steady_error_rad_s"]) < 1e-3
