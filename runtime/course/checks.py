@@ -28,6 +28,9 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
             problems.append(f"{source}: prefilter: not with a feedforward (filter the profile instead)")
     if preset.state_feedback is not None and preset.kind != "velocity":
         problems.append(f"{source}: state_feedback: needs kind 'velocity' (it regulates the motor velocity)")
+    if preset.state_feedback is not None:
+        problems += [f"{source}: tunable.{path}: state_feedback replaces the velocity PID; its gains cannot be tuned"
+                     for path in preset.tunable if path.startswith("controller.velocity.")]
     if preset.state_feedback is not None and preset.state_feedback.type == "poles":
         count = sum(2 if p.damping < 1.0 else 1 for p in preset.state_feedback.poles)
         if count != 6:

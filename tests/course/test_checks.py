@@ -46,3 +46,10 @@ def test_missing_model_file_is_named(tmp_path: Path) -> None:
 def test_model_file_is_used_by_the_feedforward() -> None:
     experiment = load_preset("feedforward-snap", overrides=["feedforward.model=paper-model7"])
     assert experiment.preset.feedforward.model == "paper-model7"
+
+
+def test_state_feedback_refuses_tunable_pid_gains(tmp_path: Path) -> None:
+    path = _variant(tmp_path, "lqr-observer", "metrics: {from_s: 0.1",
+                    "tunable:\n  controller.velocity.kp: {min: 0.0, max: 0.2}\nmetrics: {from_s: 0.1")
+    with pytest.raises(ConfigError, match="tunable.controller.velocity.kp: state_feedback replaces the velocity PID"):
+        load_preset(path)
