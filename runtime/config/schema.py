@@ -269,7 +269,16 @@ class SCurveRef(Strict):
     max_jerk: Annotated[float, Field(gt=0, le=1e10)]
 
 
-SimpleRef = Annotated[Union[StepRef, RampRef, TrapezoidRef, SCurveRef], Field(discriminator="type")]
+class PolynomialRef(Strict):
+    """Rest-to-rest polynomial move of degree 9, smooth to the snap (runtime.blocks.profiles)."""
+
+    type: Literal["polynomial"]
+    at_s: NonNegative = 0.0
+    distance: Annotated[float, Field(ge=-1e4, le=1e4)]
+    duration_s: Annotated[float, Field(gt=0, le=1e4)]
+
+
+SimpleRef = Annotated[Union[StepRef, RampRef, TrapezoidRef, SCurveRef, PolynomialRef], Field(discriminator="type")]
 
 
 class SequenceRef(Strict):
@@ -280,7 +289,7 @@ class SequenceRef(Strict):
 
 
 Reference = Annotated[
-    Union[StepRef, RampRef, TrapezoidRef, SCurveRef, SequenceRef], Field(discriminator="type")
+    Union[StepRef, RampRef, TrapezoidRef, SCurveRef, SequenceRef, PolynomialRef], Field(discriminator="type")
 ]
 
 
@@ -347,6 +356,7 @@ class VelocityPid(Strict):
     velocity_source: VelocitySource = Field(default_factory=lambda: DriveVelocity(type="drive"))
     feedback_filter: Filter | None = None  # on the measured velocity
     torque_filter: Filter | None = None  # on the torque command (current reference)
+    feedback_side: Literal["motor", "load"] = "motor"  # load: non-collocated velocity feedback
 
 
 class Cascade(Strict):
@@ -404,6 +414,154 @@ class ExcitationSettings(Strict):
             # separate the two torques' effects, the estimate would be the loop's, not the plant's
             raise ValueError("input 'load' needs loop 'open' (or input 'both' in closed loop)")
         return self
+# ------------------------------------------------------------- course (issue 7)
+
+
+class NotchFilter(Strict):
+    """Eq. (8) S1: zeros at frequency_hz with depth_damping, poles there with width_damping."""
+
+    type: Literal["notch"]
+    frequency_hz: Annotated[float, Field(gt=0, le=1e5)]
+    depth_damping: Annotated[float, Field(ge=0, le=10)] = 0.0
+    width_damping: Annotated[float, Field(gt=0, le=10)] = 1.0
+
+
+class BiquadFilter(Strict):
+    """Eq. (8) S2 with unity DC gain: zeros (zero_frequency_hz, zero_damping), poles likewise."""
+
+    type: Literal["biquad"]
+    zero_frequency_hz: Annotated[float, Field(gt=0, le=1e5)]
+    zero_damping: Annotated[float, Field(ge=0, le=10)]
+    pole_frequency_hz: Annotated[float, Field(gt=0, le=1e5)]
+    pole_damping: Annotated[float, Field(gt=0, le=10)]
+
+
+CourseFilter = Annotated[Union[LowPass1, LowPass2, NotchFilter, BiquadFilter], Field(discriminator="type")]
+
+
+class ShaperSpec(Strict):
+    """Zero-vibration input shaper of eq. (10) on the reference.
+
+    Without frequency_hz the shaper is designed on the least damped flexible mode of the
+    preset's closed loop (runtime.course.loopmodel, the rig's plant or `model`)."""
+
+    type: Literal["zv", "zvd", "ei"]
+    frequency_hz: Annotated[float, Field(gt=0, le=1e4)] | None = None
+    damping: Annotated[float, Field(ge=0, lt=1)] | None = None  # with frequency_hz
+    frequency_error: Annotated[float, Field(gt=-0.9, le=10)] = 0.0  # design at (1 + error) * frequency
+    tolerance: Annotated[float, Field(ge=0, lt=1)] = 0.05  # EI: residual vibration allowed at the design point
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model file, default the rig's plant
+
+
+class FeedforwardSpec(Strict):
+    """Eq. (9): motor torque and motor references from the inverse of the load-side model."""
+
+    type: Literal["model_inverse"]
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model file, default the rig's plant
+    lead_s: Annotated[float, Field(ge=0, le=0.1)] | None = None  # default: delay + lag + dt/2
+
+
+class DisturbanceObserverSpec(Strict):
+    """Motor-side disturbance observer on a rigid nominal inertia (runtime.blocks.dob)."""
+
+    type: Literal["rigid"]
+    cutoff_hz: Annotated[float, Field(gt=0, le=1e4)]  # bandwidth of Q
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
+
+
+class PoleSpec(Strict):
+    """A continuous-time pole pair (damping < 1) or a real pole (damping >= 1, at -w)."""
+
+    frequency_hz: Annotated[float, Field(gt=0, le=1e4)]
+    damping: Annotated[float, Field(gt=0, le=10)]
+
+
+class StateFeedbackSpec(Strict):
+    """State feedback from the motor encoder alone (runtime.blocks.statefeedback): LQR weights
+    on [twist, w_m - r, w_l - r, integral of w_m - r] and a steady-state Kalman observer.
+    Replaces the velocity_pid of the preset, which stays as the baseline (--set state_feedback=null)."""
+
+    type: Literal["lqr", "poles"]  # poles: pole placement at `poles` (6 regulator poles in all)
+    q_twist: Annotated[float, Field(ge=0, le=1e12)] = 1e6  # 1/rad^2
+    q_velocity: Annotated[float, Field(ge=0, le=1e12)] = 1.0  # s^2/rad^2, each side
+    q_integral: Annotated[float, Field(ge=0, le=1e12)] = 1e5  # 1/rad^2
+    r_torque: Annotated[float, Field(gt=0, le=1e12)] = 1.0  # 1/(N*m)^2
+    observer: Literal["kalman"] = "kalman"
+    torque_noise_nm: Annotated[float, Field(gt=0, le=10)] = 0.1  # Kalman: motor-side process noise [N*m]
+    load_torque_noise_nm: Annotated[float, Field(ge=0, le=1e3)] = 1.0  # Kalman: load torque random walk [N*m per period]
+    measurement_noise_rad: Annotated[float, Field(gt=0, le=1)] = 9.07e-5  # one count / sqrt(12)
+    poles: Annotated[list[PoleSpec], Field(max_length=6)] = Field(default_factory=lambda: [
+        PoleSpec(frequency_hz=10.0, damping=0.7), PoleSpec(frequency_hz=45.0, damping=0.6),
+        PoleSpec(frequency_hz=100.0, damping=1.0), PoleSpec(frequency_hz=200.0, damping=1.0)])
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
+
+
+class IlcSpec(Strict):
+    """Iterative learning control over repeated trials inside one run (runtime.blocks.ilc).
+
+    Trial j runs the preset's reference from its own start (time j*(trial_s + rest_s)),
+    learning over trial_s; in rest_s the bench stands still under feedback alone, so that
+    every trial starts from the same state. The reference must return to its start."""
+
+    type: Literal["pd", "model"]
+    trials: Annotated[int, Field(ge=2, le=500)]
+    trial_s: Annotated[float, Field(gt=0, le=60)]
+    rest_s: Annotated[float, Field(ge=0, le=60)] = 0.3
+    kp: Annotated[float, Field(ge=0, le=1e4)] = 0.0  # PD-type: N*m/rad
+    kd: Annotated[float, Field(ge=0, le=1e3)] = 0.0  # PD-type: N*m*s/rad
+    lead_samples: Annotated[int, Field(ge=0, le=100)] = 0  # PD-type: error taken this many cycles ahead
+    alpha: Annotated[float, Field(gt=0, le=2)] = 1.0  # model-based: share of the inverse step
+    q_cutoff_hz: Annotated[float, Field(gt=0, le=1e4)] | None = None  # robustness filter Q
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model-based: default the rig's plant
+
+
+class RepetitiveSpec(Strict):
+    """Repetitive control on the motor velocity error (runtime.blocks.repetitive): plug_in
+    (internal model of the whole period, one gain and lead) or harmonic (the period's
+    harmonics `orders`, each with the inverse of the loop model's response there)."""
+
+    type: Literal["plug_in", "harmonic"]
+    period_s: Annotated[float, Field(gt=0, le=60)]  # the disturbance's period (one revolution at constant speed)
+    start_s: NonNegative = 0.0  # begin learning (once the speed is constant)
+    gain: Annotated[float, Field(ge=0, le=100)]  # kr [N*m per rad/s]
+    lead_samples: Annotated[int, Field(ge=0, le=1000)] = 0  # plug_in
+    orders: Annotated[list[Annotated[int, Field(ge=1, le=500)]], Field(max_length=20)] = Field(
+        default_factory=lambda: [1, 24, 50])  # harmonic: per period (1 rev: imbalance, ripple, cogging)
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # harmonic: default the rig's plant
+
+
+class MimoSpec(Strict):
+    """Both motors: modal decoupling (runtime.blocks.mimo). The preset's velocity PID then
+    drives the rigid body (gains scaled to the whole inertia as they are), and opposite
+    torques damp the twist."""
+
+    type: Literal["modal"]
+    twist_damping_nm_s_per_rad: Annotated[float, Field(ge=0, le=10)]
+
+
+class LessonMetric(Strict):
+    """One number of the summary's `lesson` section (runtime.course.lessons).
+
+    Signal metrics use `signal` minus `minus` (channel names) over [from_s, to_s]; model
+    metrics (largest_stable_gain, best_damping, closed_loop_damping, closed_loop_frequency)
+    use the linear model of the preset's loop."""
+
+    name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_]+$")]
+    type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
+                  "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
+                  "state_feedback_damping", "trial_rms", "trial_improvement",
+                  "resonance_ratio_table", "resonance_ratio_optimum", "periodic_rms"]
+    signal: Annotated[str, Field(max_length=64)] | None = None
+    minus: Annotated[str, Field(max_length=64)] | None = None
+    from_s: NonNegative = 0.0
+    to_s: Positive | None = None  # default: end of the run
+    kp_max: Annotated[float, Field(gt=0, le=100)] = 2.0  # gain sweep of the model metrics
+    above_rad_s: NonNegative = 0.0  # dominant_frequency: look only above this frequency
+    near_rad_s: Positive | None = None  # closed_loop_*: the mode nearest this, not the least damped
+    ratios: Annotated[list[Annotated[float, Field(gt=1, le=20)]], Field(max_length=40)] = Field(
+        default_factory=lambda: [1.3, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 3.5, 4.0])  # resonance_ratio_*: r of eq. (4)
+    target_damping: Annotated[float, Field(gt=0, lt=1)] = 0.25  # resonance_ratio_*: what the recipe must keep
+    period_s: Positive | None = None  # periodic_rms: the period over which the window is averaged
 
 
 # ------------------------------------------------------------------------ preset
@@ -465,6 +623,17 @@ class Preset(Strict):
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None  # overrides the rig's sim seed
     allow_console_loss: bool = False  # may run on with on_console_loss: continue
     excitation: ExcitationSettings | None = None  # kind 'identify' only (runtime/ident)
+    prefilter: CourseFilter | None = None  # on the reference (value, rate and accel alike)
+    measurement_filter: CourseFilter | None = None  # on the fed-back velocity, after feedback_filter
+    control_filter: CourseFilter | None = None  # on the torque command, after torque_filter
+    shaper: ShaperSpec | None = None  # eq. (10) on the reference
+    feedforward: FeedforwardSpec | None = None  # eq. (9); the reference is then the load's motion
+    lesson: Annotated[list[LessonMetric], Field(max_length=50)] = Field(default_factory=list)
+    disturbance_observer: DisturbanceObserverSpec | None = None  # compensates the estimated load torque
+    state_feedback: StateFeedbackSpec | None = None  # replaces the velocity PID (kind velocity)
+    ilc: IlcSpec | None = None  # iterative learning over repeated trials (kind position)
+    repetitive: RepetitiveSpec | None = None  # against periodic disturbances (kind velocity)
+    mimo: MimoSpec | None = None  # both motors control both sides of the shaft (kind velocity)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

@@ -6,7 +6,6 @@
 * `frf` — joint input-output FRF over periods, uncertainty, coherence, confidence circles.
 * `models` / `fit` — sampled responses of model (7) and the two-mass model; the fits.
 * `analysis` / `report` — after a run: FRF, fits, model file, figure, summary, recording.
-* `model_file` — the model file format (presets/models/paper-model7.yaml).
 * `figure` — a PNG like the paper's Fig. 4 (the only importer of matplotlib).
 
 `python -m runtime.ident RUN.rrd` identifies again from a saved recording.

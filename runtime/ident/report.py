@@ -16,7 +16,7 @@ from runtime.config.load import Experiment
 from runtime.errors import MotionbenchError
 from runtime.ident.analysis import Identification, identify
 from runtime.ident.fit import FitResult
-from runtime.ident.model_file import Model7, ModelFile, Uncertainty, save_model
+from runtime.config.model_file import Model7, ModelFile, Uncertainty, save_model
 from runtime.config.schema import PlantParams
 
 

@@ -12,7 +12,7 @@ import yaml
 from runtime.config.schema import PlantParams
 from runtime.errors import ConfigError
 from runtime.ident.fit import fit_model7, fit_two_mass, two_mass_from_model7
-from runtime.ident.model_file import Model7, ModelFile, Uncertainty, load_model, save_model
+from runtime.config.model_file import Model7, ModelFile, Uncertainty, load_model, save_model
 from runtime.ident.models import MODEL7_NAMES, model7_from_plant, model7_response, two_mass_response
 
 PRESETS = Path(__file__).resolve().parents[2] / "presets"

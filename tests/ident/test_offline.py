@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from runtime.headless import run_headless
-from runtime.ident.model_file import load_model
+from runtime.config.model_file import load_model
 
 pytestmark = pytest.mark.slow
 SHORT = ("excitation.periods=3", "excitation.period_s=1.024", "excitation.f_min_hz=0.9765625", "duration_s=6.0")

@@ -11,7 +11,7 @@ from typing import Iterator
 
 import pytest
 
-from runtime.ident.model_file import load_model
+from runtime.config.model_file import load_model
 from runtime.ipc.client import RuntimeClient
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]

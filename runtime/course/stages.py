@@ -1,0 +1,283 @@
+"""The stages the course adds to an experiment's chain (DESIGN section 4: reference ->
+shaper -> prefilter -> controller -> control-action filter -> + feedforward), built once
+from a validated preset; every per-cycle method is plain float arithmetic.
+
+    reference_at(t)   shaped reference (ShapedReference, exact delays), then the prefilter,
+                      or with a feedforward the motor references of eq. (9)
+    measure(w)        measurement filter on the fed-back velocity
+    control(tau)      control-action filter, + feedforward torque, clamped to the limit
+"""
+
+from __future__ import annotations
+
+from runtime import channels as ch
+from runtime.backends.base import Sensors
+from runtime.blocks.biquad import Biquad, make_course_filter
+from runtime.blocks.estimators import EncoderVelocity
+from runtime.blocks.feedforward import ModelInverseFeedforward, default_lead_s
+from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, make_filter
+from runtime.blocks.references import Reference
+from runtime.blocks.shapers import ShapedReference, design
+from runtime.config import schema
+from runtime.config.load import Experiment
+from runtime.course.models import design_plant
+from runtime.blocks.dob import DisturbanceObserver
+from runtime.blocks.ilc import IterativeLearning
+from runtime.blocks.mimo import ModalTwoMotor
+from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
+from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, discrete_poles, kalman_gain,
+                                          lqr_gain, place_gain,
+                                          regulator_model)
+from runtime.errors import CommandRefused
+
+import numpy as np
+
+Filter = LowPass1 | LowPass2 | Biquad | Passthrough
+
+
+def uses_course(preset: schema.Preset) -> bool:
+    """True when the preset has any section this module builds."""
+    return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
+                                       preset.shaper, preset.feedforward, preset.disturbance_observer,
+                                       preset.state_feedback, preset.ilc, preset.repetitive, preset.mimo)) or (
+        getattr(preset.controller, "feedback_side", "motor") == "load")
+
+
+def shaper_impulses(experiment: Experiment) -> tuple[tuple[float, float], ...]:
+    """The preset's shaper, designed on its given mode or on the closed loop's flexible mode."""
+    from runtime.course.loopmodel import flexible_mode, loop_spec  # python-control: build time only
+
+    spec, rig = experiment.preset.shaper, experiment.rig
+    if spec.frequency_hz is not None:
+        w, damping = 2.0 * 3.141592653589793 * spec.frequency_hz, spec.damping or 0.0
+    else:
+        plant = design_plant(spec.model, rig, experiment.preset_path)
+        w, damping = flexible_mode(plant, loop_spec(experiment.preset, rig.period_s), rig.period_s)
+    return design(spec.type, w * (1.0 + spec.frequency_error), damping, spec.tolerance)
+
+
+class CourseStages:
+    """The course's stages of one experiment (see the module docstring)."""
+
+    def __init__(self, experiment: Experiment, reference: Reference, torque_limit_nm: float) -> None:
+        preset, rig = experiment.preset, experiment.rig
+        dt = rig.period_s
+        self.impulses = shaper_impulses(experiment) if preset.shaper is not None else ()
+        self.reference = ShapedReference(reference, self.impulses) if self.impulses else reference
+        self.prefilter = None
+        if preset.prefilter is not None:
+            self.prefilter = tuple(make_course_filter(preset.prefilter, dt) for _ in range(3))
+        self.measurement = make_course_filter(preset.measurement_filter, dt)
+        self.control_filter = make_course_filter(preset.control_filter, dt)
+        self.feedforward = None
+        if preset.feedforward is not None:
+            plant = design_plant(preset.feedforward.model, rig, experiment.preset_path)
+            lead = preset.feedforward.lead_s if preset.feedforward.lead_s is not None else default_lead_s(plant, dt)
+            self.feedforward = ModelInverseFeedforward(plant, lead)
+        self.load_feedback = getattr(preset.controller, "feedback_side", "motor") == "load"
+        source = preset.controller.velocity_source
+        self.load_estimator = EncoderVelocity(source.cutoff_hz, dt) if source.type == "encoder" else None
+        self.limit = torque_limit_nm
+        self.target = 0.0  # the load's reference of a feedforward experiment, from the origin
+        self.motor_velocity = 0.0  # the motor-side velocity of this cycle, for the DOB
+        self.dob = build_dob(experiment, torque_limit_nm) if preset.disturbance_observer is not None else None
+        self.state_feedback = (StateFeedbackLoop(experiment, torque_limit_nm)
+                               if preset.state_feedback is not None else None)
+        self.ilc = build_ilc(experiment) if preset.ilc is not None else None
+        spec = preset.repetitive
+        self.repetitive = build_repetitive(experiment) if spec is not None else None
+        self.repetitive_start_s = spec.start_s if spec is not None else 0.0
+        self.velocity_ref = 0.0
+        self.mimo = build_mimo(experiment, torque_limit_nm) if preset.mimo is not None else None
+        self.ilc_period_s = (preset.ilc.trial_s + preset.ilc.rest_s) if preset.ilc is not None else 0.0
+        self.dt = dt
+        self.trial = 0  # index of the running trial
+        self.sample = -1  # cycle within the trial's learning window, -1 outside
+        self.origin_rad = 0.0
+        self.position_ref = 0.0  # the preset's position reference from the origin (before ILC)
+        self.motor_position = 0.0
+
+    def start(self, s: Sensors) -> None:
+        """Filters at rest (the reference starts at zero), the load estimator on the load."""
+        for block in (self.prefilter or ()) + (self.measurement, self.control_filter):
+            if block is not None:
+                block.reset(0.0)
+        if self.load_estimator is not None:
+            self.load_estimator.reset(s.load_position_rad)
+        if self.measurement is not None:
+            self.measurement.reset(s.load_velocity_rad_s if self.load_feedback else s.motor_velocity_rad_s)
+        if self.dob is not None:
+            self.dob.reset(s.motor_velocity_rad_s)
+        if self.state_feedback is not None:
+            self.state_feedback.reset(s.motor_position_rad)
+        self.origin_rad = s.motor_position_rad
+
+    def reference_at(self, t_s: float) -> tuple[float, float, float]:
+        """The controller's (value, rate, accel) at t_s."""
+        if self.ilc is not None:
+            t_s = self._trial_time(t_s)
+        value, rate, accel = self.reference.at(t_s)
+        self.position_ref = value
+        self.velocity_ref = value
+        if self.repetitive is not None and not self.repetitive._on and t_s >= self.repetitive_start_s:
+            self.repetitive.start()
+        if self.sample >= 0:  # serial ILC: the learnt correction goes onto the loop's reference
+            value += self.ilc.table[self.sample]
+        ff = self.feedforward
+        if ff is not None:
+            self.target = value
+            ff.update(self.reference, t_s)
+            return ff.motor_position_ref_rad, ff.motor_velocity_ref_rad_s, 0.0  # its torque replaces J*accel
+        pre = self.prefilter
+        if pre is not None:  # linear filters commute with d/dt: filter each derivative alike
+            return pre[0].update(value), pre[1].update(rate), pre[2].update(accel)
+        return value, rate, accel
+
+    def _trial_time(self, t_s: float) -> float:
+        """Time within the running trial; at a new trial's first cycle, learn from the last."""
+        trial = int(t_s / self.ilc_period_s + 1e-9)
+        if trial != self.trial:
+            self.trial = trial
+            self.ilc.learn()  # at standstill, between trials (outside the learning window)
+        local = t_s - trial * self.ilc_period_s
+        k = int(local / self.dt + 0.5)
+        self.sample = k if k < self.ilc.samples else -1
+        return local
+
+    def measure(self, velocity_rad_s: float, s: Sensors) -> float:
+        """The velocity fed back: the load's when non-collocated, then the measurement filter."""
+        self.motor_velocity = velocity_rad_s
+        self.motor_position = s.motor_position_rad
+        if self.sample >= 0:
+            self.ilc.record(self.sample, self.origin_rad + self.position_ref - s.motor_position_rad)
+        if self.state_feedback is not None:
+            self.state_feedback.position_rad = s.motor_position_rad  # its only measurement
+        if self.mimo is not None:
+            self.mimo.load_velocity = s.load_velocity_rad_s
+        if self.load_feedback:
+            velocity_rad_s = s.load_velocity_rad_s if self.load_estimator is None else self.load_estimator.update(s.load_position_rad)
+        return velocity_rad_s if self.measurement is None else self.measurement.update(velocity_rad_s)
+
+    def control(self, torque_nm: float) -> float:
+        """Control-action filter and feedforward torque, clamped to +-limit [N*m]."""
+        if self.control_filter is not None:
+            torque_nm = self.control_filter.update(torque_nm)
+        if self.feedforward is not None:
+            torque_nm += self.feedforward.torque_nm
+        if self.dob is not None:
+            torque_nm = self.dob.update(torque_nm, self.motor_velocity)
+        if self.repetitive is not None:
+            torque_nm += self.repetitive.update(self.velocity_ref - self.motor_velocity)
+
+        limit = self.limit
+        return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm
+
+    def load_command(self, disturbance_nm: float) -> float:
+        """The second motor's torque: the preset's disturbance plus, with MIMO, its share."""
+        return disturbance_nm if self.mimo is None else disturbance_nm + self.mimo.load_torque_nm
+
+    def publish(self, row, origin_rad: float) -> None:
+        """With a feedforward the recorded reference is the load's motion, with ILC the
+        preset's reference before the learnt correction (what is judged)."""
+        if self.feedforward is not None:
+            row[ch.REF_POS] = origin_rad + self.target
+        if self.ilc is not None:  # the preset's reference and its error, not the learnt one's
+            row[ch.REF_POS] = origin_rad + self.position_ref
+            row[ch.ERR_POS] = origin_rad + self.position_ref - self.motor_position
+
+
+def build_dob(experiment: Experiment, torque_limit_nm: float) -> DisturbanceObserver:
+    """The preset's disturbance observer on the rigid inertia of its design plant."""
+    spec, rig = experiment.preset.disturbance_observer, experiment.rig
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    inertia = plant.motor_inertia_kg_m2 + plant.total_load_inertia_kg_m2
+    return DisturbanceObserver(inertia, spec.cutoff_hz, plant.current_loop_lag_s, plant.network_delay_s,
+                               rig.period_s, torque_limit_nm)
+
+
+def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarray, np.ndarray]:
+    """(model, K, L) of the preset's LQR + Kalman design."""
+    spec, rig = experiment.preset.state_feedback, experiment.rig
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    model = design_model(plant, rig.period_s)
+    ac, bc = regulator_model(model)
+    if spec.type == "poles":
+        k = place_gain(ac, bc, discrete_poles(spec.poles, rig.period_s))
+    else:
+        q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
+        k = lqr_gain(ac, bc, q, spec.r_torque)
+    l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
+    return model, k, l
+
+
+class StateFeedbackLoop:
+    """The LQR + observer in the place of the velocity loop: update(velocity_ref, velocity)
+    like a VelocityLoop (the velocity is ignored: the observer uses the motor position,
+    set each cycle by CourseStages.measure). p_term is the state part, i_term the
+    integrator's, d_term 0, for the recording."""
+
+    __slots__ = ("block", "position_rad", "p_term", "i_term", "d_term", "pid")
+
+    def __init__(self, experiment: Experiment, torque_limit_nm: float) -> None:
+        model, k, l = design_state_feedback(experiment)
+        self.block = ObserverStateFeedback(model, k, l, torque_limit_nm)
+        self.position_rad = 0.0
+        self.p_term = self.i_term = self.d_term = 0.0
+        self.pid = self
+
+    def update(self, velocity_ref: float, velocity_meas: float) -> float:
+        u = self.block.update(velocity_ref, self.position_rad)
+        self.i_term = self.block.integral_term
+        self.p_term = u - self.i_term
+        return u
+
+    def reset(self, position_rad: float = 0.0) -> None:
+        self.block.reset(position_rad)
+        self.position_rad = position_rad
+
+    def set_gain(self, name: str, value: float) -> None:
+        raise CommandRefused(f"state feedback has no live {name}: its gains come from the LQR design")
+
+
+def build_ilc(experiment: Experiment) -> IterativeLearning:
+    """The preset's learning controller; the model-based one inverts the reference response
+    T of its loop model at the trial's FFT frequencies."""
+    spec, rig = experiment.preset.ilc, experiment.rig
+    dt = rig.period_s
+    samples = int(round(spec.trial_s / dt))
+    sensitivity = None
+    if spec.type == "model":
+        from runtime.course.loopmodel import loop_spec, reference_response
+
+        plant = design_plant(spec.model, rig, experiment.preset_path)
+        w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)  # the ILC's zero-padded FFT
+        t = reference_response(plant, loop_spec(experiment.preset, dt), dt, w)
+        eps = 1e-3 * np.max(np.abs(t))
+        sensitivity = (np.abs(t) ** 2 + eps * eps) / np.conj(t)  # 1/this = conj(T)/(|T|^2 + eps^2)
+    return IterativeLearning(spec.type, samples, dt, kp=spec.kp, kd=spec.kd, lead=spec.lead_samples,
+                             alpha=spec.alpha, q_cutoff_hz=spec.q_cutoff_hz, sensitivity=sensitivity)
+
+
+def build_mimo(experiment: Experiment, torque_limit_nm: float) -> ModalTwoMotor:
+    """The two-motor modal controller on the rig's inertias, its rigid PID from the preset."""
+    from runtime.blocks.pid import Pid
+
+    preset, rig = experiment.preset, experiment.rig
+    pid = Pid.from_params(preset.controller.velocity, rig.period_s, 2.0 * torque_limit_nm)  # both motors push
+    return ModalTwoMotor(pid, rig.plant.motor_inertia_kg_m2, rig.plant.total_load_inertia_kg_m2,
+                         preset.mimo.twist_damping_nm_s_per_rad, torque_limit_nm)
+
+
+def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicCanceller:
+    """The preset's repetitive controller; the harmonic one inverts the loop model's torque
+    to velocity response at each harmonic."""
+    spec, rig = experiment.preset.repetitive, experiment.rig
+    dt = rig.period_s
+    if spec.type == "plug_in":
+        return RepetitiveController(int(round(spec.period_s / dt)), spec.gain, spec.lead_samples, dt)
+    from runtime.course.loopmodel import loop_spec, torque_to_velocity_response
+
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    w0 = 2.0 * np.pi / spec.period_s
+    responses = torque_to_velocity_response(plant, loop_spec(experiment.preset, dt), dt, np.array(spec.orders) * w0)
+    return HarmonicCanceller(list(spec.orders), w0, [complex(r) for r in responses], spec.gain, dt)
