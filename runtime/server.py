@@ -22,7 +22,7 @@ import runtime
 from runtime.channels import CHANNELS
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
-from runtime.errors import CommandRefused, MotionbenchError
+from runtime.errors import BackendError, CommandRefused, MotionbenchError
 from runtime.livestatus import LiveStatus
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
@@ -92,6 +92,16 @@ class Runtime:
             raise MotionbenchError(f"the loop process did not come up within {timeout_s} s")
         kind, report = self._conn.recv()
         self.realtime_report = report
+        # then the backend's bring-up (EtherCAT: seconds), so that a bus that does not come
+        # up is this call's error, not a later start that waits behind it
+        if not self._conn.poll(timeout_s):
+            self.close()
+            raise MotionbenchError(f"the plant backend did not come up within {timeout_s} s")
+        kind, detail = self._conn.recv()
+        if kind != "opened":
+            self.process.join(5.0)
+            self.close()
+            raise BackendError(f"the plant backend did not come up: {detail}")
         threading.Thread(target=self._read_pipe, name="loop-pipe", daemon=True).start()
 
     def close(self, timeout_s: float = 5.0) -> None:
@@ -144,13 +154,14 @@ class Runtime:
             raise CommandRefused(f"{self.run.experiment.preset.name} is still running; stop it first")
         self._drain_stale_events()
         run, previous = RunRecord(experiment, save_path), self.run
-        self.forwarder = self._make_forwarder(run, connect_url)
-        self.forwarder.start()
+        forwarder = self.forwarder = self._make_forwarder(run, connect_url)
+        forwarder.start()
         self.run = run
         try:
             self.call("start", experiment)
         except MotionbenchError:
-            self.forwarder.stop()
+            # the pipe reader may have dropped the forwarder already (the loop died meanwhile)
+            forwarder.stop()
             self.forwarder, self.run = None, previous  # the refused run never existed
             if save_path is not None:
                 save_path.unlink(missing_ok=True)

@@ -164,6 +164,7 @@ class Loop(SafetyCommands):
         """Cycle until told to quit; the loop's error boundary."""
         try:
             self.backend.open()
+            self.conn.send(("opened", {}))  # the server's start() waits for this or a fault
             self._cycles()
         except BaseException as exc:  # noqa: BLE001 - the loop's one catch-all boundary
             self._fault(exc)

@@ -21,7 +21,7 @@ import pytest
 
 from runtime.config.load import load_preset
 from runtime.config.schema import Rig
-from runtime.errors import CommandRefused
+from runtime.errors import BackendError, CommandRefused
 from runtime.headless import run_headless
 from runtime.server import Runtime
 from runtime.telemetry.readback import read_recording
@@ -68,10 +68,23 @@ def test_virtual_drives_match_the_simulator(self_starting_rig: str, tmp_path: Pa
             assert ecat["metrics"][axis][metric] == pytest.approx(value, rel=0.01, abs=2e-3), (axis, metric)
 
 
-def _inject_later(ifname: str, delay_s: float, command: str, **args: object) -> threading.Timer:
-    timer = threading.Timer(delay_s, lambda: control.request(ifname, command, **args))
-    timer.start()
-    return timer
+def _inject_later(ifname: str, delay_s: float, command: str, **args: object) -> threading.Thread:
+    """Send `command` to the drives `delay_s` after they are enabled (the run has begun):
+    a fault during the bring-up would test the bring-up instead."""
+
+    def inject() -> None:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            drives = control.request(ifname, "status")["drives"]
+            if all(d["cia402"] == "operation enabled" for d in drives):
+                break
+            time.sleep(0.02)
+        time.sleep(delay_s)
+        control.request(ifname, command, **args)
+
+    thread = threading.Thread(target=inject, daemon=True)
+    thread.start()
+    return thread
 
 
 def test_working_counter_loss_trips_the_run(rig_on_pair, start_drives, tmp_path: Path) -> None:  # noqa: ANN001
@@ -146,3 +159,11 @@ def test_drive_fault_reset_needs_the_operator_and_does_not_re_enable(rig_on_pair
         assert runtime.status()["state"] == "idle"
     finally:
         runtime.close()
+
+
+def test_a_bus_without_drives_is_the_start_error(rig_on_pair) -> None:  # noqa: ANN001
+    """Runtime.start waits for the bring-up: no drive on the line is its error, at once."""
+    runtime = Runtime(rig_on_pair(**LENIENT))
+    with pytest.raises(BackendError, match="no EtherCAT slave answers"):
+        runtime.start()
+    assert not runtime.process.is_alive()
