@@ -3,11 +3,7 @@ wall-clock pace on the simulator, tunes live, and a state-feedback preset refuse
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
-from pathlib import Path
-from typing import Iterator
 
 import pytest
 
@@ -16,25 +12,6 @@ from runtime.ipc.client import RuntimeClient
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]
 
-
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[RuntimeClient]:
-    sock = tmp_path / "rt.sock"
-    proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not sock.exists():
-        assert proc.poll() is None, proc.stdout.read()
-        assert time.monotonic() < deadline, "runtime server did not come up"
-        time.sleep(0.05)
-    client = RuntimeClient(sock, timeout_s=10.0)
-    client.connect()
-    try:
-        yield client
-    finally:
-        client.close()
-        proc.terminate()
-        proc.wait(15)
 
 
 def _status_until(client: RuntimeClient, done, timeout_s: float = 15.0) -> dict:

@@ -3,11 +3,8 @@ estimated in the server process once the run ends; the status reply carries the 
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 
@@ -19,25 +16,6 @@ pytestmark = [pytest.mark.slow, pytest.mark.rt]
 SHORT = {"excitation.period_s": 0.256, "excitation.periods": 3, "excitation.transient_periods": 1,
          "excitation.start_s": 0.5, "excitation.f_min_hz": 3.90625, "duration_s": 1.6}
 
-
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[RuntimeClient]:
-    sock = tmp_path / "rt.sock"
-    proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not sock.exists():
-        assert proc.poll() is None, proc.stdout.read()
-        assert time.monotonic() < deadline, "runtime server did not come up"
-        time.sleep(0.05)
-    client = RuntimeClient(sock, timeout_s=10.0)
-    client.connect()
-    try:
-        yield client
-    finally:
-        client.close()
-        proc.terminate()
-        proc.wait(15)
 
 
 def test_identification_through_the_server(server: RuntimeClient, tmp_path: Path) -> None:

@@ -3,12 +3,8 @@ socket: start, tune, refuse, E-stop, reset, heartbeat loss, stop."""
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import time
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 
@@ -18,31 +14,6 @@ from runtime.telemetry.readback import read_recording
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]
 
-
-@pytest.fixture
-def server(tmp_path: Path) -> Iterator[RuntimeClient]:
-    sock = tmp_path / "rt.sock"
-    proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not sock.exists():
-        assert proc.poll() is None, proc.stdout.read()
-        assert time.monotonic() < deadline, "runtime server did not come up"
-        time.sleep(0.05)
-    client = RuntimeClient(sock, timeout_s=10.0)
-    client.connect()
-    try:
-        yield client
-    finally:
-        client.close()
-        proc.terminate()
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            raise
-    assert proc.returncode == 0
-    assert not sock.exists()
 
 
 def wait_state(client: RuntimeClient, state: str, timeout_s: float = 10.0) -> dict:

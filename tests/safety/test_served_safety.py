@@ -7,11 +7,8 @@ from __future__ import annotations
 import os
 import signal
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 
@@ -20,29 +17,6 @@ from runtime.ipc.client import RuntimeClient
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]
 
-
-@pytest.fixture
-def served(tmp_path: Path) -> Iterator[tuple[RuntimeClient, subprocess.Popen, Path]]:
-    sock = tmp_path / "rt.sock"
-    proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not sock.exists():
-        assert proc.poll() is None, proc.stdout.read()
-        assert time.monotonic() < deadline, "runtime server did not come up"
-        time.sleep(0.05)
-    client = RuntimeClient(sock, timeout_s=10.0)
-    client.connect()
-    try:
-        yield client, proc, sock
-    finally:
-        client.close()
-        proc.terminate()
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            raise
 
 
 def wait_for(client: RuntimeClient, predicate, timeout_s: float = 10.0) -> dict:  # noqa: ANN001

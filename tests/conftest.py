@@ -1,0 +1,49 @@
+"""Fixtures shared by every folder of the suite."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from runtime.ipc.client import RuntimeClient
+
+
+@pytest.fixture
+def served(tmp_path: Path) -> Iterator[tuple[RuntimeClient, subprocess.Popen, Path]]:
+    """A real `python -m runtime serve` on the default rig, its socket in tmp_path, and a
+    connected client; the server is terminated (and must exit) afterwards."""
+    sock = tmp_path / "rt.sock"
+    proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 30
+    while not sock.exists():
+        assert proc.poll() is None, proc.stdout.read()
+        assert time.monotonic() < deadline, "runtime server did not come up"
+        time.sleep(0.05)
+    client = RuntimeClient(sock, timeout_s=10.0)
+    client.connect()
+    try:
+        yield client, proc, sock
+    finally:
+        client.close()
+        ended_by_the_test = proc.poll() is not None
+        proc.terminate()
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise
+    if not ended_by_the_test:  # SIGTERM is a clean shutdown: exit 0, the socket removed
+        assert proc.returncode == 0, proc.stdout.read()
+        assert not sock.exists()
+
+
+@pytest.fixture
+def server(served: tuple[RuntimeClient, subprocess.Popen, Path]) -> RuntimeClient:
+    """The client of `served`."""
+    return served[0]
