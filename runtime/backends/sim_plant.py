@@ -102,7 +102,7 @@ def _mechanics(plant: PlantParams, i: dict[str, int]) -> np.ndarray:
     return a
 
 
-def _hold_integrals(a: np.ndarray, b: np.ndarray, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+def hold_integrals(a: np.ndarray, b: np.ndarray, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
     """(e^{A t}, int_0^t e^{A s} ds B) for t = duration_s, from one augmented expm."""
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))
@@ -130,11 +130,11 @@ def discretise(plant: PlantParams, period_s: float) -> DiscreteModel:
     """Exact ZOH discretisation with the fractional network delay (modified z-transform)."""
     states, a, b_cmd, b_extra = continuous_model(plant)
     whole, frac_s = split_delay(plant.network_delay_s, period_s)
-    phi, gamma_extra = _hold_integrals(a, b_extra, period_s)
-    phi_late, gamma_new = _hold_integrals(a, b_cmd, period_s - frac_s)  # new command: the end
+    phi, gamma_extra = hold_integrals(a, b_extra, period_s)
+    phi_late, gamma_new = hold_integrals(a, b_cmd, period_s - frac_s)  # new command: the end
     gamma_old = np.zeros_like(gamma_new)
     if frac_s > 0.0:  # previous command: the first frac_s, then carried over the rest
-        gamma_old = phi_late @ _hold_integrals(a, b_cmd, frac_s)[1]
+        gamma_old = phi_late @ hold_integrals(a, b_cmd, frac_s)[1]
     reach = _reach(a)
     _drop_structural_zeros(phi, reach, np.eye(len(a)))
     for gamma, b in ((gamma_old, b_cmd), (gamma_new, b_cmd), (gamma_extra, b_extra)):

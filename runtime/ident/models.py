@@ -17,10 +17,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.signal import tf2ss
 
-from runtime.backends.sim_plant import continuous_model, split_delay
+from runtime.backends.sim_plant import continuous_model, hold_integrals, split_delay
 from runtime.config.schema import PlantParams
 
 MODEL7_NAMES = ("K", "tau1_s", "tau2_s", "xi_z", "w_z_rad_s", "xi_n", "w_n_rad_s", "delay_s")
@@ -36,24 +35,15 @@ class StateSpace:
     c: np.ndarray
 
 
-def _hold(a: np.ndarray, b: np.ndarray, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(e^{A t}, int_0^t e^{A s} ds B) for t = duration_s."""
-    n, m = b.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n], aug[:n, n:] = a * duration_s, b * duration_s
-    e = expm(aug)
-    return e[:n, :n], e[:n, n:]
-
-
 def sampled_response(ss: StateSpace, delay_s: float, period_s: float, w_rad_s: np.ndarray) -> np.ndarray:
     """(F, ny, nu) response of the ZOH-sampled model with input delay at w (rad/s).
 
     With delay = n T + f: x[k+1] = Phi x[k] + G_new u[k-n] + G_old u[k-n-1], y = C x.
     """
     whole, frac_s = split_delay(max(delay_s, 0.0), period_s)
-    phi, _ = _hold(ss.a, ss.b, period_s)
-    phi_late, g_new = _hold(ss.a, ss.b, period_s - frac_s)
-    g_old = phi_late @ _hold(ss.a, ss.b, frac_s)[1] if frac_s > 0 else np.zeros_like(g_new)
+    phi, _ = hold_integrals(ss.a, ss.b, period_s)
+    phi_late, g_new = hold_integrals(ss.a, ss.b, period_s - frac_s)
+    g_old = phi_late @ hold_integrals(ss.a, ss.b, frac_s)[1] if frac_s > 0 else np.zeros_like(g_new)
     z = np.exp(1j * w_rad_s * period_s)
     n = len(phi)
     gamma = g_new[None] * z[:, None, None] ** -whole + g_old[None] * z[:, None, None] ** (-whole - 1)
