@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from console.link import ConsoleError, attach_or_spawn
+from console.terminal import prepare_colors
 from runtime.config.load import parse_assignment
 from runtime.errors import ConfigError
 
@@ -19,6 +20,7 @@ DEFAULT_SAVE_DIR = Path.home() / "motionbench-recordings"
 
 def run(args: argparse.Namespace) -> int:
     """Attach or spawn, then run the app until the operator quits."""
+    prepare_colors()  # before textual reads TEXTUAL_COLOR_SYSTEM at its import
     from console.app import ConsoleApp  # textual only once the arguments are good
 
     try:

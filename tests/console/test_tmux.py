@@ -9,99 +9,29 @@ from __future__ import annotations
 import os
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Iterator
 
 import pytest
 
-from runtime.config.load import presets_dir
 from runtime.ipc.client import RuntimeClient, runtime_running
 from tests.console.conftest import make_test_rig
+from tests.console.terminal import Tmux, console_command, console_env, serve_pids, stop_servers
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt,
               pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed (.ci/run installs it)")]
 
 
-def console_command() -> list[str]:
-    script = Path(sys.executable).with_name("motionbench")
-    return [str(script)] if script.exists() else [sys.executable, "-m", "runtime"]
-
-
-class Tmux:
-    """A private tmux server (its own socket name) with 80x24 windows."""
-
-    def __init__(self, name: str, env: dict[str, str]) -> None:
-        self.name, self.env = name, env
-
-    def run(self, *args: str) -> str:
-        return subprocess.run(["tmux", "-L", self.name, *args], capture_output=True, text=True, check=True,
-                              timeout=10).stdout
-
-    def open(self, window: str, command: list[str], cwd: Path) -> int:
-        """Start `command` (exec'd: the pane's pid is the command's) in a new window; its pid."""
-        env_args = [arg for key, value in self.env.items() for arg in ("-e", f"{key}={value}")]
-        shell = "exec " + " ".join(f"'{part}'" for part in command)
-        if window == "first":
-            self.run("new-session", "-d", "-s", "e2e", "-n", window, "-x", "80", "-y", "24", "-c", str(cwd),
-                     *env_args, shell)
-            self.run("set-option", "-g", "remain-on-exit", "on")
-        else:
-            self.run("new-window", "-t", "e2e", "-n", window, "-c", str(cwd), *env_args, shell)
-        return int(self.run("display-message", "-p", "-t", f"e2e:{window}", "#{pane_pid}").strip())
-
-    def screen(self, window: str) -> str:
-        return self.run("capture-pane", "-p", "-t", f"e2e:{window}")
-
-    def keys(self, window: str, *keys: str) -> None:
-        self.run("send-keys", "-t", f"e2e:{window}", *keys)
-
-    def wait_for(self, window: str, predicate: Callable[[str], bool], what: str, timeout_s: float = 30.0) -> str:
-        deadline = time.monotonic() + timeout_s
-        while not predicate(text := self.screen(window)):
-            assert time.monotonic() < deadline, f"never saw {what} on screen:\n{text}"
-            time.sleep(0.2)
-        return text
-
-    def kill(self) -> None:
-        subprocess.run(["tmux", "-L", self.name, "kill-server"], capture_output=True, timeout=10)
-
-
-def serve_pids(socket_path: Path) -> list[int]:
-    """The runtime servers serving this socket (by their command line)."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        try:
-            argv = (entry / "cmdline").read_bytes().split(b"\0")
-        except (OSError, ValueError):
-            continue
-        if b"serve" in argv and os.fsencode(socket_path) in argv:
-            pids.append(int(entry.name))
-    return pids
-
-
 @pytest.fixture
 def tmux(tmp_path: Path) -> Iterator[tuple[Tmux, Path]]:
-    sock = tmp_path / "rt.sock"
-    # The browser lists presets by name; a folder of the two core presets keeps the keys
-    # below ("Home", "Down" -> velocity-pi) true however many presets the project grows.
-    presets = tmp_path / "presets"
-    shutil.copytree(presets_dir() / "rigs", presets / "rigs")
-    for name in ("position-cascade", "velocity-pi"):
-        shutil.copy(presets_dir() / f"{name}.yaml", presets)
-    env = {"MOTIONBENCH_SOCKET": str(sock), "MOTIONBENCH_PRESETS": str(presets), "TERM": "xterm-256color"}
+    env, sock = console_env(tmp_path, term="xterm-256color")
     term = Tmux(f"mb-e2e-{os.getpid()}", env)
     try:
         yield term, sock
     finally:
         term.kill()
-        for pid in serve_pids(sock):
-            os.kill(pid, signal.SIGTERM)
-        deadline = time.monotonic() + 15
-        while serve_pids(sock) and time.monotonic() < deadline:
-            time.sleep(0.1)
+        stop_servers(sock)
 
 
 def test_console_in_tmux_run_estop_kill_and_reattach(tmux: tuple[Tmux, Path], tmp_path: Path) -> None:

@@ -1,0 +1,55 @@
+"""What the console must settle about its terminal before Textual starts: the colours
+a terminal multiplexer between it and the operator passes on.
+
+GNU screen 4.x parses no 24-bit colour: `ESC[38;2;R;G;Bm` reads as a run of separate
+SGR codes (2 = dim, then R, G, B as more codes), so the console comes out in wrong
+colours, the E-stop badge without its red. Textual asks for 24-bit colour whenever
+COLORTERM says the operator's terminal has it, and screen hands COLORTERM on to its
+windows. Inside screen the console therefore asks for 256 colours, which screen 4.x
+passes on. tmux translates colours to what its outer terminal takes, so under tmux
+nothing is forced; an explicit TEXTUAL_COLOR_SYSTEM always wins."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Mapping, MutableMapping
+
+SCREEN_COLOR_SYSTEM = "256"
+"""Textual's colour system inside GNU screen: the 256-colour palette (`ESC[38;5;Nm`)."""
+
+
+def nearest_multiplexer(pid: int, proc: Path = Path("/proc")) -> str | None:
+    """"screen" or "tmux" for the nearest ancestor of `pid` that is one, None if none is (or no /proc)."""
+    while pid > 1:
+        try:
+            stat = (proc / str(pid) / "stat").read_text()
+        except OSError:
+            return None
+        name, _, rest = stat[stat.index("(") + 1:].rpartition(")")
+        if name.lower().startswith("screen"):
+            return "screen"
+        if name.startswith("tmux"):
+            return "tmux"
+        pid = int(rest.split()[1])  # field 4 of /proc/PID/stat: the parent's pid
+    return None
+
+
+def color_system_override(environ: Mapping[str, str], pid: int, proc: Path = Path("/proc")) -> str | None:
+    """The Textual colour system to force for process `pid`, or None to let Textual detect it.
+
+    Only inside GNU screen (STY set) is anything forced, and then only when screen, not a
+    tmux run inside it or around it, is the multiplexer nearest to the console."""
+    if "TEXTUAL_COLOR_SYSTEM" in environ or "STY" not in environ:
+        return None
+    nearest = nearest_multiplexer(pid, proc)
+    if nearest == "tmux" or (nearest is None and "TMUX" in environ):
+        return None
+    return SCREEN_COLOR_SYSTEM
+
+
+def prepare_colors(environ: MutableMapping[str, str] = os.environ) -> None:
+    """Set TEXTUAL_COLOR_SYSTEM in `environ` when this terminal needs it; call before importing Textual."""
+    override = color_system_override(environ, os.getpid())
+    if override is not None:
+        environ["TEXTUAL_COLOR_SYSTEM"] = override
