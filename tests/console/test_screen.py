@@ -110,12 +110,12 @@ def test_console_in_screen_run_estop_reset_kill_and_reattach(screen: tuple[Scree
                "--save-dir", str(tmp_path / "rec"), "--set", "duration_s=60"]
     assert not runtime_running(sock)
     console_pid = term.open("first", command, tmp_path)
-    first = term.wait_for("first", lambda s: "IDLE" in s and "E-STOP" in s and "tunable live" in s,
-                          "the console attached to a new runtime")
+    first = term.wait_for("first", lambda s: "IDLE" in s and "tunable live" in s and "E-STOP  s Start" in s,
+                          "the console attached to a new runtime, drawn down to its footer")
     assert runtime_running(sock) and len(serve_pids(sock)) == 1  # it started the runtime
     assert environ_of(console_pid)["TERM"] == "screen-256color"
-    lines = first.split("\n")
-    assert len(lines) >= 24 and max(len(line) for line in lines) <= 80, first  # an 80x24 window
+    rows = first.rstrip("\n").split("\n")  # an 80x24 window, the footer on its last row
+    assert len(rows) == 24 and max(len(row) for row in rows) <= 80 and "E-STOP  s Start" in rows[-1], first
     time.sleep(0.5)  # let the first layout settle before typing
 
     term.stuff("first", "1", HOME, DOWN)  # position-cascade, velocity-pi: pick velocity-pi
@@ -159,21 +159,28 @@ def environ_of(pid: int) -> dict[str, str]:
 
 @pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux, the outer terminal that shows what screen draws, "
                     "is not installed (.ci/run installs it)")
-def test_console_renders_through_screen_at_80x24(screen: tuple[Screen, Path], tmp_path: Path) -> None:
+def test_console_through_a_screen_display_renders_and_takes_ctrl_e(screen: tuple[Screen, Path],
+                                                                     tmp_path: Path) -> None:
     """What screen draws, seen from an 80x24 tmux pane attached to the session (`screen -x`):
     box characters intact, colours from the 256 palette, the E-stop badge on its colour,
-    even though the operator's terminal says it has 24-bit colour (COLORTERM=truecolor)."""
+    even though the operator's terminal says it has 24-bit colour (COLORTERM=truecolor).
+    Keys typed there pass screen's own input handling (escape key ctrl+a): ctrl+e trips."""
     term, sock = screen
     term.env["COLORTERM"] = "truecolor"  # as a modern terminal (or SSH with SendEnv) hands on
-    command = [*console_command(), "console", "--rig", str(make_test_rig(tmp_path)), "--no-save"]
+    command = [*console_command(), "console", "--rig", str(make_test_rig(tmp_path)), "--no-save",
+               "--set", "duration_s=60"]
     term.open("first", command, tmp_path)
     term.wait_for("first", lambda s: "IDLE" in s and "tunable live" in s, "the console")
     outer = Tmux(f"mb-outer-{os.getpid()}", {"TERM": "xterm-256color"})
     try:
         outer.open("first", ["screen", "-x", term.name], tmp_path)
-        text = outer.wait_for("first", lambda s: "IDLE" in s and "tunable live" in s, "the session through screen")
-        text = outer.wait_for("first", lambda s: "E-STOP  s Start" in s, "the footer")  # the last row drawn
+        text = outer.wait_for("first", lambda s: "IDLE" in s and "tunable live" in s and "E-STOP  s Start" in s,
+                              "the console through screen, down to its footer")
         styled = outer.run("capture-pane", "-e", "-p", "-t", "e2e:first")
+        outer.keys("first", "1", "Home", "Down", "s")
+        outer.wait_for("first", lambda s: "RUNNING" in s and "velocity-pi" in s, "the run started at the display")
+        outer.keys("first", "C-e")
+        outer.wait_for("first", lambda s: "first fault: estop" in s and "TRIPPED" in s, "the E-stop typed at the display")
     finally:
         outer.kill()
     rows = text.rstrip("\n").split("\n")
