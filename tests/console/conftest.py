@@ -68,7 +68,10 @@ class RuntimeProcess:
             self.client.call("abort")
         except CommandRefused:
             pass
-        status = self.wait_status(lambda s: not s["live"]["torque_on"] and s.get("run", {}).get("ended", True))
+        # torque off, the run over, both axes coasted below the rig's standstill (1 rad/s): a reset needs it
+        status = self.wait_status(lambda s: not s["live"]["torque_on"] and s.get("run", {}).get("ended", True)
+                                  and abs(s["live"]["motor_velocity_rad_s"]) < 0.5
+                                  and abs(s["live"]["load_velocity_rad_s"]) < 0.5)
         if status["state"] == "tripped":
             self.client.call("heartbeat", client="test-settle")
             self.client.call("reset")

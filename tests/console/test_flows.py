@@ -116,7 +116,7 @@ async def test_estop_during_a_run_trips_latches_and_reset_is_deliberate(make_app
         await pilot.press("3", "home", "enter")  # E-stop works with the tuning input focused too
         assert app.focused is app.query_one("#tune-input")
         await pilot.press("ctrl+e")
-        await until(pilot, lambda: app.view.state == "tripped", what="tripped")
+        await until(pilot, lambda: app.view.state == "tripped" and bool(app.view.first_fault), what="tripped")
         await pilot.press("escape")
         assert app.view.first_fault.startswith("estop")
         await until(pilot, lambda: not app.view.torque_on, what="torque off after the safe stop")
