@@ -59,6 +59,8 @@ class ExperimentChain:
                 self.controller = self.pid = self.course.state_feedback
             if self.course.mimo is not None:  # both motors, modal: in the place of the velocity PID
                 self.controller = self.pid = self.course.mimo
+            if self.course.robust is not None:  # H-infinity / H2 in the place of the velocity PID
+                self.controller = self.pid = self.course.robust
 
     def start(self, sensors: Sensors) -> None:
         """Initialise every block from the measured state, so nothing jumps."""

@@ -496,6 +496,23 @@ class StateFeedbackSpec(Strict):
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
 
 
+class RobustSpec(Strict):
+    """Mixed-sensitivity H-infinity or H2 velocity controller on the motor velocity error
+    (runtime.blocks.robust): the weights of W1 (sensitivity), W2 (control effort), the
+    load-torque input and the twist. Replaces the velocity_pid of the preset, which stays as
+    the baseline (--set robust=null)."""
+
+    type: Literal["hinf", "h2"] = "hinf"
+    bandwidth_rad_s: Annotated[float, Field(gt=0, le=2000)] = 30.0  # W1: w_b
+    peak_sensitivity: Annotated[float, Field(gt=1, le=10)] = 2.0  # W1: M, the allowed peak of |S|
+    low_frequency_error: Annotated[float, Field(gt=0, lt=1)] = 1e-4  # W1: A = |S(0)|
+    control_gain_max: Annotated[float, Field(gt=0, le=100)] = 0.3  # W2: allowed |K S| [N*m/(rad/s)]
+    control_rolloff_rad_s: Annotated[float, Field(gt=0, le=1e4)] = 200.0  # W2: w_u [rad/s]
+    load_torque_nm: Annotated[float, Field(ge=0, le=10)] = 0.1  # scale of the load-torque input [N*m]
+    q_twist: Annotated[float, Field(ge=0, le=1e5)] = 10.0  # weight on the shaft twist [1/rad]
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
+
+
 class IlcSpec(Strict):
     """Iterative learning control over repeated trials inside one run (runtime.blocks.ilc).
 
@@ -550,7 +567,8 @@ class LessonMetric(Strict):
     type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
                   "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
                   "state_feedback_damping", "trial_rms", "trial_improvement",
-                  "resonance_ratio_table", "resonance_ratio_optimum", "periodic_rms"]
+                  "resonance_ratio_table", "resonance_ratio_optimum", "periodic_rms",
+                  "robust_norm", "robust_sensitivity_peak", "robust_min_damping"]
     signal: Annotated[str, Field(max_length=64)] | None = None
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
@@ -634,6 +652,7 @@ class Preset(Strict):
     ilc: IlcSpec | None = None  # iterative learning over repeated trials (kind position)
     repetitive: RepetitiveSpec | None = None  # against periodic disturbances (kind velocity)
     mimo: MimoSpec | None = None  # both motors control both sides of the shaft (kind velocity)
+    robust: RobustSpec | None = None  # H-infinity / H2 in the place of the velocity PID (kind velocity)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

@@ -39,9 +39,15 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
         problems += _ilc_problems(preset, source)
     if preset.mimo is not None and (preset.kind != "velocity" or preset.state_feedback is not None):
         problems.append(f"{source}: mimo: needs kind 'velocity' and no state_feedback (it replaces the velocity PID)")
+    if preset.robust is not None and (preset.kind != "velocity" or preset.state_feedback is not None
+                                      or preset.mimo is not None):
+        problems.append(f"{source}: robust: needs kind 'velocity' and no state_feedback or mimo (it replaces the velocity PID)")
+    if preset.robust is not None:
+        problems += [f"{source}: tunable.{path}: robust replaces the velocity PID; its gains cannot be tuned"
+                     for path in preset.tunable if path.startswith("controller.velocity.")]
     if preset.repetitive is not None and preset.kind != "velocity":
         problems.append(f"{source}: repetitive: needs kind 'velocity' (it acts on the velocity error)")
-    for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback", "ilc"):
+    for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback", "ilc", "robust"):
         spec = getattr(preset, section)
         if spec is not None and spec.model is not None:
             problems += _model_problems(spec.model, path, f"{section}.model")

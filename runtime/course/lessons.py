@@ -145,6 +145,10 @@ def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
     spec = loopmodel.loop_spec(experiment.preset, dt)
     if metric.type == "state_feedback_damping":
         return _state_feedback_damping(experiment)
+    if metric.type.startswith("robust_"):
+        from runtime.course.robust import robust_metric
+
+        return robust_metric(metric.type, experiment)
     if metric.type.startswith("resonance_ratio"):
         rows = loopmodel.resonance_ratio_study(plant, spec, dt, list(metric.ratios), metric.target_damping, metric.kp_max)
         if metric.type == "resonance_ratio_table":

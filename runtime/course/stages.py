@@ -39,7 +39,7 @@ def uses_course(preset: schema.Preset) -> bool:
     """True when the preset has any section this module builds."""
     return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
                                        preset.shaper, preset.feedforward, preset.disturbance_observer,
-                                       preset.state_feedback, preset.ilc, preset.repetitive, preset.mimo)) or (
+                                       preset.state_feedback, preset.ilc, preset.repetitive, preset.mimo, preset.robust)) or (
         getattr(preset.controller, "feedback_side", "motor") == "load")
 
 
@@ -89,6 +89,7 @@ class CourseStages:
         self.repetitive_start_s = spec.start_s if spec is not None else 0.0
         self.velocity_ref = 0.0
         self.mimo = build_mimo(experiment, torque_limit_nm) if preset.mimo is not None else None
+        self.robust = build_robust(experiment, torque_limit_nm) if preset.robust is not None else None
         self.ilc_period_s = (preset.ilc.trial_s + preset.ilc.rest_s) if preset.ilc is not None else 0.0
         self.dt = dt
         self.trial = 0  # index of the running trial
@@ -281,3 +282,10 @@ def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicC
     w0 = 2.0 * np.pi / spec.period_s
     responses = torque_to_velocity_response(plant, loop_spec(experiment.preset, dt), dt, np.array(spec.orders) * w0)
     return HarmonicCanceller(list(spec.orders), w0, [complex(r) for r in responses], spec.gain, dt)
+
+
+def build_robust(experiment: Experiment, torque_limit_nm: float):
+    """The preset's H-infinity / H2 velocity controller (runtime.course.robust)."""
+    from runtime.course.robust import RobustLoop  # python-control and slycot: build time only
+
+    return RobustLoop(experiment, torque_limit_nm)

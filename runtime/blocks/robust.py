@@ -1,0 +1,199 @@
+"""Mixed-sensitivity H-infinity (or H2) velocity controller for the two-mass plant (paper,
+section 4.2: robust control), designed at build time with python-control (slycot's SB10AD
+and SB10HD), discretised, and run per cycle as a state-space update in plain floats.
+
+Generalised plant (continuous time, the controller measures only e = r - w_m):
+
+    w1 = r [rad/s]  w2 = load torque / load_torque_nm        u = torque command [N*m]
+    z1 = W1(s) e    W1 = (s/M + w_b) / (s + A w_b)           sensitivity: bandwidth w_b [rad/s],
+                                                              peak M, low-frequency error A
+    z2 = W2(s) u    W2 = (1/k_max) (s/w_u + 1)/(s/(30 w_u) + 1)  control effort: the allowed
+                                                              gain k_max [N*m/(rad/s)] up to w_u
+    z3 = q_twist th                                           the shaft twist [rad] (the flexible
+                                                              mode is penalised where the load
+                                                              torque excites it)
+
+The plant is eq. (1) with viscous friction and the current-loop lag of eq. (7); the network
+delay plus half a period of zero-order hold plus the period of computation enter as a
+first-order Pade approximant. The continuous controller is discretised by Tustin's rule at
+the loop period; its closed loop is then checked against the exact discrete plant of the
+simulator (runtime.course.loopmodel.plant_ss), not the approximant.
+
+Per cycle: u = C x + D e, x <- A x + B e (preallocated lists, no allocation); while the
+output is clamped the state holds (anti-windup of the controller's near-integrator).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from runtime.config.schema import PlantParams
+
+
+class RobustDesignError(ValueError):
+    """The synthesis found no controller for these weights (the message says which)."""
+
+
+@dataclass(frozen=True)
+class RobustWeights:
+    """The mixed-sensitivity weights (see the module docstring)."""
+
+    bandwidth_rad_s: float = 30.0  # w_b: |S| < 1 roughly below it
+    peak_sensitivity: float = 2.0  # M: the allowed peak of |S|
+    low_frequency_error: float = 1e-4  # A: |S(0)| (near-integral action; 0 would put a pole on the axis)
+    control_gain_max: float = 0.3  # k_max [N*m/(rad/s)]: |K S| allowed at low frequency
+    control_rolloff_rad_s: float = 200.0  # w_u [rad/s]: above it the allowed |K S| falls
+    load_torque_nm: float = 0.1  # scale of the load-torque disturbance input [N*m]
+    q_twist: float = 10.0  # weight on the twist [1/rad]
+
+
+@dataclass(frozen=True)
+class RobustDesign:
+    """A synthesised controller: e [rad/s] -> u [N*m]."""
+
+    method: str  # "hinf" or "h2"
+    controller: object  # control.StateSpace, continuous
+    discrete: object  # control.StateSpace, Tustin at dt_s
+    norm: float  # the achieved closed-loop H-infinity norm (gamma) or H2 norm of z/w
+    generalised_plant: object  # control.StateSpace: inputs (w1, w2, u), outputs (z1, z2, z3, e)
+    dt_s: float
+
+
+def generalised_plant(plant: PlantParams, dt_s: float, weights: RobustWeights):
+    """P(s) of the module docstring: inputs (w1, w2, u), outputs (z1, z2, z3, e)."""
+    import control  # build time only
+
+    from runtime.backends.sim_plant import continuous_model
+
+    states, a, b_cmd, b_extra = continuous_model(plant)
+    if "tm" not in states:
+        raise RobustDesignError("robust design needs a current-loop lag (plant.current_loop_lag_s > 0)")
+    keep = [states.index(s) for s in ("th", "wm", "wl", "tm")]
+    b = np.hstack([b_cmd[keep, :1], b_extra[keep, 1:2]])  # the motor command, the load torque
+    c = np.zeros((2, 4))
+    c[0, 1] = c[1, 0] = 1.0  # w_m, twist
+    g = control.ss(a[np.ix_(keep, keep)], b, c, np.zeros((2, 2)), inputs=["tau", "dl"], outputs=["wm", "th"], name="G")
+    delay_s = plant.network_delay_s + 1.5 * dt_s  # network + ZOH (half a period) + computation (a period)
+    delay = control.ss(control.tf(*control.pade(delay_s, 1)), inputs="u", outputs="tau", name="delay")
+    w = weights
+    w1 = control.ss(control.tf([1.0 / w.peak_sensitivity, w.bandwidth_rad_s], [1.0, w.bandwidth_rad_s * w.low_frequency_error]),
+                    inputs="e", outputs="z1", name="W1")
+    wu = w.control_rolloff_rad_s
+    w2 = control.ss(control.tf([1.0 / (w.control_gain_max * wu), 1.0 / w.control_gain_max], [1.0 / (30.0 * wu), 1.0]),
+                    inputs="u", outputs="z2", name="W2")
+    wd = control.ss([], [], [], [[w.load_torque_nm]], inputs="w2", outputs="dl", name="Wd")
+    wt = control.ss([], [], [], [[w.q_twist]], inputs="th", outputs="z3", name="Wt")
+    error = control.summing_junction(inputs=["w1", "-wm"], output="e", name="error")
+    return control.interconnect([g, delay, w1, w2, wd, wt, error], inplist=["w1", "w2", "u"],
+                                outlist=["z1", "z2", "z3", "e"])
+
+
+def synthesise(plant: PlantParams, dt_s: float, weights: RobustWeights, method: str = "hinf") -> RobustDesign:
+    """The controller minimising the H-infinity (or H2) norm from (w1, w2) to (z1, z2, z3).
+
+    Raises:
+        RobustDesignError: no stabilising controller for these weights, or slycot missing.
+    """
+    import control
+
+    p = generalised_plant(plant, dt_s, weights)
+    try:
+        if method == "hinf":
+            k, _, norm, rcond = control.hinfsyn(p, 1, 1)
+            if min(rcond) < _RCOND_MIN:  # SB10AD solved, but its Riccati solutions are not to be trusted
+                raise RobustDesignError(f"hinf synthesis is ill-conditioned for weights {weights} (rcond {min(rcond):.1e}): "
+                                        "lower robust.load_torque_nm or robust.q_twist")
+        else:
+            k = control.h2syn(p, 1, 1)
+            norm = h2_norm(p.lft(k, 1, 1))
+    except ImportError as exc:
+        raise RobustDesignError(f"{method} synthesis needs slycot (pip install slycot): {exc}") from exc
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # slycot's SB10AD/SB10HD errors
+        raise RobustDesignError(f"{method} synthesis failed for weights {weights}: {exc}") from exc
+    k = drop_fast_modes(k, 10.0 / dt_s)
+    return RobustDesign(method, k, control.c2d(k, dt_s, "tustin"), float(norm), p, dt_s)
+
+
+_RCOND_MIN = 1e-12
+
+
+def drop_fast_modes(k, limit_rad_s: float):
+    """K with its modes faster than limit_rad_s residualised (their DC gain kept): the
+    synthesis leaves a near-infinite pole (from the biproper W2) that Tustin's rule would
+    put at z = -1, an undamped ringing at the Nyquist frequency."""
+    import control
+
+    modal, _ = control.canonical_form(k, "modal")
+    fast = [i for i in range(modal.nstates) if abs(modal.A[i, i]) > limit_rad_s]
+    return control.modred(modal, fast, method="matchdc") if fast else k
+
+
+def h2_norm(sys) -> float:
+    """H2 norm of a strictly proper stable continuous system: sqrt(trace(C Wc C'))."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    wc = solve_continuous_lyapunov(sys.A, -sys.B @ sys.B.T)
+    return float(np.sqrt(np.trace(sys.C @ wc @ sys.C.T)))
+
+
+def discrete_closed_loop_poles(plant: PlantParams, design: RobustDesign) -> np.ndarray:
+    """Poles of the discrete controller on the simulator's exact plant (torque -> w_m),
+    without the plant's unobservable rigid positions."""
+    import control
+
+    from runtime.course.loopmodel import plant_ss
+
+    g = control.minreal(plant_ss(plant, design.dt_s)[1, 0], tol=1e-9, verbose=False)
+    return control.feedback(g * design.discrete, 1).poles()
+
+
+class StateSpaceController:
+    """u = C x + D e, x[k+1] = A x[k] + B e[k] (discrete, one input, one output), clamped to
+    +-limit_nm with the state held while clamped. After update: `output`, `state_term` (C x)."""
+
+    __slots__ = ("_a", "_b", "_c", "_d", "_x", "_next", "_n", "limit", "output", "state_term")
+
+    def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, limit_nm: float) -> None:
+        self._a = tuple(tuple(float(v) for v in row) for row in np.atleast_2d(a))
+        self._b = tuple(float(v) for v in np.asarray(b).ravel())
+        self._c = tuple(float(v) for v in np.asarray(c).ravel())
+        self._d = float(d)
+        self._n = len(self._b)
+        self.limit = limit_nm
+        self.reset()
+
+    @classmethod
+    def from_design(cls, design: RobustDesign, limit_nm: float) -> StateSpaceController:
+        k = design.discrete
+        return cls(k.A, k.B, k.C, float(np.asarray(k.D).ravel()[0]), limit_nm)
+
+    def reset(self) -> None:
+        """At rest: the state zero, no output."""
+        self._x = [0.0] * self._n
+        self._next = [0.0] * self._n
+        self.output = self.state_term = 0.0
+
+    def update(self, error: float) -> float:
+        """Torque command [N*m] from the velocity error [rad/s]."""
+        x, c = self._x, self._c
+        acc = 0.0
+        for i in range(self._n):
+            acc += c[i] * x[i]
+        self.state_term = acc
+        u = acc + self._d * error
+        limit = self.limit
+        if u > limit or u < -limit:
+            self.output = limit if u > 0 else -limit
+            return self.output  # the state holds while clamped
+        a, b, nxt = self._a, self._b, self._next
+        for i in range(self._n):
+            row = a[i]
+            s = b[i] * error
+            for j in range(self._n):
+                s += row[j] * x[j]
+            nxt[i] = s
+        self._x, self._next = nxt, x
+        self.output = u
+        return u
