@@ -7,6 +7,7 @@ Generalised plant (continuous time, the controller measures only e = r - w_m):
     w1 = r [rad/s]  w2 = load torque / load_torque_nm        u = torque command [N*m]
     z1 = W1(s) e    W1 = (s/M + w_b) / (s + A w_b)           sensitivity: bandwidth w_b [rad/s],
                                                               peak M, low-frequency error A
+                                                              (H2: without the s/M term)
     z2 = W2(s) u    W2 = (1/k_max) (s/w_u + 1)/(s/(30 w_u) + 1)  control effort: the allowed
                                                               gain k_max [N*m/(rad/s)] up to w_u
     z3 = q_twist th                                           the shaft twist [rad] (the flexible
@@ -61,8 +62,10 @@ class RobustDesign:
     dt_s: float
 
 
-def generalised_plant(plant: PlantParams, dt_s: float, weights: RobustWeights):
-    """P(s) of the module docstring: inputs (w1, w2, u), outputs (z1, z2, z3, e)."""
+def generalised_plant(plant: PlantParams, dt_s: float, weights: RobustWeights, strictly_proper: bool = False):
+    """P(s) of the module docstring: inputs (w1, w2, u), outputs (z1, z2, z3, e). With
+    strictly_proper W1 = w_b / (s + A w_b) (no 1/M feedthrough): the H2 problem needs no
+    direct path from w to z (D11 = 0), else its norm is infinite."""
     import control  # build time only
 
     from runtime.backends.sim_plant import continuous_model
@@ -78,7 +81,7 @@ def generalised_plant(plant: PlantParams, dt_s: float, weights: RobustWeights):
     delay_s = plant.network_delay_s + 1.5 * dt_s  # network + ZOH (half a period) + computation (a period)
     delay = control.ss(control.tf(*control.pade(delay_s, 1)), inputs="u", outputs="tau", name="delay")
     w = weights
-    w1 = control.ss(control.tf([1.0 / w.peak_sensitivity, w.bandwidth_rad_s], [1.0, w.bandwidth_rad_s * w.low_frequency_error]),
+    w1 = control.ss(control.tf([0.0 if strictly_proper else 1.0 / w.peak_sensitivity, w.bandwidth_rad_s], [1.0, w.bandwidth_rad_s * w.low_frequency_error]),
                     inputs="e", outputs="z1", name="W1")
     wu = w.control_rolloff_rad_s
     w2 = control.ss(control.tf([1.0 / (w.control_gain_max * wu), 1.0 / w.control_gain_max], [1.0 / (30.0 * wu), 1.0]),
@@ -98,7 +101,7 @@ def synthesise(plant: PlantParams, dt_s: float, weights: RobustWeights, method: 
     """
     import control
 
-    p = generalised_plant(plant, dt_s, weights)
+    p = generalised_plant(plant, dt_s, weights, strictly_proper=method == "h2")
     try:
         if method == "hinf":
             k, _, norm, rcond = control.hinfsyn(p, 1, 1)
@@ -107,7 +110,7 @@ def synthesise(plant: PlantParams, dt_s: float, weights: RobustWeights, method: 
                                         "lower robust.load_torque_nm or robust.q_twist")
         else:
             k = control.h2syn(p, 1, 1)
-            norm = h2_norm(p.lft(k, 1, 1))
+            norm = control.system_norm(p.lft(k, 1, 1), p=2, print_warning=False)
     except ImportError as exc:
         raise RobustDesignError(f"{method} synthesis needs slycot (pip install slycot): {exc}") from exc
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # slycot's SB10AD/SB10HD errors
@@ -116,7 +119,7 @@ def synthesise(plant: PlantParams, dt_s: float, weights: RobustWeights, method: 
     return RobustDesign(method, k, control.c2d(k, dt_s, "tustin"), float(norm), p, dt_s)
 
 
-_RCOND_MIN = 1e-12
+_RCOND_MIN = 1e-8  # below it gamma and the achieved norm were seen to differ by percent
 
 
 def drop_fast_modes(k, limit_rad_s: float):
@@ -128,14 +131,6 @@ def drop_fast_modes(k, limit_rad_s: float):
     modal, _ = control.canonical_form(k, "modal")
     fast = [i for i in range(modal.nstates) if abs(modal.A[i, i]) > limit_rad_s]
     return control.modred(modal, fast, method="matchdc") if fast else k
-
-
-def h2_norm(sys) -> float:
-    """H2 norm of a strictly proper stable continuous system: sqrt(trace(C Wc C'))."""
-    from scipy.linalg import solve_continuous_lyapunov
-
-    wc = solve_continuous_lyapunov(sys.A, -sys.B @ sys.B.T)
-    return float(np.sqrt(np.trace(sys.C @ wc @ sys.C.T)))
 
 
 def discrete_closed_loop_poles(plant: PlantParams, design: RobustDesign) -> np.ndarray:
