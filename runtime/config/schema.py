@@ -486,7 +486,7 @@ class StateFeedbackSpec(Strict):
     q_velocity: Annotated[float, Field(ge=0, le=1e12)] = 1.0  # s^2/rad^2, each side
     q_integral: Annotated[float, Field(ge=0, le=1e12)] = 1e5  # 1/rad^2
     r_torque: Annotated[float, Field(gt=0, le=1e12)] = 1.0  # 1/(N*m)^2
-    observer: Literal["kalman"] = "kalman"
+    observer: Literal["kalman", "reduced"] = "kalman"  # reduced: phi_m used as measured, 6 states estimated
     torque_noise_nm: Annotated[float, Field(gt=0, le=10)] = 0.1  # Kalman: motor-side process noise [N*m]
     load_torque_noise_nm: Annotated[float, Field(ge=0, le=1e3)] = 1.0  # Kalman: load torque random walk [N*m per period]
     measurement_noise_rad: Annotated[float, Field(gt=0, le=1)] = 9.07e-5  # one count / sqrt(12)

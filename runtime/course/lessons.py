@@ -187,7 +187,8 @@ def _state_feedback_damping(experiment: Experiment) -> float:
     from runtime.course.stages import design_state_feedback
 
     model, k, l = design_state_feedback(experiment)
-    modes = damping_of(closed_loop_poles(model, k, l), model.dt_s, (1.0, math.pi / model.dt_s))
+    modes = damping_of(closed_loop_poles(model, k, l) if l.shape[0] == 7 else _reduced_poles(model, k, l),
+                       model.dt_s, (1.0, math.pi / model.dt_s))
     return min(z for _, z in modes) if modes else 1.0
 
 
@@ -219,3 +220,10 @@ def periodic_rms(t: np.ndarray, x: np.ndarray, period_s: float | None) -> float:
     average = x[: periods * n].reshape(periods, n).mean(axis=0)
     average = average - np.mean(average)
     return float(np.sqrt(np.mean(average * average)))
+
+
+def _reduced_poles(model, k, lr) -> np.ndarray:
+    """Closed-loop poles with the reduced-order observer (runtime.blocks.reducedobserver)."""
+    from runtime.blocks.reducedobserver import reduced_closed_loop_poles
+
+    return reduced_closed_loop_poles(model, k, lr)

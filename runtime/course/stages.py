@@ -208,6 +208,10 @@ def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarr
         q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
         k = lqr_gain(ac, bc, q, spec.r_torque)
     l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
+    if spec.observer == "reduced":  # (6, 1): the reduced-order observer's gain instead
+        from runtime.blocks.reducedobserver import reduced_gain
+
+        l = reduced_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
     return model, k, l
 
 
@@ -221,7 +225,11 @@ class StateFeedbackLoop:
 
     def __init__(self, experiment: Experiment, torque_limit_nm: float) -> None:
         model, k, l = design_state_feedback(experiment)
-        self.block = ObserverStateFeedback(model, k, l, torque_limit_nm)
+        self.block = ObserverStateFeedback(model, k, l, torque_limit_nm) if l.shape[0] == 7 else None
+        if self.block is None:  # observer: reduced
+            from runtime.blocks.reducedobserver import ReducedObserverStateFeedback
+
+            self.block = ReducedObserverStateFeedback(model, k, l, torque_limit_nm)
         self.position_rad = 0.0
         self.p_term = self.i_term = self.d_term = 0.0
         self.pid = self

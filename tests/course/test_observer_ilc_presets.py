@@ -1,0 +1,25 @@
+"""The further observer and learning variants of issue 7 on the simulated rig, through the
+presets' --set overrides: what a student changes on the command line."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+from runtime.headless import run_headless
+
+pytestmark = pytest.mark.slow
+
+
+def lesson(preset: str, *overrides: str) -> dict:
+    code, summary = run_headless(preset, overrides=overrides, as_fast_as_possible=True, out=io.StringIO())
+    assert code == 0 and not summary["tripped"], summary["trips"]
+    return summary["lesson"]
+
+
+def test_8_lqr_with_the_reduced_order_observer_damps_the_flexible_mode() -> None:
+    m = lesson("lqr-observer", "state_feedback.observer=reduced")
+    assert m["design_min_damping"] >= 0.5  # regulator and reduced observer poles
+    assert m["twist_ringing_damping"] >= 0.4  # on the simulated twist after the load step
+    assert abs(m["motor_steady_error_rad_s"]) < 1e-3
