@@ -520,7 +520,7 @@ class IlcSpec(Strict):
     learning over trial_s; in rest_s the bench stands still under feedback alone, so that
     every trial starts from the same state. The reference must return to its start."""
 
-    type: Literal["pd", "model"]
+    type: Literal["pd", "model", "norm_optimal", "basis"]  # the last two: runtime.blocks.ilc_lifted
     trials: Annotated[int, Field(ge=2, le=500)]
     trial_s: Annotated[float, Field(gt=0, le=60)]
     rest_s: Annotated[float, Field(ge=0, le=60)] = 0.3
@@ -530,6 +530,8 @@ class IlcSpec(Strict):
     alpha: Annotated[float, Field(gt=0, le=2)] = 1.0  # model-based: share of the inverse step
     q_cutoff_hz: Annotated[float, Field(gt=0, le=1e4)] | None = None  # robustness filter Q
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model-based: default the rig's plant
+    weight: Annotated[float, Field(gt=0, le=1e6)] = 1e-2  # norm_optimal, basis: w on the change of u (relative)
+    basis_count: Annotated[int, Field(ge=2, le=10000)] = 50  # basis: Gaussian basis functions over the trial
 
 
 class RepetitiveSpec(Strict):

@@ -254,6 +254,8 @@ def build_ilc(experiment: Experiment) -> IterativeLearning:
     spec, rig = experiment.preset.ilc, experiment.rig
     dt = rig.period_s
     samples = int(round(spec.trial_s / dt))
+    if spec.type in ("norm_optimal", "basis"):
+        return build_lifted_ilc(experiment, samples)
     sensitivity = None
     if spec.type == "model":
         from runtime.course.loopmodel import loop_spec, reference_response
@@ -297,3 +299,18 @@ def build_robust(experiment: Experiment, torque_limit_nm: float):
     from runtime.course.robust import RobustLoop  # python-control and slycot: build time only
 
     return RobustLoop(experiment, torque_limit_nm)
+
+
+def build_lifted_ilc(experiment: Experiment, samples: int):
+    """Norm-optimal or basis-function ILC on the impulse response of the loop model's
+    reference response T (runtime.blocks.ilc_lifted)."""
+    from runtime.blocks.ilc_lifted import LiftedLearning, impulse_response_from
+    from runtime.course.loopmodel import loop_spec, reference_response
+
+    spec, rig = experiment.preset.ilc, experiment.rig
+    dt = rig.period_s
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)
+    h = impulse_response_from(reference_response(plant, loop_spec(experiment.preset, dt), dt, w), samples)
+    return LiftedLearning(spec.type, h, samples, dt, weight=spec.weight, basis_count=spec.basis_count,
+                          q_cutoff_hz=spec.q_cutoff_hz)

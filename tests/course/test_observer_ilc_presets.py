@@ -23,3 +23,16 @@ def test_8_lqr_with_the_reduced_order_observer_damps_the_flexible_mode() -> None
     assert m["design_min_damping"] >= 0.5  # regulator and reduced observer poles
     assert m["twist_ringing_damping"] >= 0.4  # on the simulated twist after the load step
     assert abs(m["motor_steady_error_rad_s"]) < 1e-3
+
+
+@pytest.mark.parametrize("preset", ["ilc-norm-optimal", "ilc-basis"])
+def test_12_lifted_ilc_reduces_the_tracking_error_100_times_in_20_trials(preset: str) -> None:
+    m = lesson(preset)
+    rms = m["trial_error_rms_rad"]
+    assert len(rms) == 20 and m["improvement"] >= 100.0
+    assert all(later < rms[0] / 50.0 for later in rms[1:])  # from the first learning step on
+
+
+def test_12_basis_function_ilc_with_fewer_functions_learns_less() -> None:
+    few, many = lesson("ilc-basis", "ilc.basis_count=15"), lesson("ilc-basis")
+    assert few["trial_error_rms_rad"][-1] > many["trial_error_rms_rad"][-1]  # the floor of what the basis expresses

@@ -1,0 +1,102 @@
+"""Iterative learning control in the lifted (trial-as-a-vector) form (paper, section 4.4):
+norm-optimal ILC and basis-function ILC, the same interface as runtime.blocks.ilc's
+IterativeLearning (table, errors, record, learn, trial_rms).
+
+The trial's loop from the learnt correction u (added to the position reference) to the
+motor position is the lower-triangular Toeplitz matrix G of the loop model's impulse
+response h (e = r - G u - ... : the error of trial j+1 is e_{j+1} = e_j - G (u_{j+1} - u_j)).
+
+    norm-optimal:   u_{j+1} = u_j + (G'G + w I)^-1 G' e_j
+                    minimises |e_{j+1}|^2 + w |u_{j+1} - u_j|^2 (Amann, Owens, Rogers 1996)
+    basis-function: u = Psi theta,  theta_{j+1} = theta_j + (Psi'G'G Psi + w I)^-1 Psi'G' e_j
+                    Psi: `count` Gaussian radial basis functions spread over the trial
+                    (the same learning, with count parameters instead of one per sample)
+
+w is given relative to the mean diagonal of G'G (or Psi'G'G Psi), so it does not depend on
+the loop's gain. The learning matrix is built at construction; `learn()` (between trials,
+never inside a cycle) is one matrix-vector product and the optional Q filter.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import toeplitz
+from scipy.signal import butter, sosfiltfilt
+
+from runtime.blocks.filters import check_period
+
+
+def lifted_matrix(impulse_response: np.ndarray, samples: int) -> np.ndarray:
+    """G (samples, samples): G[i, k] = h[i - k] for i >= k, 0 above the diagonal."""
+    h = np.zeros(samples)
+    n = min(samples, len(impulse_response))
+    h[:n] = impulse_response[:n]
+    return toeplitz(h, np.zeros(samples))
+
+
+def rbf_basis(samples: int, count: int) -> np.ndarray:
+    """Psi (samples, count): Gaussians centred evenly over the trial, one spacing wide."""
+    centres = np.linspace(0.0, samples - 1.0, count)
+    width = (samples - 1.0) / max(count - 1, 1)
+    k = np.arange(samples)[:, None]
+    return np.exp(-0.5 * ((k - centres[None, :]) / width) ** 2)
+
+
+def learning_matrix(g: np.ndarray, weight: float, basis: np.ndarray | None = None) -> np.ndarray:
+    """The map from e_j to u_{j+1} - u_j (see the module docstring)."""
+    gp = g if basis is None else g @ basis
+    normal = gp.T @ gp
+    w = weight * float(np.mean(np.diag(normal)))
+    step = np.linalg.solve(normal + w * np.eye(normal.shape[0]), gp.T)
+    return step if basis is None else basis @ step
+
+
+class LiftedLearning:
+    """The learnt correction of one trial of `samples` cycles, learnt by a lifted matrix."""
+
+    __slots__ = ("dt_s", "samples", "kind", "table", "errors", "trial_rms", "_step", "_sos")
+
+    def __init__(self, kind: str, impulse_response: np.ndarray, samples: int, dt_s: float, *, weight: float = 1e-2,
+                 basis_count: int = 50, q_cutoff_hz: float | None = None) -> None:
+        check_period(dt_s)
+        if kind not in ("norm_optimal", "basis"):
+            raise ValueError(f"unknown lifted ILC kind {kind!r}; expected norm_optimal or basis")
+        if samples < 8:
+            raise ValueError(f"an ILC trial needs at least 8 samples, got {samples}")
+        if kind == "basis" and not 2 <= basis_count <= samples:
+            raise ValueError(f"basis_count must lie in [2, {samples}] (the trial's samples), got {basis_count}")
+        self.dt_s, self.samples, self.kind = dt_s, samples, kind
+        g = lifted_matrix(np.asarray(impulse_response, dtype=float), samples)
+        basis = rbf_basis(samples, basis_count) if kind == "basis" else None
+        self._step = learning_matrix(g, weight, basis)
+        self._sos = None
+        if q_cutoff_hz is not None:
+            if not 0.0 < q_cutoff_hz < 0.5 / dt_s:
+                raise ValueError(f"q_cutoff_hz must lie in (0, {0.5 / dt_s:g}) Hz, got {q_cutoff_hz!r}")
+            self._sos = butter(4, q_cutoff_hz, btype="lowpass", fs=1.0 / dt_s, output="sos")
+        self.table = [0.0] * samples
+        self.errors = [0.0] * samples
+        self.trial_rms: list[float] = []
+
+    def torque_at(self, k: int) -> float:
+        """The learnt correction for sample k of the trial (0 outside it)."""
+        return self.table[k] if 0 <= k < self.samples else 0.0
+
+    def record(self, k: int, error: float) -> None:
+        if 0 <= k < self.samples:
+            self.errors[k] = error
+
+    def learn(self) -> None:
+        """End of a trial: note its RMS error, update the table for the next trial."""
+        e = np.asarray(self.errors)
+        self.trial_rms.append(float(np.sqrt(np.mean(e * e))))
+        u = np.asarray(self.table) + self._step @ e
+        if self._sos is not None:
+            u = sosfiltfilt(self._sos, u)
+        self.table[:] = [float(v) for v in u]  # in place: the cycle holds the list
+
+
+def impulse_response_from(response: np.ndarray, samples: int) -> np.ndarray:
+    """h[0..samples) from a loop's response at the rfft frequencies of 2*samples points
+    (the loop must settle within the trial, or its tail wraps around)."""
+    return np.fft.irfft(response, 2 * samples)[:samples]
