@@ -106,15 +106,20 @@ def synthesise(plant: PlantParams, dt_s: float, weights: RobustWeights, method: 
         if method == "hinf":
             k, _, norm, rcond = control.hinfsyn(p, 1, 1)
             if min(rcond) < _RCOND_MIN:  # SB10AD solved, but its Riccati solutions are not to be trusted
-                raise RobustDesignError(f"hinf synthesis is ill-conditioned for weights {weights} (rcond {min(rcond):.1e}): "
-                                        "lower robust.load_torque_nm or robust.q_twist")
+                raise RobustDesignError(f"hinf synthesis is ill-conditioned for these weights (rcond {min(rcond):.1e} "
+                                        f"< {_RCOND_MIN:g}): lower robust.load_torque_nm ({weights.load_torque_nm:g}), "
+                                        f"robust.q_twist ({weights.q_twist:g}) or robust.bandwidth_rad_s "
+                                        f"({weights.bandwidth_rad_s:g})")
         else:
             k = control.h2syn(p, 1, 1)
             norm = control.system_norm(p.lft(k, 1, 1), p=2, print_warning=False)
+    except RobustDesignError:
+        raise
     except ImportError as exc:
         raise RobustDesignError(f"{method} synthesis needs slycot (pip install slycot): {exc}") from exc
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # slycot's SB10AD/SB10HD errors
-        raise RobustDesignError(f"{method} synthesis failed for weights {weights}: {exc}") from exc
+        raise RobustDesignError(f"{method} synthesis found no stabilising controller for the robust weights "
+                                f"{weights}: {exc}") from exc
     k = drop_fast_modes(k, 10.0 / dt_s)
     return RobustDesign(method, k, control.c2d(k, dt_s, "tustin"), float(norm), p, dt_s)
 

@@ -37,6 +37,10 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
             problems.append(f"{source}: state_feedback.poles: {count} poles given (pairs count two); the regulator has 6")
     if preset.ilc is not None:
         problems += _ilc_problems(preset, source)
+        samples = int(round(preset.ilc.trial_s / rig.period_s))
+        if preset.ilc.type == "basis" and preset.ilc.basis_count > samples:
+            problems.append(f"{source}: ilc.basis_count: {preset.ilc.basis_count} basis functions for a trial of "
+                            f"{samples} samples; at most one per sample")
     if preset.mimo is not None and (preset.kind != "velocity" or preset.state_feedback is not None):
         problems.append(f"{source}: mimo: needs kind 'velocity' and no state_feedback (it replaces the velocity PID)")
     if preset.robust is not None and (preset.kind != "velocity" or preset.state_feedback is not None

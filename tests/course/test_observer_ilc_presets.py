@@ -36,3 +36,28 @@ def test_12_lifted_ilc_reduces_the_tracking_error_100_times_in_20_trials(preset:
 def test_12_basis_function_ilc_with_fewer_functions_learns_less() -> None:
     few, many = lesson("ilc-basis", "ilc.basis_count=15"), lesson("ilc-basis")
     assert few["trial_error_rms_rad"][-1] > many["trial_error_rms_rad"][-1]  # the floor of what the basis expresses
+
+
+def test_unusable_combinations_are_refused_at_load_with_the_field(tmp_path) -> None:
+    from runtime.config.load import load_preset, presets_dir
+    from runtime.errors import ConfigError
+
+    with pytest.raises(ConfigError) as caught:
+        load_preset("ilc-basis", None, ("ilc.basis_count=800",))
+    assert any("ilc-basis.yaml: ilc.basis_count: 800 basis functions for a trial of 700 samples" in line
+               for line in caught.value.problems)
+    text = (presets_dir() / "hinf-mixed.yaml").read_text().replace("rig: sim-paper", f"rig: {presets_dir() / 'rigs' / 'sim-paper.yaml'}")
+    path = tmp_path / "both.yaml"
+    path.write_text(text + "state_feedback: {type: lqr}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_preset(path)
+    assert any(f"{path}: robust: needs kind 'velocity' and no state_feedback or mimo" in line
+               for line in caught.value.problems)
+
+
+def test_weights_the_solver_cannot_trust_stop_the_start_with_the_fields_to_change() -> None:
+    from runtime.errors import CommandRefused
+
+    with pytest.raises(CommandRefused, match=r"lower robust.load_torque_nm \(0.2\)"):
+        run_headless("hinf-mixed", overrides=("robust.load_torque_nm=0.2", "robust.bandwidth_rad_s=60"),
+                     as_fast_as_possible=True, out=io.StringIO())
