@@ -51,7 +51,7 @@ class RobustLoop:
 
 def robust_metric(kind: str, experiment: Experiment) -> float:
     """robust_norm: the achieved norm of the synthesis; robust_sensitivity_peak: max |S| of
-    the discrete controller on the exact plant; robust_min_damping: the smallest damping of
+    the discrete controller on the rig's exact discrete plant (its model may differ); robust_min_damping: the smallest damping of
     its closed-loop poles (NaN when unstable). NaN without a robust section (the baseline
     run of --set robust=null)."""
     if experiment.preset.robust is None:
@@ -59,7 +59,7 @@ def robust_metric(kind: str, experiment: Experiment) -> float:
     design = design_robust(experiment)
     if kind == "robust_norm":
         return design.norm
-    plant = design_plant(experiment.preset.robust.model, experiment.rig, experiment.preset_path)
+    plant = experiment.rig.plant  # the rig's own plant, not the design model: the checks judge the design on it
     if kind == "robust_sensitivity_peak":
         return sensitivity_peak(plant, design)
     poles = discrete_closed_loop_poles(plant, design)
