@@ -23,7 +23,7 @@ per trial), trial_improvement (first over last).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import curve_fit
@@ -31,6 +31,9 @@ from scipy.signal import butter, sosfiltfilt
 
 from runtime.config.load import Experiment
 from runtime.config.schema import LessonMetric
+
+if TYPE_CHECKING:
+    from runtime.blocks.statefeedback import DesignModel
 
 
 def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -222,7 +225,7 @@ def periodic_rms(t: np.ndarray, x: np.ndarray, period_s: float | None) -> float:
     return float(np.sqrt(np.mean(average * average)))
 
 
-def _reduced_poles(model, k, lr) -> np.ndarray:
+def _reduced_poles(model: DesignModel, k: np.ndarray, lr: np.ndarray) -> np.ndarray:
     """Closed-loop poles with the reduced-order observer (runtime.blocks.reducedobserver)."""
     from runtime.blocks.reducedobserver import reduced_closed_loop_poles
 

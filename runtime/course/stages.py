@@ -10,6 +10,8 @@ from a validated preset; every per-cycle method is plain float arithmetic.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from runtime import channels as ch
 from runtime.backends.base import Sensors
 from runtime.blocks.biquad import Biquad, make_course_filter
@@ -31,6 +33,10 @@ from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, de
 from runtime.errors import CommandRefused
 
 import numpy as np
+
+if TYPE_CHECKING:  # build-time modules, imported only where a preset needs them
+    from runtime.blocks.ilc_lifted import LiftedLearning
+    from runtime.course.robust import RobustLoop
 
 Filter = LowPass1 | LowPass2 | Biquad | Passthrough
 
@@ -294,14 +300,14 @@ def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicC
     return HarmonicCanceller(list(spec.orders), w0, [complex(r) for r in responses], spec.gain, dt)
 
 
-def build_robust(experiment: Experiment, torque_limit_nm: float):
+def build_robust(experiment: Experiment, torque_limit_nm: float) -> RobustLoop:
     """The preset's H-infinity / H2 velocity controller (runtime.course.robust)."""
     from runtime.course.robust import RobustLoop  # python-control and slycot: build time only
 
     return RobustLoop(experiment, torque_limit_nm)
 
 
-def build_lifted_ilc(experiment: Experiment, samples: int):
+def build_lifted_ilc(experiment: Experiment, samples: int) -> LiftedLearning:
     """Norm-optimal or basis-function ILC on the impulse response of the loop model's
     reference response T (runtime.blocks.ilc_lifted)."""
     from runtime.blocks.ilc_lifted import LiftedLearning, impulse_response_from
