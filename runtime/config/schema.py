@@ -486,13 +486,30 @@ class StateFeedbackSpec(Strict):
     q_velocity: Annotated[float, Field(ge=0, le=1e12)] = 1.0  # s^2/rad^2, each side
     q_integral: Annotated[float, Field(ge=0, le=1e12)] = 1e5  # 1/rad^2
     r_torque: Annotated[float, Field(gt=0, le=1e12)] = 1.0  # 1/(N*m)^2
-    observer: Literal["kalman"] = "kalman"
+    observer: Literal["kalman", "reduced"] = "kalman"  # reduced: phi_m used as measured, 6 states estimated
     torque_noise_nm: Annotated[float, Field(gt=0, le=10)] = 0.1  # Kalman: motor-side process noise [N*m]
     load_torque_noise_nm: Annotated[float, Field(ge=0, le=1e3)] = 1.0  # Kalman: load torque random walk [N*m per period]
     measurement_noise_rad: Annotated[float, Field(gt=0, le=1)] = 9.07e-5  # one count / sqrt(12)
     poles: Annotated[list[PoleSpec], Field(max_length=6)] = Field(default_factory=lambda: [
         PoleSpec(frequency_hz=10.0, damping=0.7), PoleSpec(frequency_hz=45.0, damping=0.6),
         PoleSpec(frequency_hz=100.0, damping=1.0), PoleSpec(frequency_hz=200.0, damping=1.0)])
+    model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
+
+
+class RobustSpec(Strict):
+    """Mixed-sensitivity H-infinity or H2 velocity controller on the motor velocity error
+    (runtime.blocks.robust): the weights of W1 (sensitivity), W2 (control effort), the
+    load-torque input and the twist. Replaces the velocity_pid of the preset, which stays as
+    the baseline (--set robust=null)."""
+
+    type: Literal["hinf", "h2"] = "hinf"
+    bandwidth_rad_s: Annotated[float, Field(gt=0, le=2000)] = 30.0  # W1: w_b
+    peak_sensitivity: Annotated[float, Field(gt=1, le=10)] = 2.0  # W1: M, the allowed peak of |S|
+    low_frequency_error: Annotated[float, Field(gt=0, lt=1)] = 1e-4  # W1: A = |S(0)|
+    control_gain_max: Annotated[float, Field(gt=0, le=100)] = 0.3  # W2: allowed |K S| [N*m/(rad/s)]
+    control_rolloff_rad_s: Annotated[float, Field(gt=0, le=1e4)] = 200.0  # W2: w_u [rad/s]
+    load_torque_nm: Annotated[float, Field(ge=0, le=10)] = 0.1  # scale of the load-torque input [N*m]
+    q_twist: Annotated[float, Field(ge=0, le=1e5)] = 10.0  # weight on the shaft twist [1/rad]
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # default: the rig's plant
 
 
@@ -503,7 +520,7 @@ class IlcSpec(Strict):
     learning over trial_s; in rest_s the bench stands still under feedback alone, so that
     every trial starts from the same state. The reference must return to its start."""
 
-    type: Literal["pd", "model"]
+    type: Literal["pd", "model", "norm_optimal", "basis"]  # the last two: runtime.blocks.ilc_lifted
     trials: Annotated[int, Field(ge=2, le=500)]
     trial_s: Annotated[float, Field(gt=0, le=60)]
     rest_s: Annotated[float, Field(ge=0, le=60)] = 0.3
@@ -513,6 +530,8 @@ class IlcSpec(Strict):
     alpha: Annotated[float, Field(gt=0, le=2)] = 1.0  # model-based: share of the inverse step
     q_cutoff_hz: Annotated[float, Field(gt=0, le=1e4)] | None = None  # robustness filter Q
     model: Annotated[str, Field(min_length=1, max_length=256)] | None = None  # model-based: default the rig's plant
+    weight: Annotated[float, Field(gt=0, le=1e6)] = 1e-2  # norm_optimal, basis: w on the change of u (relative)
+    basis_count: Annotated[int, Field(ge=2, le=10000)] = 50  # basis: Gaussian basis functions over the trial
 
 
 class RepetitiveSpec(Strict):
@@ -550,7 +569,8 @@ class LessonMetric(Strict):
     type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
                   "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
                   "state_feedback_damping", "trial_rms", "trial_improvement",
-                  "resonance_ratio_table", "resonance_ratio_optimum", "periodic_rms"]
+                  "resonance_ratio_table", "resonance_ratio_optimum", "periodic_rms",
+                  "robust_norm", "robust_sensitivity_peak", "robust_min_damping"]
     signal: Annotated[str, Field(max_length=64)] | None = None
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
@@ -634,6 +654,7 @@ class Preset(Strict):
     ilc: IlcSpec | None = None  # iterative learning over repeated trials (kind position)
     repetitive: RepetitiveSpec | None = None  # against periodic disturbances (kind velocity)
     mimo: MimoSpec | None = None  # both motors control both sides of the shaft (kind velocity)
+    robust: RobustSpec | None = None  # H-infinity / H2 in the place of the velocity PID (kind velocity)
 
     @model_validator(mode="after")
     def _kind_matches_controller(self) -> Preset:

@@ -23,7 +23,7 @@ per trial), trial_improvement (first over last).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.optimize import curve_fit
@@ -31,6 +31,9 @@ from scipy.signal import butter, sosfiltfilt
 
 from runtime.config.load import Experiment
 from runtime.config.schema import LessonMetric
+
+if TYPE_CHECKING:
+    from runtime.blocks.statefeedback import DesignModel
 
 
 def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -145,6 +148,10 @@ def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
     spec = loopmodel.loop_spec(experiment.preset, dt)
     if metric.type == "state_feedback_damping":
         return _state_feedback_damping(experiment)
+    if metric.type.startswith("robust_"):
+        from runtime.course.robust import robust_metric
+
+        return robust_metric(metric.type, experiment)
     if metric.type.startswith("resonance_ratio"):
         rows = loopmodel.resonance_ratio_study(plant, spec, dt, list(metric.ratios), metric.target_damping, metric.kp_max)
         if metric.type == "resonance_ratio_table":
@@ -183,7 +190,8 @@ def _state_feedback_damping(experiment: Experiment) -> float:
     from runtime.course.stages import design_state_feedback
 
     model, k, l = design_state_feedback(experiment)
-    modes = damping_of(closed_loop_poles(model, k, l), model.dt_s, (1.0, math.pi / model.dt_s))
+    modes = damping_of(closed_loop_poles(model, k, l) if l.shape[0] == 7 else _reduced_poles(model, k, l),
+                       model.dt_s, (1.0, math.pi / model.dt_s))
     return min(z for _, z in modes) if modes else 1.0
 
 
@@ -215,3 +223,10 @@ def periodic_rms(t: np.ndarray, x: np.ndarray, period_s: float | None) -> float:
     average = x[: periods * n].reshape(periods, n).mean(axis=0)
     average = average - np.mean(average)
     return float(np.sqrt(np.mean(average * average)))
+
+
+def _reduced_poles(model: DesignModel, k: np.ndarray, lr: np.ndarray) -> np.ndarray:
+    """Closed-loop poles with the reduced-order observer (runtime.blocks.reducedobserver)."""
+    from runtime.blocks.reducedobserver import reduced_closed_loop_poles
+
+    return reduced_closed_loop_poles(model, k, lr)

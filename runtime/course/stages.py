@@ -10,6 +10,8 @@ from a validated preset; every per-cycle method is plain float arithmetic.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from runtime import channels as ch
 from runtime.backends.base import Sensors
 from runtime.blocks.biquad import Biquad, make_course_filter
@@ -32,6 +34,10 @@ from runtime.errors import CommandRefused
 
 import numpy as np
 
+if TYPE_CHECKING:  # build-time modules, imported only where a preset needs them
+    from runtime.blocks.ilc_lifted import LiftedLearning
+    from runtime.course.robust import RobustLoop
+
 Filter = LowPass1 | LowPass2 | Biquad | Passthrough
 
 
@@ -39,7 +45,7 @@ def uses_course(preset: schema.Preset) -> bool:
     """True when the preset has any section this module builds."""
     return any(x is not None for x in (preset.prefilter, preset.measurement_filter, preset.control_filter,
                                        preset.shaper, preset.feedforward, preset.disturbance_observer,
-                                       preset.state_feedback, preset.ilc, preset.repetitive, preset.mimo)) or (
+                                       preset.state_feedback, preset.ilc, preset.repetitive, preset.mimo, preset.robust)) or (
         getattr(preset.controller, "feedback_side", "motor") == "load")
 
 
@@ -89,6 +95,7 @@ class CourseStages:
         self.repetitive_start_s = spec.start_s if spec is not None else 0.0
         self.velocity_ref = 0.0
         self.mimo = build_mimo(experiment, torque_limit_nm) if preset.mimo is not None else None
+        self.robust = build_robust(experiment, torque_limit_nm) if preset.robust is not None else None
         self.ilc_period_s = (preset.ilc.trial_s + preset.ilc.rest_s) if preset.ilc is not None else 0.0
         self.dt = dt
         self.trial = 0  # index of the running trial
@@ -207,6 +214,10 @@ def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarr
         q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
         k = lqr_gain(ac, bc, q, spec.r_torque)
     l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
+    if spec.observer == "reduced":  # (6, 1): the reduced-order observer's gain instead
+        from runtime.blocks.reducedobserver import reduced_gain
+
+        l = reduced_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
     return model, k, l
 
 
@@ -220,7 +231,11 @@ class StateFeedbackLoop:
 
     def __init__(self, experiment: Experiment, torque_limit_nm: float) -> None:
         model, k, l = design_state_feedback(experiment)
-        self.block = ObserverStateFeedback(model, k, l, torque_limit_nm)
+        self.block = ObserverStateFeedback(model, k, l, torque_limit_nm) if l.shape[0] == 7 else None
+        if self.block is None:  # observer: reduced
+            from runtime.blocks.reducedobserver import ReducedObserverStateFeedback
+
+            self.block = ReducedObserverStateFeedback(model, k, l, torque_limit_nm)
         self.position_rad = 0.0
         self.p_term = self.i_term = self.d_term = 0.0
         self.pid = self
@@ -245,6 +260,8 @@ def build_ilc(experiment: Experiment) -> IterativeLearning:
     spec, rig = experiment.preset.ilc, experiment.rig
     dt = rig.period_s
     samples = int(round(spec.trial_s / dt))
+    if spec.type in ("norm_optimal", "basis"):
+        return build_lifted_ilc(experiment, samples)
     sensitivity = None
     if spec.type == "model":
         from runtime.course.loopmodel import loop_spec, reference_response
@@ -281,3 +298,25 @@ def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicC
     w0 = 2.0 * np.pi / spec.period_s
     responses = torque_to_velocity_response(plant, loop_spec(experiment.preset, dt), dt, np.array(spec.orders) * w0)
     return HarmonicCanceller(list(spec.orders), w0, [complex(r) for r in responses], spec.gain, dt)
+
+
+def build_robust(experiment: Experiment, torque_limit_nm: float) -> RobustLoop:
+    """The preset's H-infinity / H2 velocity controller (runtime.course.robust)."""
+    from runtime.course.robust import RobustLoop  # python-control and slycot: build time only
+
+    return RobustLoop(experiment, torque_limit_nm)
+
+
+def build_lifted_ilc(experiment: Experiment, samples: int) -> LiftedLearning:
+    """Norm-optimal or basis-function ILC on the impulse response of the loop model's
+    reference response T (runtime.blocks.ilc_lifted)."""
+    from runtime.blocks.ilc_lifted import LiftedLearning, impulse_response_from
+    from runtime.course.loopmodel import loop_spec, reference_response
+
+    spec, rig = experiment.preset.ilc, experiment.rig
+    dt = rig.period_s
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)
+    h = impulse_response_from(reference_response(plant, loop_spec(experiment.preset, dt), dt, w), samples)
+    return LiftedLearning(spec.type, h, samples, dt, weight=spec.weight, basis_count=spec.basis_count,
+                          q_cutoff_hz=spec.q_cutoff_hz)
