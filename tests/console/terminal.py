@@ -1,7 +1,7 @@
 """What the real-terminal end-to-end tests (test_tmux.py, test_screen.py) share: the
 console's command line, a presets folder whose browser order the key presses rely on,
 the environment the console runs in, finding (and stopping) the runtime it spawned,
-and a private tmux server to type into and read."""
+a private tmux server to type into and read, and the operator's scenario both run."""
 
 from __future__ import annotations
 
@@ -12,9 +12,10 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from runtime.config.load import presets_dir
+from runtime.ipc.client import RuntimeClient
 
 TEST_PRESETS = ("position-cascade", "velocity-pi")
 """The browser lists presets by name; a folder of these two core presets keeps the keys
@@ -111,3 +112,45 @@ class Tmux:
 
     def kill(self) -> None:
         subprocess.run(["tmux", "-L", self.name, "kill-server"], capture_output=True, timeout=10)
+
+
+def run_estop_kill_and_reattach(term: Any, press: Callable[..., None], keys: dict[str, str], console_pid: int,
+                                sock: Path, command: list[str], cwd: Path) -> None:
+    """The operator's scenario in a real terminal, after the first console has attached.
+
+    Start velocity-pi, see it run, E-stop, see the latch, reset; start again and SIGKILL
+    the console: the runtime safe-stops on the lost heartbeat; a second console attaches
+    to the same runtime, shows the trip and resets it. `press(window, *keys)` types into
+    the terminal; `keys` names its "home", "down" and "ctrl_e" keys.
+    """
+    press("first", "1", keys["home"], keys["down"])  # position-cascade, velocity-pi: pick velocity-pi
+    press("first", "s")
+    term.wait_for("first", lambda s: "RUNNING" in s and "velocity-pi" in s and "torque ON" in s
+                  and "plots (p)" in s, "the run in the run view")
+    press("first", keys["ctrl_e"])
+    term.wait_for("first", lambda s: "TRIPPED" in s, "the trip")
+    term.wait_for("first", lambda s: "first fault: estop" in s and "torque off" in s, "the latched E-stop")
+    press("first", "R")
+    term.wait_for("first", lambda s: "IDLE" in s, "idle after the reset")
+
+    press("first", "s")  # a new run, then the console dies without a word
+    term.wait_for("first", lambda s: "RUNNING" in s, "the second run")
+    os.kill(console_pid, signal.SIGKILL)
+    with RuntimeClient(sock, timeout_s=5.0) as client:
+        deadline = time.monotonic() + 30
+        while not (status := client.call("status")).get("run", {}).get("ended"):
+            assert time.monotonic() < deadline, f"the runtime did not stop the run: {status}"
+            time.sleep(0.1)
+        assert status["state"] == "tripped" and status["loop_alive"]
+        assert status["run"]["trips"][0]["interlock"] == "console_heartbeat"  # rig: on_console_loss: safe_stop
+        assert status["live"]["torque_on"] == 0.0
+
+    term.open("second", command, cwd)  # a new console attaches; it does not start another runtime
+    term.wait_for("second", lambda s: "TRIPPED" in s and "velocity-pi" in s and "tunable live" in s,
+                  "the running runtime's state")
+    assert len(serve_pids(sock)) == 1
+    time.sleep(0.5)
+    press("second", "2")
+    term.wait_for("second", lambda s: "first fault: console_heartbeat" in s, "the heartbeat trip")
+    press("second", "R")
+    term.wait_for("second", lambda s: "IDLE" in s, "idle after the reset from the new console")

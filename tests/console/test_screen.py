@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import signal
 import subprocess
 import time
 from pathlib import Path
@@ -22,9 +21,10 @@ from typing import Callable, Iterator
 
 import pytest
 
-from runtime.ipc.client import RuntimeClient, runtime_running
+from runtime.ipc.client import runtime_running
 from tests.console.conftest import make_test_rig
-from tests.console.terminal import Tmux, console_command, console_env, serve_pids, stop_servers, wait_for_screen
+from tests.console.terminal import (Tmux, console_command, console_env, run_estop_kill_and_reattach, serve_pids,
+                                    stop_servers, wait_for_screen)
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt,
               pytest.mark.skipif(shutil.which("screen") is None, reason="GNU screen is not installed (.ci/run installs it)")]
@@ -118,38 +118,8 @@ def test_console_in_screen_run_estop_reset_kill_and_reattach(screen: tuple[Scree
     assert len(rows) == 24 and max(len(row) for row in rows) <= 80 and "E-STOP  s Start" in rows[-1], first
     time.sleep(0.5)  # let the first layout settle before typing
 
-    term.stuff("first", "1", HOME, DOWN)  # position-cascade, velocity-pi: pick velocity-pi
-    term.stuff("first", "s")
-    term.wait_for("first", lambda s: "RUNNING" in s and "velocity-pi" in s and "torque ON" in s
-                  and "plots (p)" in s, "the run in the run view")
-    term.stuff("first", CTRL_E)
-    term.wait_for("first", lambda s: "TRIPPED" in s, "the trip")
-    term.wait_for("first", lambda s: "first fault: estop" in s and "torque off" in s, "the latched E-stop")
-    term.stuff("first", "R")
-    term.wait_for("first", lambda s: "IDLE" in s, "idle after the reset")
-
-    term.stuff("first", "s")  # a new run, then the console dies without a word
-    term.wait_for("first", lambda s: "RUNNING" in s, "the second run")
-    os.kill(console_pid, signal.SIGKILL)
-    with RuntimeClient(sock, timeout_s=5.0) as client:
-        deadline = time.monotonic() + 30
-        while not (status := client.call("status")).get("run", {}).get("ended"):
-            assert time.monotonic() < deadline, f"the runtime did not stop the run: {status}"
-            time.sleep(0.1)
-        assert status["state"] == "tripped" and status["loop_alive"]
-        assert status["run"]["trips"][0]["interlock"] == "console_heartbeat"  # rig: on_console_loss: safe_stop
-        assert status["live"]["torque_on"] == 0.0
-
-    term.open("second", command, tmp_path)  # a new console attaches; it does not start another runtime
-    term.wait_for("second", lambda s: "TRIPPED" in s and "velocity-pi" in s and "tunable live" in s,
-                  "the running runtime's state")
-    assert len(serve_pids(sock)) == 1
-    time.sleep(0.5)
-    term.stuff("second", "2")
-    term.wait_for("second", lambda s: "first fault: console_heartbeat" in s, "the heartbeat trip")
-    term.stuff("second", "R")
-    term.wait_for("second", lambda s: "IDLE" in s, "idle after the reset from the new console")
-
+    run_estop_kill_and_reattach(term, term.stuff, {"home": HOME, "down": DOWN, "ctrl_e": CTRL_E},
+                                console_pid, sock, command, tmp_path)
 
 def environ_of(pid: int) -> dict[str, str]:
     """The environment process `pid` started with."""
