@@ -28,22 +28,18 @@ from scipy.signal import butter, sosfiltfilt
 from runtime.blocks.filters import check_period
 
 
-class IterativeLearning:
-    """The learnt table of one trial of `samples` cycles; `trial_rms` lists the RMS
-    error of every finished trial [error units]."""
+class TrialLearning:
+    """What every ILC law shares: the correction table of one trial of `samples` cycles,
+    the error recorded in it, the RMS error of each finished trial (`trial_rms`, error
+    units) and the robustness filter Q; a law supplies `_step(e)`, its L e."""
 
-    __slots__ = ("dt_s", "samples", "kind", "kp", "kd", "lead", "alpha", "table", "errors", "trial_rms",
-                 "_sos", "_inverse")
+    __slots__ = ("dt_s", "samples", "kind", "table", "errors", "trial_rms", "_sos")
 
-    def __init__(self, kind: str, samples: int, dt_s: float, *, kp: float = 0.0, kd: float = 0.0, lead: int = 0,
-                 alpha: float = 1.0, q_cutoff_hz: float | None = None, sensitivity: np.ndarray | None = None) -> None:
+    def __init__(self, kind: str, samples: int, dt_s: float, q_cutoff_hz: float | None) -> None:
         check_period(dt_s)
-        if kind not in ("pd", "model"):
-            raise ValueError(f"unknown ILC kind {kind!r}; expected pd or model")
         if samples < 8:
             raise ValueError(f"an ILC trial needs at least 8 samples, got {samples}")
         self.dt_s, self.samples, self.kind = dt_s, samples, kind
-        self.kp, self.kd, self.lead, self.alpha = kp, kd, lead, alpha
         self.table = [0.0] * samples
         self.errors = [0.0] * samples
         self.trial_rms: list[float] = []
@@ -52,11 +48,6 @@ class IterativeLearning:
             if not 0.0 < q_cutoff_hz < 0.5 / dt_s:
                 raise ValueError(f"q_cutoff_hz must lie in (0, {0.5 / dt_s:g}) Hz, got {q_cutoff_hz!r}")
             self._sos = butter(4, q_cutoff_hz, btype="lowpass", fs=1.0 / dt_s, output="sos")
-        self._inverse = None
-        if kind == "model":
-            if sensitivity is None or len(sensitivity) != samples + 1:
-                raise ValueError("model-based ILC needs the loop's response at the rfft frequencies of two trials' length")
-            self._inverse = 1.0 / np.asarray(sensitivity)
 
     def torque_at(self, k: int) -> float:
         """The learnt correction for sample k of the trial (0 outside it)."""
@@ -70,16 +61,38 @@ class IterativeLearning:
         """End of a trial: note its RMS error, update the table for the next trial."""
         e = np.asarray(self.errors)
         self.trial_rms.append(float(np.sqrt(np.mean(e * e))))
-        if self.kind == "pd":
-            shifted = np.concatenate([e[self.lead:], np.zeros(self.lead)])
-            step = self.kp * shifted + self.kd * np.diff(shifted, prepend=shifted[0]) / self.dt_s
-        else:
-            n = 2 * self.samples  # zero-padded: the inverse's lead must not wrap around the trial
-            step = self.alpha * np.fft.irfft(np.fft.rfft(e, n) * self._inverse, n)[: self.samples]
-        u = np.asarray(self.table) + step
+        u = np.asarray(self.table) + self._step(e)
         if self._sos is not None:
             u = sosfiltfilt(self._sos, u)
         self.table[:] = [float(v) for v in u]  # in place: the cycle holds the list
+
+    def _step(self, e: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class IterativeLearning(TrialLearning):
+    """PD-type or frequency-domain model-based learning (the module's docstring)."""
+
+    __slots__ = ("kp", "kd", "lead", "alpha", "_inverse")
+
+    def __init__(self, kind: str, samples: int, dt_s: float, *, kp: float = 0.0, kd: float = 0.0, lead: int = 0,
+                 alpha: float = 1.0, q_cutoff_hz: float | None = None, sensitivity: np.ndarray | None = None) -> None:
+        if kind not in ("pd", "model"):
+            raise ValueError(f"unknown ILC kind {kind!r}; expected pd or model")
+        super().__init__(kind, samples, dt_s, q_cutoff_hz)
+        self.kp, self.kd, self.lead, self.alpha = kp, kd, lead, alpha
+        self._inverse = None
+        if kind == "model":
+            if sensitivity is None or len(sensitivity) != samples + 1:
+                raise ValueError("model-based ILC needs the loop's response at the rfft frequencies of two trials' length")
+            self._inverse = 1.0 / np.asarray(sensitivity)
+
+    def _step(self, e: np.ndarray) -> np.ndarray:
+        if self.kind == "pd":
+            shifted = np.concatenate([e[self.lead:], np.zeros(self.lead)])
+            return self.kp * shifted + self.kd * np.diff(shifted, prepend=shifted[0]) / self.dt_s
+        n = 2 * self.samples  # zero-padded: the inverse's lead must not wrap around the trial
+        return self.alpha * np.fft.irfft(np.fft.rfft(e, n) * self._inverse, n)[: self.samples]
 
 
 def trial_rms_improvement(trial_rms: list[float]) -> float:

@@ -21,9 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import toeplitz
-from scipy.signal import butter, sosfiltfilt
 
-from runtime.blocks.filters import check_period
+from runtime.blocks.ilc import TrialLearning
 
 
 def lifted_matrix(impulse_response: np.ndarray, samples: int) -> np.ndarray:
@@ -51,49 +50,24 @@ def learning_matrix(g: np.ndarray, weight: float, basis: np.ndarray | None = Non
     return step if basis is None else basis @ step
 
 
-class LiftedLearning:
+class LiftedLearning(TrialLearning):
     """The learnt correction of one trial of `samples` cycles, learnt by a lifted matrix."""
 
-    __slots__ = ("dt_s", "samples", "kind", "table", "errors", "trial_rms", "_step", "_sos")
+    __slots__ = ("_step_matrix",)
 
     def __init__(self, kind: str, impulse_response: np.ndarray, samples: int, dt_s: float, *, weight: float = 1e-2,
                  basis_count: int = 50, q_cutoff_hz: float | None = None) -> None:
-        check_period(dt_s)
         if kind not in ("norm_optimal", "basis"):
             raise ValueError(f"unknown lifted ILC kind {kind!r}; expected norm_optimal or basis")
-        if samples < 8:
-            raise ValueError(f"an ILC trial needs at least 8 samples, got {samples}")
+        super().__init__(kind, samples, dt_s, q_cutoff_hz)
         if kind == "basis" and not 2 <= basis_count <= samples:
             raise ValueError(f"basis_count must lie in [2, {samples}] (the trial's samples), got {basis_count}")
-        self.dt_s, self.samples, self.kind = dt_s, samples, kind
         g = lifted_matrix(np.asarray(impulse_response, dtype=float), samples)
         basis = rbf_basis(samples, basis_count) if kind == "basis" else None
-        self._step = learning_matrix(g, weight, basis)
-        self._sos = None
-        if q_cutoff_hz is not None:
-            if not 0.0 < q_cutoff_hz < 0.5 / dt_s:
-                raise ValueError(f"q_cutoff_hz must lie in (0, {0.5 / dt_s:g}) Hz, got {q_cutoff_hz!r}")
-            self._sos = butter(4, q_cutoff_hz, btype="lowpass", fs=1.0 / dt_s, output="sos")
-        self.table = [0.0] * samples
-        self.errors = [0.0] * samples
-        self.trial_rms: list[float] = []
+        self._step_matrix = learning_matrix(g, weight, basis)
 
-    def torque_at(self, k: int) -> float:
-        """The learnt correction for sample k of the trial (0 outside it)."""
-        return self.table[k] if 0 <= k < self.samples else 0.0
-
-    def record(self, k: int, error: float) -> None:
-        if 0 <= k < self.samples:
-            self.errors[k] = error
-
-    def learn(self) -> None:
-        """End of a trial: note its RMS error, update the table for the next trial."""
-        e = np.asarray(self.errors)
-        self.trial_rms.append(float(np.sqrt(np.mean(e * e))))
-        u = np.asarray(self.table) + self._step @ e
-        if self._sos is not None:
-            u = sosfiltfilt(self._sos, u)
-        self.table[:] = [float(v) for v in u]  # in place: the cycle holds the list
+    def _step(self, e: np.ndarray) -> np.ndarray:
+        return self._step_matrix @ e
 
 
 def impulse_response_from(response: np.ndarray, samples: int) -> np.ndarray:

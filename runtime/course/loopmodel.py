@@ -226,40 +226,43 @@ def process_sensitivity(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_r
     return (np.abs(response) ** 2 + eps * eps) / np.conj(response)  # 1/that is the regularised inverse
 
 
-def reference_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
-    """T(e^{jw dt}): motor position response to the position reference of a cascade,
-    T = -P_pm K_r / (1 - K P), K_r the reference's path (the position P loop)."""
-    if spec.position_kp <= 0.0:
-        raise ValueError("the reference response needs a position loop (controller type cascade)")
+def _velocity_path(spec: LoopSpec, dt_s: float) -> control.TransferFunction:
+    """The velocity PI with the torque and control-action filters after it."""
     z = control.tf([1.0, 0.0], [1.0], dt_s)
     pi = spec.kp + spec.ki * dt_s * z / (z - 1.0)
-    series = filter_tf(spec.torque_filter, dt_s) * filter_tf(spec.control_filter, dt_s)
-    reference_path = -series * pi * spec.position_kp  # acts on (pm - r): on r with the opposite sign
-    p, k = plant_ss(plant, dt_s), controller_ss(spec, dt_s)
-    out = []
-    for w in omega_rad_s:
-        zk = np.exp(1j * max(float(w), 1e-3) * dt_s)  # z = 1 is the positions' pole: evaluate next to it
-        pz = np.asarray(p(zk)).reshape(4)
-        kz = np.asarray(k(zk)).reshape(4)
-        out.append(-pz[0] * complex(np.asarray(reference_path(zk)).squeeze()) / (1.0 - kz @ pz))
-    return np.array(out)
+    return filter_tf(spec.torque_filter, dt_s) * filter_tf(spec.control_filter, dt_s) * pi
 
 
-def velocity_reference_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray,
-                                output: int = 3) -> np.ndarray:
-    """Response of output (0 pm, 1 wm, 2 pl, 3 wl) to the velocity reference of a velocity
-    loop: u = series * PI * r + K y, so y/r = P_out series PI / (1 - K P)."""
-    z = control.tf([1.0, 0.0], [1.0], dt_s)
-    pi = spec.kp + spec.ki * dt_s * z / (z - 1.0)
-    reference_path = filter_tf(spec.torque_filter, dt_s) * filter_tf(spec.control_filter, dt_s) * pi
+def _closed_loop(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray, output: int,
+                 path: control.TransferFunction | None = None) -> np.ndarray:
+    """P_out * path / (1 - K P) at each frequency: output `output` (0 pm, 1 wm, 2 pl, 3 wl)
+    of the closed loop to a signal entering the torque command through `path` (none: 1).
+    Evaluated next to z = 1, which is the positions' pole."""
     p, k = plant_ss(plant, dt_s), controller_ss(spec, dt_s)
     out = []
     for w in omega_rad_s:
         zk = np.exp(1j * max(float(w), 1e-3) * dt_s)
         pz = np.asarray(p(zk)).reshape(4)
         kz = np.asarray(k(zk)).reshape(4)
-        out.append(pz[output] * complex(np.asarray(reference_path(zk)).squeeze()) / (1.0 - kz @ pz))
+        gain = complex(np.asarray(path(zk)).squeeze()) if path is not None else 1.0
+        out.append(pz[output] * gain / (1.0 - kz @ pz))
     return np.array(out)
+
+
+def reference_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
+    """T(e^{jw dt}): motor position response to the position reference of a cascade,
+    T = -P_pm K_r / (1 - K P), K_r the reference's path (the position P loop)."""
+    if spec.position_kp <= 0.0:
+        raise ValueError("the reference response needs a position loop (controller type cascade)")
+    reference_path = -_velocity_path(spec, dt_s) * spec.position_kp  # acts on (pm - r): on r with the opposite sign
+    return -_closed_loop(plant, spec, dt_s, omega_rad_s, 0, reference_path)
+
+
+def velocity_reference_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray,
+                                output: int = 3) -> np.ndarray:
+    """Response of output (0 pm, 1 wm, 2 pl, 3 wl) to the velocity reference of a velocity
+    loop: u = series * PI * r + K y, so y/r = P_out series PI / (1 - K P)."""
+    return _closed_loop(plant, spec, dt_s, omega_rad_s, output, _velocity_path(spec, dt_s))
 
 
 def bandwidth_rad_s(response: np.ndarray, omega_rad_s: np.ndarray) -> float:
@@ -305,11 +308,4 @@ def resonance_ratio_study(plant: PlantParams, spec: LoopSpec, dt_s: float, ratio
 def torque_to_velocity_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
     """Motor velocity response to a torque added to the loop's command, loop closed:
     P_wm / (1 - K P)."""
-    p, k = plant_ss(plant, dt_s), controller_ss(spec, dt_s)
-    out = []
-    for w in omega_rad_s:
-        zk = np.exp(1j * max(float(w), 1e-3) * dt_s)
-        pz = np.asarray(p(zk)).reshape(4)
-        kz = np.asarray(k(zk)).reshape(4)
-        out.append(pz[1] / (1.0 - kz @ pz))
-    return np.array(out)
+    return _closed_loop(plant, spec, dt_s, omega_rad_s, 1)
