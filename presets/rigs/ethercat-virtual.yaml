@@ -28,6 +28,12 @@ limits:
   safe_stop_timeout_s: 2.0
   safe_stop_gain_nm_s_per_rad: 0.02
   heartbeat_timeout_s: 0.5
+  # the virtual plant advances one period per process-data frame (runtime/virtual/line.py),
+  # so a stalled loop cannot move it, as on the simulator: the same lenient loop-timing
+  # limits keep runs on a busy shared machine going. ethercat-maxpos.yaml keeps the strict
+  # defaults (stall 0.05 s, 10 overruns in a row; docs/safety.md).
+  stall_trip_s: 0.25
+  overrun_trip_count: 50
 on_console_loss: safe_stop
 ethercat:
   interface: mbm0

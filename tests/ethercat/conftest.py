@@ -37,18 +37,19 @@ def veth_pair() -> Iterator[tuple[str, str]]:
 
 @pytest.fixture
 def rig_on_pair(veth_pair: tuple[str, str]) -> Callable[..., Rig]:
-    """`rig_on_pair(**ethercat_fields)`: the virtual rig on the session's pair."""
-    return lambda **ethercat: virtual_rig(*veth_pair, **ethercat)
+    """`rig_on_pair(limits=None, **ethercat_fields)`: the virtual rig on the session's pair."""
+    return lambda limits=None, **ethercat: virtual_rig(*veth_pair, limits=limits, **ethercat)
 
 
-def virtual_rig(master: str, drives: str, **ethercat: object) -> Rig:
-    """The ethercat-virtual rig on the given pair, drives started by the test, not the backend."""
+def virtual_rig(master: str, drives: str, limits: dict | None = None, **ethercat: object) -> Rig:
+    """The ethercat-virtual rig on the given pair, drives started by the test, not the backend;
+    `limits` replaces fields of the rig's `limits`, `ethercat` fields of its `ethercat`."""
     rig, _, _ = load_rig(VIRTUAL_RIG)
     bus = rig.ethercat
     assert bus is not None and bus.virtual is not None
     virtual = bus.virtual.model_copy(update={"drives_ifname": drives, "start": False})
     bus = bus.model_copy(update={"interface": master, "virtual": virtual, **ethercat})
-    return rig.model_copy(update={"ethercat": bus})
+    return rig.model_copy(update={"ethercat": bus, "limits": rig.limits.model_copy(update=limits or {})})
 
 
 class VirtualDrives:

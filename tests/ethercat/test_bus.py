@@ -30,10 +30,8 @@ def cycles(backend: EtherCatBackend, n: int, motor_nm: float = 0.0, load_nm: flo
     return sensors
 
 
-@pytest.fixture
-def bus(rig_on_pair: Callable[..., Rig], start_drives):  # noqa: ANN001, ANN201
-    """Virtual drives and an opened backend; yields (backend, drives)."""
-    rig = rig_on_pair(sm_watchdog_ms=100.0)  # the real bench's value; the watchdog test relies on it
+def _opened_bus(rig_on_pair: Callable[..., Rig], start_drives, sm_watchdog_ms: float):  # noqa: ANN001, ANN202
+    rig = rig_on_pair(sm_watchdog_ms=sm_watchdog_ms)
     drives = start_drives(rig)
     backend = EtherCatBackend(rig)
     backend.open()
@@ -41,10 +39,26 @@ def bus(rig_on_pair: Callable[..., Rig], start_drives):  # noqa: ANN001, ANN201
     backend.close()
 
 
+@pytest.fixture
+def bus(rig_on_pair: Callable[..., Rig], start_drives):  # noqa: ANN001, ANN201
+    """Virtual drives and an opened backend; yields (backend, drives). The SM watchdog is 1 s,
+    as in ethercat-virtual.yaml: the test process runs at normal priority and a shared machine
+    can hold it for 100 ms, which must not trip tests of something else."""
+    yield from _opened_bus(rig_on_pair, start_drives, 1000.0)
+
+
+@pytest.fixture
+def strict_bus(rig_on_pair: Callable[..., Rig], start_drives):  # noqa: ANN001, ANN201
+    """As `bus`, with the real bench's 100 ms SM watchdog."""
+    yield from _opened_bus(rig_on_pair, start_drives, 100.0)
+
+
 @pytest.mark.parametrize("drives_announce_ca", [True, False], ids=["complete-access", "no-complete-access"])
 @pytest.mark.parametrize("rig_ca", ["auto", "off"])
 def test_two_drives_mapped_to_op(rig_on_pair, start_drives, drives_announce_ca: bool, rig_ca: str) -> None:  # noqa: ANN001
-    rig = rig_on_pair(complete_access=rig_ca, sm_watchdog_ms=50.0)
+    # 700 ms: not the ESC's 100 ms default, so the check below sees 0x0420 written, and long
+    # enough that the status request after open() finds the drives still in OP on a busy machine
+    rig = rig_on_pair(complete_access=rig_ca, sm_watchdog_ms=700.0)
     drives = start_drives(rig, *([] if drives_announce_ca else ["--no-complete-access"]))
     backend = EtherCatBackend(rig)
     backend.open()
@@ -56,7 +70,7 @@ def test_two_drives_mapped_to_op(rig_on_pair, start_drives, drives_announce_ca: 
         slaves = backend.master.slaves
         assert [(s.man, s.id) for s in slaves] == [(0xFB, 0x61500000)] * 2
         assert [len(s.output) for s in slaves] == [7, 7] and [len(s.input) for s in slaves] == [14, 14]
-        assert [d["sm_watchdog_s"] for d in status["drives"]] == pytest.approx([0.05, 0.05])  # 0x0420 set
+        assert [d["sm_watchdog_s"] for d in status["drives"]] == pytest.approx([0.7, 0.7])  # 0x0420 set
     finally:
         backend.close()
     assert [d["al_state"] for d in drives.request("status")["drives"]] == ["INIT", "INIT"]
@@ -139,8 +153,8 @@ def test_drive_fault_shown_in_words_and_reset_only_on_request(bus) -> None:  # n
     assert drives.request("status")["drives"][1]["cia402"] == "operation enabled"
 
 
-def test_sm_watchdog_after_the_master_stops(bus) -> None:  # noqa: ANN001
-    backend, drives = bus
+def test_sm_watchdog_after_the_master_stops(strict_bus) -> None:  # noqa: ANN001
+    backend, drives = strict_bus
     backend.enable()
     cycles(backend, 20, motor_nm=0.05)
     time.sleep(0.3)  # the master stops sending: 3 watchdog times
