@@ -26,6 +26,7 @@ output is clamped the state holds (anti-windup of the controller's near-integrat
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,7 +136,13 @@ def drop_fast_modes(k, limit_rad_s: float):
 
     modal, _ = control.canonical_form(k, "modal")
     fast = [i for i in range(modal.nstates) if abs(modal.A[i, i]) > limit_rad_s]
-    return control.modred(modal, fast, method="matchdc") if fast else k
+    if not fast:
+        return k
+    with warnings.catch_warnings():
+        # modred warns whenever K has a pole at 0 (the integral action K keeps); only the
+        # fast modes are residualised, and they are stable, so their DC gain is well defined
+        warnings.filterwarnings("ignore", "System is unstable", UserWarning)
+        return control.modred(modal, fast, method="matchdc")
 
 
 def discrete_closed_loop_poles(plant: PlantParams, design: RobustDesign) -> np.ndarray:

@@ -60,5 +60,6 @@ def test_closed_loop_with_reduced_observer_keeps_the_lqr_damping() -> None:
     lr = reduced_gain(MODEL, *NOISE)
     poles = reduced_closed_loop_poles(MODEL, _k(), lr)
     assert len(poles) == 12 and np.max(np.abs(poles)) < 1.0
-    s = np.log(poles.astype(complex)) / DT
+    finite = poles[np.abs(poles) > 1e-12]  # z = 0: the delay's states, infinitely fast
+    s = np.log(finite.astype(complex)) / DT
     assert min(-p.real / abs(p) for p in s if p.imag > 1e-9) >= 0.5
