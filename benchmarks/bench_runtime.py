@@ -3,7 +3,8 @@
 1. the simulated full cycle (plant, cascade PID, filters, safety, publish) in-process:
    microseconds per cycle and the real-time factor at 1 kHz;
 2. a headless as-fast-as-possible run end to end (loop process + forwarder + .rrd);
-3. loop lateness at 1 kHz in real-time mode for `--rt-seconds` (default 30 s).
+3. the forwarder's CPU per second of a 1 kHz run (1000 rows of every channel into an .rrd);
+4. loop lateness at 1 kHz in real-time mode for `--rt-seconds` (default 30 s).
 
 Run: python benchmarks/bench_runtime.py [--rt-seconds 30] [--cycles 200000]
 """
@@ -11,6 +12,7 @@ Run: python benchmarks/bench_runtime.py [--rt-seconds 30] [--cycles 200000]
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import statistics
@@ -26,6 +28,7 @@ from runtime.headless import run_headless
 from runtime.loop.control import ControlBlock
 from runtime.loop.cycle import Loop
 from runtime.telemetry.events import EventRing
+from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.ring import SignalRing
 
 
@@ -64,6 +67,39 @@ def headless_factor(preset: str, seconds: float) -> tuple[float, float]:
     return summary["duration_s"] / wall, wall
 
 
+def forwarder_cost(laps: int = 12, rows_per_lap: int = 1000) -> tuple[float, float]:
+    """(median wall seconds of one drain, process CPU seconds per lap) of the forwarder
+    draining `rows_per_lap` rows of every channel into an .rrd: one lap is one second of a
+    1 kHz run. The CPU is the whole process's, rerun's encoder and writer threads and the
+    final flush included, as the forwarder process of a run spends it."""
+    ring, events = SignalRing.create(CHANNELS, 1 << 12), EventRing.create(64)
+    row = ring.new_row()
+    walls, pushing = [], 0.0
+    start = time.process_time()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            fw = Forwarder(ring, events, ForwarderConfig(save_path=Path(tmp) / "f.rrd"), 1e-3)
+            for lap in range(laps):
+                p0 = time.thread_time()  # the loop's side, not the forwarder's: taken off below
+                for i in range(rows_per_lap):
+                    cycle = lap * rows_per_lap + i
+                    for k in range(len(row)):
+                        row[k] = math.sin(0.01 * cycle + k)  # changing values, as a run has
+                    row[0], row[1] = cycle, cycle * 1e-3
+                    ring.push(row)
+                pushing += time.thread_time() - p0
+                t0 = time.perf_counter()
+                fw.drain_once()
+                walls.append(time.perf_counter() - t0)
+            fw.stop()
+        cpu = time.process_time() - start - pushing
+    finally:
+        for shm in (ring, events):
+            shm.close()
+            shm.unlink()
+    return statistics.median(walls), cpu / laps
+
+
 def realtime_lateness(preset: str, seconds: float) -> dict:
     _, summary = run_headless(preset, overrides=(f"duration_s={seconds}",), out=open(os.devnull, "w"))
     return summary["timing"] | {"dropped": summary["dropped_rows"]}
@@ -86,6 +122,9 @@ def main() -> None:
         print(f"{'  real-time factor at 1 kHz (best)':58s} {1000.0 / best:13.0f}x  >= 200x")
     factor, wall = headless_factor("velocity-pi", args.afap_seconds)
     print(f"{'headless run as fast as possible, end to end (+ .rrd)':58s} {factor:13.0f}x  ({args.afap_seconds:g} s simulated in {wall:.1f} s)")
+    wall_s, cpu_s = forwarder_cost()
+    print(f"{f'forwarder, 1 s of 1 kHz ({len(CHANNELS)} channels) into an .rrd: CPU':58s} {cpu_s * 100:11.1f} %   <= 5 % of a core")
+    print(f"{'  wall time per drain of those 1000 rows':58s} {wall_s * 1e3:11.1f} ms")
     timing = realtime_lateness("velocity-pi", args.rt_seconds)
     print(f"{f'1 kHz real-time loop, {args.rt_seconds:g} s: lateness p50':58s} {timing['lateness_p50_us']:11.1f} us")
     print(f"{'  lateness p99':58s} {timing['lateness_p99_us']:11.1f} us  <= 50 us")

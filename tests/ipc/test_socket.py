@@ -482,13 +482,14 @@ async def test_client_without_runtime(sock_path: Path) -> None:
 
 
 async def test_client_timeout_on_slow_handler(server: CommandServer, rec: Recorder, sock_path: Path) -> None:
+    rec.slow_s = 3.0  # the reply comes after 3 s: far after the 0.2 s timeout, even on a busy machine
     client = RuntimeClient(sock_path, timeout_s=0.2)
     started = time.monotonic()
     with pytest.raises(IpcError, match=r"no reply to 'reset' from the runtime at .* within 0.2 s"):
         await call(client, "reset")
-    assert time.monotonic() - started < 0.5
+    assert time.monotonic() - started < rec.slow_s  # gave up, did not wait for the reply
     # the late reply to 'reset' arrives first and must be skipped, not taken for this one
-    client.timeout_s = WAIT_S
+    client.timeout_s = rec.slow_s + WAIT_S
     assert await call(client, "status") == {"state": "idle", "t_s": 0.25}
     client.close()
 

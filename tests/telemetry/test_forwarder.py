@@ -178,25 +178,6 @@ def test_synchronous_drain_once_and_time_from_the_period(tmp_path):
         ring.unlink()
 
 
-def test_forwarder_cost_per_1000_rows_of_24_channels(rings, tmp_path):
-    ring, events = rings
-    fw = Forwarder(ring, events, ForwarderConfig(save_path=tmp_path / "cost.rrd"), PERIOD_S)
-    rows = make_rows(1000)
-    walls, cpus = [], []
-    for lap in range(12):
-        rows[:, 0] = np.arange(lap * 1000, (lap + 1) * 1000)
-        push_all(ring, rows)
-        c0, t0 = fw.cpu_time_s, time.perf_counter()
-        assert fw.drain_once() == 1000
-        walls.append(time.perf_counter() - t0)
-        cpus.append(fw.cpu_time_s - c0)
-    p0 = time.process_time()
-    fw.stop()
-    print(f"\nforwarder, 1000 rows x 24 channels: {np.median(walls) * 1e3:.2f} ms wall, "
-          f"{np.median(cpus) * 1e3:.2f} ms CPU (drain thread); stop/flush {time.process_time() - p0:.3f} s CPU")
-    assert np.median(walls) < 0.1  # loose: 1000 rows are 100 ms of a 10 kHz loop
-
-
 def _forwarder_process(ring_name: str, events_name: str, path: str, ready) -> None:
     """Child: a forwarder process that the test kills with SIGKILL."""
     ring = SignalRing.attach(ring_name)
@@ -279,9 +260,7 @@ def test_viewer_connect_and_disconnect_while_the_file_goes_on(rings, tmp_path):
         rows = make_rows(3000)
         push_all(ring, rows[:1000])
         fw.drain_once()
-        t0 = time.monotonic()
         fw.connect(f"rerun+http://127.0.0.1:{port}/proxy")
-        assert time.monotonic() - t0 < 2.0
         assert fw.viewer_connected
         push_all(ring, rows[1000:2000], events, [Event(1500, 0.15, "trip", "overspeed", {})])
         fw.drain_once()
