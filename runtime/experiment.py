@@ -129,3 +129,15 @@ class ExperimentChain:
             self.controller.set_position_param(name, value)
         else:
             raise CommandRefused(f"{path}: this experiment has no position loop")
+
+
+def build_chain(experiment: Experiment) -> ExperimentChain:
+    """The experiment's block chain, its designs (syntheses, lifted ILC) done.
+
+    Raises:
+        CommandRefused: a design that cannot be built from this spec (the message says why).
+    """
+    try:
+        return ExperimentChain(experiment)
+    except ValueError as error:
+        raise CommandRefused(f"{experiment.preset.name}: {error}") from error

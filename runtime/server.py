@@ -7,6 +7,7 @@ process; this side only relays commands, heartbeats and status.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import queue
 import subprocess
@@ -23,6 +24,7 @@ from runtime.channels import CHANNELS
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
 from runtime.errors import BackendError, CommandRefused, MotionbenchError
+from runtime.experiment import build_chain
 from runtime.livestatus import LiveStatus
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
@@ -30,6 +32,10 @@ from runtime.safety.supervisor import STATE_NAMES
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.ring import SignalRing
+
+# the longest a start may take to answer: the loop receives the chain (ILC: megabytes) and
+# arms the supervisor; generous, for a busy machine
+START_TIMEOUT_S = 30.0
 
 
 @dataclass
@@ -72,7 +78,8 @@ class Runtime:
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self.process = ctx.Process(target=loop_main, args=(spec, child), name="motionbench-loop", daemon=True)
-        self._replies: queue.Queue[tuple[bool, Any]] = queue.Queue()
+        self._replies: queue.Queue[tuple[int, bool, Any]] = queue.Queue()
+        self._sent = 0  # commands sent to the loop; the loop numbers its replies the same way
         self._call_lock = threading.Lock()
         self.realtime_report: dict[str, Any] = {}
         self.run: RunRecord | None = None
@@ -128,6 +135,9 @@ class Runtime:
     def call(self, kind: str, *args: Any, timeout_s: float = 5.0) -> dict[str, Any]:
         """Send one command to the loop and wait for its reply.
 
+        A reply to an earlier command that timed out may still arrive; it is told apart by
+        its number and dropped, never taken for this command's reply.
+
         Raises:
             CommandRefused: the loop refused; the message says why.
             MotionbenchError: the loop process is gone or did not answer.
@@ -136,10 +146,15 @@ class Runtime:
             if not self.process.is_alive():
                 raise MotionbenchError(f"the loop process is not running ({self.fault or 'exited'})")
             self._send((kind, *args))
-            try:
-                ok, result = self._replies.get(timeout=timeout_s)
-            except queue.Empty:
-                raise MotionbenchError(f"the loop process did not answer {kind!r} within {timeout_s} s") from None
+            number, deadline = self._sent, time.monotonic() + timeout_s
+            while True:
+                try:
+                    answered, ok, result = self._replies.get(timeout=max(0.0, deadline - time.monotonic()))
+                except queue.Empty:
+                    raise MotionbenchError(f"the loop process did not answer {kind!r} within {timeout_s:g} s") from None
+                if answered == number:
+                    break
+                self.log.append(f"late reply to an abandoned command dropped ({'ok' if ok else result})")
         if not ok:
             raise CommandRefused(result)
         return result
@@ -152,14 +167,19 @@ class Runtime:
                                  f"this runtime drives {self.rig.name}")
         if self.run is not None and not self.run.ended.is_set():
             raise CommandRefused(f"{self.run.experiment.preset.name} is still running; stop it first")
+        # the designs (a robust synthesis, lifted ILC matrices) are done here, not in the loop
+        # process: the loop keeps cycling (and the EtherCAT drives' watchdogs fed) meanwhile
+        chain = build_chain(experiment)
         self._drain_stale_events()
         run, previous = RunRecord(experiment, save_path), self.run
         forwarder = self.forwarder = self._make_forwarder(run, connect_url)
         forwarder.start()
         self.run = run
         try:
-            self.call("start", experiment)
-        except MotionbenchError:
+            self.call("start", experiment, chain, timeout_s=START_TIMEOUT_S)
+        except MotionbenchError as error:
+            if not isinstance(error, CommandRefused):
+                self._abandon_start()
             # the pipe reader may have dropped the forwarder already (the loop died meanwhile)
             forwarder.stop()
             self.forwarder, self.run = None, previous  # the refused run never existed
@@ -167,6 +187,13 @@ class Runtime:
                 save_path.unlink(missing_ok=True)
             raise
         return run
+
+    def _abandon_start(self) -> None:
+        """A start that got no answer may still begin later: abort it, so that a run the
+        caller was told failed never moves the bench (refused when nothing runs)."""
+        if self.process.is_alive():
+            with contextlib.suppress(MotionbenchError):  # CommandRefused included: nothing to abort
+                self.call("abort", timeout_s=START_TIMEOUT_S)
 
     def wait_run(self, timeout_s: float | None = None) -> RunRecord:
         """Block until the current run has ended and its recording is complete."""
@@ -240,6 +267,7 @@ class Runtime:
 
     def _send(self, message: tuple) -> None:
         self._conn.send(message)
+        self._sent += 1
 
     def _read_pipe(self) -> None:
         """Dispatch what the loop sends: replies, the end of a run, a fault."""
@@ -249,7 +277,7 @@ class Runtime:
             except (EOFError, OSError):
                 break
             if kind == "reply":
-                self._replies.put((payload[0], payload[1]))
+                self._replies.put((payload[0], payload[1], payload[2]))
             elif kind == "ended":
                 self._finish_run(payload[0])
             elif kind == "fault":

@@ -28,11 +28,12 @@ class RobustLoop:
     velocity) like a VelocityLoop; p_term is its feedthrough part D e, i_term its state
     part C x, d_term 0, for the recording."""
 
-    __slots__ = ("block", "design", "p_term", "i_term", "d_term", "pid")
+    __slots__ = ("block", "p_term", "i_term", "d_term", "pid")
 
     def __init__(self, experiment: Experiment, torque_limit_nm: float) -> None:
-        self.design = design_robust(experiment)
-        self.block = StateSpaceController.from_design(self.design, torque_limit_nm)
+        # only the matrices are kept: the chain is built in the server and pickled to the
+        # loop process, and python-control's systems do not pickle
+        self.block = StateSpaceController.from_design(design_robust(experiment), torque_limit_nm)
         self.p_term = self.i_term = self.d_term = 0.0
         self.pid = self
 

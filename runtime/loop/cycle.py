@@ -20,7 +20,7 @@ from runtime.backends.faults import FaultInjector, FaultSpec
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
 from runtime.errors import CommandRefused
-from runtime.experiment import ExperimentChain
+from runtime.experiment import ExperimentChain, build_chain
 from runtime.loop.control import ControlBlock
 from runtime.loop.realtime import now_ns, sleep_until
 from runtime.loop.safety_commands import SafetyCommands
@@ -29,6 +29,8 @@ from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.ring import SignalRing
 
 SNAPSHOT_EVERY = 20  # cycles between live snapshots in the control block
+
+
 
 
 class Loop(SafetyCommands):
@@ -59,24 +61,27 @@ class Loop(SafetyCommands):
         self.loop_faults: list[FaultSpec] = []  # unstable gains waiting for their at_s
         self.faults_pending = False  # something to tick at the top of the cycle
         self.orphaned = False  # the server's end of the pipe is gone: safe stop, then exit
+        self.commands_handled = 0  # numbers the replies (handle)
 
     # -- commands -------------------------------------------------------------------
 
     def handle(self, message: tuple) -> None:
-        """Apply one command between two cycles and send its reply."""
+        """Apply one command between two cycles and send its reply, numbered: the n-th
+        command's reply carries n, so the server can tell a late reply from the one it waits for."""
         kind, *args = message
+        self.commands_handled += 1
         try:
             result = getattr(self, f"_cmd_{kind}")(*args)
-            self.conn.send(("reply", True, result))
+            self.conn.send(("reply", self.commands_handled, True, result))
         except CommandRefused as exc:
-            self.conn.send(("reply", False, str(exc)))
+            self.conn.send(("reply", self.commands_handled, False, str(exc)))
 
-    def _cmd_start(self, experiment: Experiment) -> dict[str, Any]:
-        self.previous_wake_ns = None  # building a chain takes its time: not a stall of the loop
-        try:
-            chain = ExperimentChain(experiment)  # before anything moves
-        except ValueError as error:  # a design that cannot be built from this spec
-            raise CommandRefused(f"{experiment.preset.name}: {error}") from error
+    def _cmd_start(self, experiment: Experiment, chain: ExperimentChain | None = None) -> dict[str, Any]:
+        """Start `experiment` with its chain as the server built it (`build_chain`), or
+        built here when none is given; either way before anything moves."""
+        self.previous_wake_ns = None  # receiving or building a chain takes its time: not a stall
+        if chain is None:
+            chain = build_chain(experiment)
         self.supervisor.limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
         self.supervisor.__post_init__()
         refusal = self.supervisor.arm()

@@ -168,3 +168,13 @@ def test_a_bus_without_drives_is_the_start_error(rig_on_pair) -> None:  # noqa: 
     with pytest.raises(BackendError, match="no EtherCAT slave answers"):
         runtime.start()
     assert not runtime.process.is_alive()
+
+
+def test_a_synthesis_at_start_does_not_starve_the_drives(rig_on_pair, start_drives, tmp_path: Path) -> None:  # noqa: ANN001
+    """hinf-mixed synthesises its controller at start (half a second, more on a busy machine):
+    the server designs it while the loop keeps exchanging frames, so a 300 ms SM watchdog, far
+    shorter than the synthesis, never expires."""
+    rig = rig_on_pair(sm_watchdog_ms=300.0, limits=LENIENT["limits"])
+    start_drives(rig)
+    code, summary = run_headless("hinf-mixed", rig=rig_file(rig, tmp_path), overrides=("duration_s=1",))
+    assert code == 0 and not summary["tripped"], summary["trips"]

@@ -67,7 +67,7 @@ class Bench:
             message = self.conn.recv()
             if message[0] == "reply":
                 break
-        _, ok, result = message
+        _, _, ok, result = message
         if not ok:
             raise CommandRefused(result)
         return result
