@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -9,8 +10,16 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from runtime.ipc.client import RuntimeClient
+
+# CI (.ci/run sets MOTIONBENCH_CI) draws the same property-test examples every run, so that
+# a landing never fails on an example no earlier run drew; a run elsewhere draws new ones
+# and prints what it needs to reproduce a failure (add it as an @example)
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("MOTIONBENCH_CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture

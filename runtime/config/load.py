@@ -121,11 +121,15 @@ def resolve_path(name_or_path: str, folder: Path) -> Path:
     return folder / f"{name_or_path}.yaml"
 
 
-def load_rig(name_or_path: str | Path) -> tuple[Rig, Path, str]:
+def load_rig(name_or_path: str | Path, named_by: str | None = None) -> tuple[Rig, Path, str]:
+    """Read and validate a rig file or a name under presets/rigs/; `named_by` (e.g. the
+    preset's `rig` field) leads the message when there is no such file."""
     path = resolve_path(str(name_or_path), presets_dir() / "rigs")
-    if not path.exists():
+    if not path.is_file():
         known = ", ".join(sorted(p.stem for p in (presets_dir() / "rigs").glob("*.yaml")))
-        raise ConfigError([f"{path}: no such rig file (rigs in {presets_dir() / 'rigs'}: {known})"])
+        what = "a folder, not a rig file" if path.is_dir() else "no such rig file"
+        lead = f"{named_by}: " if named_by else ""
+        raise ConfigError([f"{lead}{path}: {what} (rigs in {presets_dir() / 'rigs'}: {known})"])
     text = _read(path)
     return validate(Rig, parse_yaml(text, str(path)), str(path)), path, text
 
@@ -276,7 +280,11 @@ def load_preset(
     for key, value in applied:
         apply_assignment(data, key, value)
     preset = validate(Preset, data, str(path) + (" (with --set)" if applied else ""))
-    rig_obj, rig_path, rig_text = load_rig(rig if rig is not None else _rig_ref(preset, path))
+    if rig is None:
+        rig_obj, rig_path, rig_text = load_rig(_rig_ref(preset, path),
+                                               f"{path}{' (with --set)' if applied else ''}: rig")
+    else:
+        rig_obj, rig_path, rig_text = load_rig(rig, "--rig")
     problems = check_against_rig(preset, rig_obj, str(path))
     problems += course_problems(preset, rig_obj, path)
     if problems:

@@ -20,7 +20,7 @@ from typing import Any
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from runtime.config.load import LIVE_TUNABLE, load_preset, load_rig, presets_dir
@@ -137,6 +137,8 @@ SET_TEXT = st.one_of(st.sampled_from([".nan", ".inf", "-.inf", "1e999", "-1", "0
 
 @CASES
 @given(SET_PATHS, SET_TEXT)
+@example("rig", "/0")  # found by a random run: the no-such-rig line did not say who named it
+@example("rig", "/")
 def test_set_overrides_are_refused_cleanly_or_valid(path: str, text: str) -> None:
     try:
         exp = load_preset("position-cascade", None, (f"{path}={text}",))
