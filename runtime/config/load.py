@@ -17,6 +17,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from runtime.config.safety_rules import safety_problems
+from runtime.config.sampling_rules import sampling_problems
 from runtime.config.schema import Preset, Rig
 from runtime.errors import ConfigError
 
@@ -130,7 +131,9 @@ def load_rig(name_or_path: str | Path) -> tuple[Rig, Path, str]:
     return validate(Rig, parse_yaml(text, str(path)), str(path)), path, text
 
 
-# Parameters the loop can change between two cycles without rebuilding the chain.
+# Parameters the loop can change between two cycles without rebuilding the chain. One that is a
+# frequency (controller.position.kp, 1/s) is also bounded by the loop period, at load time and at
+# tune time (runtime.config.sampling_rules); give any frequency added here a rule there.
 LIVE_TUNABLE = frozenset(
     {
         "controller.velocity.kp",
@@ -207,7 +210,8 @@ def get_path(data: Any, path: str) -> Any:
 
 def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
     """Problems of a preset that only show against its rig: safety settings beyond
-    the rig's hard limits, tunables that cannot be tuned or start out of bounds."""
+    the rig's hard limits, tunables that cannot be tuned or start out of bounds,
+    frequencies and time constants the rig's loop period cannot realise."""
     problems = []
     limits = rig.limits
     for field in ("torque_limit_nm", "overspeed_rad_s", "twist_limit_rad", "heartbeat_timeout_s"):
@@ -223,6 +227,7 @@ def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
     problems += _check_tunables(preset, source)
     problems += _excitation_problems(preset, rig, source)
     problems += safety_problems(preset, rig, source)
+    problems += sampling_problems(preset, rig, source)
     return problems
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 from runtime.blocks.references import make_reference
 from runtime.blocks.profiles import check_smooth_enough
 from runtime.channels import INDEX
+from runtime.config.sampling_rules import dob_delay_problems, filter_problems
 from runtime.config.schema import Preset, Rig
 from runtime.errors import ConfigError
 
@@ -49,6 +50,8 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
     if preset.robust is not None:
         problems += [f"{source}: tunable.{path}: robust replaces the velocity PID; its gains cannot be tuned"
                      for path in preset.tunable if path.startswith("controller.velocity.")]
+    if preset.disturbance_observer is not None:
+        problems += _dob_problems(preset, rig, path)
     if preset.repetitive is not None and preset.kind != "velocity":
         problems.append(f"{source}: repetitive: needs kind 'velocity' (it acts on the velocity error)")
     for section in ("shaper", "feedforward", "disturbance_observer", "state_feedback", "ilc", "robust"):
@@ -56,7 +59,9 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
         if spec is not None and spec.model is not None:
             problems += _model_problems(spec.model, path, f"{section}.model")
     for section in ("prefilter", "measurement_filter", "control_filter"):
-        problems += _filter_problems(getattr(preset, section), rig.period_s, f"{source}: {section}")
+        spec = getattr(preset, section)
+        if not filter_problems(spec, section, rig, source):  # those are refused in runtime.config.sampling_rules
+            problems += _filter_problems(spec, rig.period_s, f"{source}: {section}")
     if preset.shaper is not None and (preset.shaper.frequency_hz is None) != (preset.shaper.damping is None):
         problems.append(f"{source}: shaper: give frequency_hz and damping together, or neither (closed-loop mode)")
     return problems
@@ -91,6 +96,17 @@ def _model_problems(model: str, path: Path, field: str) -> list[str]:
     except ConfigError as exc:
         return [f"{path}: {field}: {line}" for line in exc.problems]
     return []
+
+
+def _dob_problems(preset: Preset, rig: Rig, path: Path) -> list[str]:
+    from runtime.course.models import design_plant
+
+    spec = preset.disturbance_observer
+    try:
+        plant = design_plant(spec.model, rig, path)
+    except ConfigError:
+        return []  # named by _model_problems
+    return dob_delay_problems(plant, spec.model, rig, str(path))
 
 
 def _filter_problems(spec: object, dt_s: float, where: str) -> list[str]:
