@@ -46,6 +46,7 @@ class StatusView:
     error: str | None = None
     state: str = "unknown"
     rig: str = ""
+    period_s: float | None = None  # the loop period, which bounds tunable frequencies
     preset: str | None = None
     run_ended: bool = True
     run_time_s: float = 0.0
@@ -87,6 +88,7 @@ def parse_status(status: dict[str, Any]) -> StatusView:
     recording = status.get("recording") or {}
     return StatusView(
         connected=True, state=str(status.get("state", "unknown")), rig=str(status.get("rig", "")),
+        period_s=_num(status.get("period_s")) or None,
         preset=run.get("preset"), run_ended=bool(run.get("ended", True)),
         run_time_s=_num(live.get("run_time_s")), duration_s=_num(live.get("run_duration_s")),
         torque_on=bool(live.get("torque_on")), loop_alive=bool(status.get("loop_alive")),

@@ -15,7 +15,6 @@ from runtime.blocks.cascade import build_cascade, build_velocity_loop
 from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.references import make_reference
 from runtime.config.load import LIVE_TUNABLE, Experiment
-from runtime.config.sampling_rules import tuning_problem
 from runtime.course.stages import CourseStages, uses_course
 from runtime.errors import CommandRefused
 from runtime.ident.player import ExcitationPlayer
@@ -119,14 +118,10 @@ class ExperimentChain:
         """Change a live-tunable parameter between two cycles, without a bump.
 
         Raises:
-            CommandRefused: the path is not tunable in this experiment, or the value is
-                one the loop's period cannot realise (runtime.config.sampling_rules).
+            CommandRefused: the path is not tunable in this experiment.
         """
         if path not in LIVE_TUNABLE:
             raise CommandRefused(f"{path} cannot be tuned live")
-        unrealisable = tuning_problem(path, value, self.period_s)
-        if unrealisable:
-            raise CommandRefused(unrealisable)
         section, name = path.split(".")[1:]
         if section == "velocity":
             self.pid.set_gain(name, value)

@@ -195,6 +195,7 @@ class Runtime:
         snap = self.control.snapshot()
         run = self.run
         status = {"state": STATE_NAMES.get(int(snap["state"]), "unknown"), "rig": self.rig.name,
+                  "period_s": self.rig.period_s,
                   "loop_alive": self.process.is_alive(), "fault": self.fault,
                   "realtime": self.realtime_report, "live": snap, "log": self.log[-20:]}
         if run is not None:

@@ -25,6 +25,7 @@ class TuneView(Vertical):
     def __init__(self) -> None:
         super().__init__(id="tune-view")
         self.tunables: tuple[Tunable, ...] = ()
+        self.period_s: float | None = None  # the runtime's loop period, from the status
 
     def compose(self) -> ComposeResult:
         yield Static("", id="tune-title")
@@ -42,6 +43,7 @@ class TuneView(Vertical):
         if view.preset and view.state != "running":
             title += f" ({view.state}: edits are refused until it runs)"
         self.query_one("#tune-title", Static).update(title)
+        self.period_s = view.period_s
         if view.tunables != self.tunables:
             self.tunables = view.tunables
             self._fill()
@@ -87,7 +89,7 @@ class TuneView(Vertical):
         if tunable is None:
             return
         try:
-            value = check_value(event.value, tunable)
+            value = check_value(event.value, tunable, self.period_s)
         except TuneRefused as exc:
             self.message(f"[b red]refused by the console:[/] {exc}; nothing changed")
             return

@@ -18,6 +18,7 @@ from runtime import channels as ch
 from runtime.backends.base import PlantBackend, Sensors
 from runtime.backends.faults import FaultInjector, FaultSpec
 from runtime.config.load import Experiment
+from runtime.config.sampling_rules import tuning_problem
 from runtime.config.schema import Rig
 from runtime.errors import CommandRefused
 from runtime.experiment import ExperimentChain
@@ -141,6 +142,10 @@ class Loop(SafetyCommands):
         bounds = self.chain.preset.tunable.get(path)
         if bounds is None:
             raise CommandRefused(f"{path} is not tunable in {self.chain.preset.name}")
+        # before the bounds, so that the refusal says why (the load-time rule keeps the bounds inside)
+        unrealisable = tuning_problem(path, value, self.period_s) if isinstance(value, (int, float)) else None
+        if unrealisable:
+            raise CommandRefused(unrealisable)
         if not (isinstance(value, (int, float)) and bounds.min <= value <= bounds.max):
             raise CommandRefused(f"{path}={value!r} refused: allowed [{bounds.min}, {bounds.max}]")
         self.chain.set_param(path, float(value))

@@ -94,6 +94,20 @@ async def test_tune_out_of_bounds_is_refused_and_nothing_changes(make_app, runti
         assert runtime.status()["tunable"]["controller.velocity.kp"]["value"] == 0.04
 
 
+async def test_tune_beyond_what_the_loop_realises_is_refused_with_why(make_app, runtime: RuntimeProcess) -> None:
+    # the position gain's limit 2 / period_s (runtime.config.sampling_rules), from the runtime's period
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await start(pilot, "position-cascade")
+        await until(pilot, lambda: tunable(app, "controller.position.kp") == 15.0, what="tunables in the status")
+        assert app.view.tunables[0].path == "controller.position.kp" and app.view.period_s == 0.001
+        await edit(pilot, 0, "2500")
+        message = str(app.query_one("#tune-message").render())
+        assert "refused by the console" in message and "2 / period_s = 2000 1/s" in message
+        await pilot.pause(0.3)
+        assert runtime.status()["tunable"]["controller.position.kp"]["value"] == 15.0
+
+
 async def test_tune_refused_by_the_runtime_shows_its_reason(make_app, runtime: RuntimeProcess) -> None:
     app = make_app(start_overrides={"duration_s": 0.3})
     async with app.run_test(size=(80, 24)) as pilot:

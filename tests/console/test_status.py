@@ -94,3 +94,16 @@ def test_strip_chart_one_column_per_sample_newest_right() -> None:
     assert (top, bottom) == ("   ▁█", "  ▁██")  # 16 levels over two rows; the highest fills both
     assert strip_chart([3.0] * 10, 4) == ("    ", "▁▁▁▁")  # flat: one level, last 4 samples
     assert strip_chart([], 3) == ("   ", "   ")
+
+
+def test_the_console_refuses_a_position_gain_the_loop_cannot_realise() -> None:
+    # 2 / period_s = 2000 1/s at 1 kHz (runtime.config.sampling_rules); the bounds here are wider
+    view = parse_status({"period_s": 0.001, "tunable": {"controller.position.kp": {"min": 0.0, "max": 1e4,
+                                                                                    "value": 15.0}}})
+    assert view.period_s == 0.001
+    (kp,) = view.tunables
+    assert check_value("1999.9", kp, view.period_s) == 1999.9
+    with pytest.raises(TuneRefused, match=r"controller.position.kp=2000.0 refused: .*allowed: below 2000 1/s"):
+        check_value("2000", kp, view.period_s)
+    assert check_value("2000", kp, None) == 2000.0  # a runtime that gives no period: the bounds alone
+    assert parse_status({}).period_s is None

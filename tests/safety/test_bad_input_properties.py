@@ -186,3 +186,24 @@ def test_tuning_commands_change_nothing_unless_valid(running_bench: Bench, path:
     assert result["value"] == float(value)
     bench.step(1)
     assert bench.supervisor.state == 1  # the running experiment took it in its stride
+
+
+def test_tuning_the_position_gain_to_the_loops_limit_is_refused_and_changes_nothing() -> None:
+    # bounds as wide as the load-time rule allows would let 2000 1/s through; the set command
+    # refuses at 2 / period_s (runtime.config.sampling_rules) before it looks at the bounds
+    exp = load_preset("position-cascade")
+    bench = Bench(exp)
+    try:
+        bench.start()
+        bench.step(5)
+        chain = bench.loop.chain
+        before = chain.controller.position_kp
+        with pytest.raises(CommandRefused, match=r"controller.position.kp=2500.0 refused: at or above 2 / period_s "
+                                                 r"= 2000 1/s, .*\(allowed: below 2000 1/s\)"):
+            bench.command("set", "controller.position.kp", 2500.0)
+        bench.step(1)
+        assert chain.controller.position_kp == before
+        assert not [e for e in bench.events if e.kind == "parameter"]
+        assert bench.command("set", "controller.position.kp", 30.0)["value"] == 30.0
+    finally:
+        bench.close()
