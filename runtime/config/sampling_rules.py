@@ -26,7 +26,7 @@ Each rule follows from how runtime/blocks discretises the field (docs/safety.md 
 - The position P loop of the cascade integrates the velocity over a period: with a
   perfect velocity loop its open loop is kp dt / (z - 1), whose crossover reaches f_N
   (and whose closed-loop pole 1 - kp dt reaches z = -1) at kp = 2 / period_s. The same
-  rule refuses a live tuning (`tuning_problem`, checked by runtime.experiment).
+  rule refuses a live tuning (`tuning_problem`: the loop's set command and the console).
 - Delay lines: the plug-in repetitive controller needs a period of at least 4 samples
   and its lead within it; the DOB's nominal delay at most one period.
 
