@@ -10,6 +10,8 @@ non-idealities of `rig.sim`, each off unless configured:
 - load imbalance: amplitude * sin(load angle + phase) on the load;
 - encoder quantisation: positions floor(phi / q) * q with q = 2*pi / counts_per_rev;
 - white Gaussian measurement noise, seeded (numpy PCG64): equal seeds, equal runs.
+- higher bending modes of the shaft: linear, so part of the plant's exact step
+  (`sim_plant`, runtime.config.bending), not a nonlinear term here.
 
 The nonlinear torques are evaluated from the state at the start of the step and held over
 it, acting on the masses directly (not through the current loop).
@@ -180,7 +182,7 @@ class SimBackend:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise BackendError(f"simulator seed must be a non-negative integer, got {seed!r}")
         self.rig, self.seed, self.period_s = rig, seed, rig.period_s
-        self.plant = TwoMassPlant(rig.plant, rig.period_s)
+        self.plant = TwoMassPlant(rig.plant, rig.period_s, rig.sim.bending_modes)
         self.sources: dict[str, str] = {}  # generated code, for the curious and for tests
         self._read_open, self._noise = self._compile_read()
         self._write_on = self._compile_write(drive_on=True)
@@ -273,5 +275,7 @@ def describe_options(rig: Rig) -> str:
         "load imbalance" if sim.load_imbalance else "",
         f"encoder {sim.encoder_counts_per_rev} counts/rev" if sim.encoder_quantization else "",
         "measurement noise" if sim.noise else "",
+        "bending modes at " + ", ".join(f"{m.frequency_rad_s:g}" for m in sim.bending_modes) + " rad/s"
+        if sim.bending_modes else "",
     ]
     return ", ".join(n for n in names if n) or "ideal"

@@ -6,6 +6,16 @@ Continuous model, eq. (1) of the paper plus viscous friction on each side (DESIG
     Il * dw_l/dt = tau_l + k*(phi_m - phi_l) + b*(w_m - w_l) - c_l*w_l + extra_l
     tau2 * dtau_x/dt = u_x(t - delay) - tau_x        (current loop, model (7); tau2 = 0: none)
 
+With higher bending modes on (`sim.bending_modes`, runtime.config.bending) each mode j is a
+mass J_j split off the inertia of its side x (motor or load) behind a shaft k_j, b_j, hung on
+the mass that side's drive and encoder act on:
+
+    I_x1 * dw_x/dt = (the row of side x above) - sum_j [k_j*th_j + b_j*(w_x - w_j)],  I_x1 = I_x - sum J_j
+    J_j  * dw_j/dt = k_j*th_j + b_j*(w_x - w_j),   th_j = phi_x - phi_j
+
+with states th_j, w_j ("tb<j>", "wb<j>") after the others; without modes the model, its
+matrices and its generated step are exactly those of the two masses.
+
 The commands u are zero-order held over a period and reach the drives after the network
 delay d = n*T + frac. Over one period the previous delayed command acts for `frac`, the new
 one for T - frac, so the exact step is
@@ -27,13 +37,19 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.linalg import expm
 
+from runtime.config.bending import BendingModeError, BranchShaft, branch_shafts
 from runtime.config.schema import PlantParams
 from runtime.errors import BackendError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from runtime.config.schema import BendingMode
 
 # The continuous state. The twist th = phi_m - phi_l is redundant with the two positions;
 # keeping it as a state lets every velocity row use it instead of the absolute positions,
@@ -71,13 +87,17 @@ def split_delay(delay_s: float, period_s: float) -> tuple[int, float]:
     return whole, delay_s - whole * period_s
 
 
-def continuous_model(plant: PlantParams) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
-    """(states, A, B_cmd, B_extra) of eq. (1) with viscous friction and the current lag."""
+def continuous_model(plant: PlantParams, bending_modes: Sequence[BendingMode] = ()
+                     ) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+    """(states, A, B_cmd, B_extra) of eq. (1) with viscous friction and the current lag,
+    and the higher bending modes if any are given (raises BendingModeError for bad ones)."""
     lag_s = plant.current_loop_lag_s
-    states = _STATE_LAG if lag_s > 0.0 else _STATE_NO_LAG
+    branches = branch_shafts(plant, bending_modes)
+    states = (_STATE_LAG if lag_s > 0.0 else _STATE_NO_LAG) + _bending_states(len(branches))
     i = {name: n for n, name in enumerate(states)}
-    a = _mechanics(plant, i)
-    im, il = plant.motor_inertia_kg_m2, plant.total_load_inertia_kg_m2
+    im, il = _drive_inertias(plant, branches)
+    a = _mechanics(plant, i, im, il)
+    _add_branches(a, i, {"wm": im, "wl": il}, branches)
     b_extra = np.zeros((len(states), 2))
     b_extra[i["wm"], 0], b_extra[i["wl"], 1] = 1.0 / im, 1.0 / il
     if lag_s == 0.0:  # no current loop: the commands are the torques on the masses
@@ -89,9 +109,21 @@ def continuous_model(plant: PlantParams) -> tuple[tuple[str, ...], np.ndarray, n
     return states, a, b_cmd, b_extra
 
 
-def _mechanics(plant: PlantParams, i: dict[str, int]) -> np.ndarray:
+def _bending_states(count: int) -> tuple[str, ...]:
+    """Twist and velocity of each mode's mass."""
+    return tuple(name for j in range(count) for name in (f"tb{j}", f"wb{j}"))
+
+
+def _drive_inertias(plant: PlantParams, branches: list[BranchShaft]) -> tuple[float, float]:
+    """(Im, Il) of the masses the drives and encoders act on: Il with the flywheel, both less
+    the bending modes' masses (with no mode exactly the plant's numbers)."""
+    im = plant.motor_inertia_kg_m2 - sum(br.inertia_kg_m2 for br in branches if br.side == "motor")
+    il = plant.total_load_inertia_kg_m2 - sum(br.inertia_kg_m2 for br in branches if br.side == "load")
+    return im, il
+
+
+def _mechanics(plant: PlantParams, i: dict[str, int], im: float, il: float) -> np.ndarray:
     """A of the two masses and the shaft, eq. (1) plus viscous friction c_m, c_l."""
-    im, il = plant.motor_inertia_kg_m2, plant.total_load_inertia_kg_m2  # Il with the flywheel
     k, b = plant.shaft_stiffness_nm_per_rad, plant.shaft_damping_nm_s_per_rad
     cm, cl = plant.motor_viscous_friction_nm_s_per_rad, plant.load_viscous_friction_nm_s_per_rad
     a = np.zeros((len(i), len(i)))
@@ -100,6 +132,18 @@ def _mechanics(plant: PlantParams, i: dict[str, int]) -> np.ndarray:
     a[i["wm"], [i["th"], i["wm"], i["wl"]]] = np.array([-k, -(b + cm), b]) / im
     a[i["wl"], [i["th"], i["wm"], i["wl"]]] = np.array([k, b, -(b + cl)]) / il
     return a
+
+
+def _add_branches(a: np.ndarray, i: dict[str, int], inertia: dict[str, float], branches: list[BranchShaft]) -> None:
+    """The modes' masses on their shafts, hung on the motor or load mass (module docstring);
+    `inertia`: of the mass at "wm" and at "wl"."""
+    for j, br in enumerate(branches):
+        node = "wm" if br.side == "motor" else "wl"
+        tb, wb, wx = i[f"tb{j}"], i[f"wb{j}"], i[node]
+        k, b = br.stiffness_nm_per_rad, br.damping_nm_s_per_rad
+        a[tb, wx], a[tb, wb] = 1.0, -1.0
+        a[wb, [tb, wx, wb]] = np.array([k, b, -b]) / br.inertia_kg_m2
+        a[wx, [tb, wx, wb]] += np.array([-k, -b, b]) / inertia[node]  # the mode's shaft pulls back
 
 
 def hold_integrals(a: np.ndarray, b: np.ndarray, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -126,9 +170,9 @@ def _drop_structural_zeros(matrix: np.ndarray, reach: np.ndarray, pattern: np.nd
     matrix[(reach @ (pattern != 0.0).astype(int)) == 0] = 0.0
 
 
-def discretise(plant: PlantParams, period_s: float) -> DiscreteModel:
+def discretise(plant: PlantParams, period_s: float, bending_modes: Sequence[BendingMode] = ()) -> DiscreteModel:
     """Exact ZOH discretisation with the fractional network delay (modified z-transform)."""
-    states, a, b_cmd, b_extra = continuous_model(plant)
+    states, a, b_cmd, b_extra = continuous_model(plant, bending_modes)
     whole, frac_s = split_delay(plant.network_delay_s, period_s)
     phi, gamma_extra = hold_integrals(a, b_extra, period_s)
     phi_late, gamma_new = hold_integrals(a, b_cmd, period_s - frac_s)  # new command: the end
@@ -218,8 +262,11 @@ def step_source(model: DiscreteModel) -> str:
     load = ["pm = p.motor_position_rad", "pl = p.load_position_rad", "th = pm - pl",
             "wm = p.motor_velocity_rad_s", "wl = p.load_velocity_rad_s"]
     load += ["tm = p.motor_torque_nm", "tl = p.load_torque_nm"] if lag else []
-    rows = ["pm", "pl", "wm", "wl"] + (["tm", "tl"] if lag else [])
-    store = [f"p.{_ATTRIBUTE[r]} = {r}_" for r in rows]
+    modes = [s for s in model.states if s.startswith(("tb", "wb"))]  # bs: TwoMassPlant.bending_state
+    load += [f"{s} = bs[{n}]" for n, s in enumerate(modes)]
+    rows = ["pm", "pl", "wm", "wl"] + (["tm", "tl"] if lag else []) + modes
+    store = [f"p.{_ATTRIBUTE[r]} = {r}_" for r in rows if r in _ATTRIBUTE]
+    store += [f"bs[{n}] = {s}_" for n, s in enumerate(modes)]
     store += [] if lag else ["p.motor_torque_nm = um_n", "p.load_torque_nm = ul_n"]
     body = before + load + _row_lines(model, rows) + store + after
     return ("def step(motor_torque_cmd_nm, load_torque_cmd_nm, motor_extra_nm=0.0, load_extra_nm=0.0):\n"
@@ -239,6 +286,10 @@ class TwoMassPlant:
     advances the plant by one period: the commands enter the delay line, the extra torques
     act on the masses directly over this period. It is compiled per instance (see the
     module docstring); its source is `step_source`.
+
+    With `bending_modes` the plant carries their states in `bending_state`, a list
+    [th_0, w_0, th_1, w_1, ...] (twist phi_side - phi_j [rad] and velocity [rad/s] of each
+    mode's mass), changed in place by `step`.
     """
 
     __slots__ = (
@@ -247,6 +298,7 @@ class TwoMassPlant:
         "_ring_index",
         "_ring_load",
         "_ring_motor",
+        "bending_state",
         "load_position_rad",
         "load_torque_nm",
         "load_velocity_rad_s",
@@ -259,15 +311,19 @@ class TwoMassPlant:
         "step_source",
     )
 
-    def __init__(self, plant: PlantParams, period_s: float) -> None:
+    def __init__(self, plant: PlantParams, period_s: float, bending_modes: Sequence[BendingMode] = ()) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise BackendError(f"simulator period must be a positive number of seconds, got {period_s!r}")
         self.period_s = period_s
-        self.model = discretise(plant, period_s)
+        try:
+            self.model = discretise(plant, period_s, bending_modes)
+        except BendingModeError as exc:
+            raise BackendError(f"simulator: sim.{exc}") from None
         self._ring_motor = [0.0] * self.model.whole_delay_periods
         self._ring_load = [0.0] * self.model.whole_delay_periods
+        self.bending_state = [0.0] * (2 * len(bending_modes))
         self.step_source = step_source(self.model)
-        namespace = {"p": self, "rm": self._ring_motor, "rl": self._ring_load}
+        namespace = {"p": self, "rm": self._ring_motor, "rl": self._ring_load, "bs": self.bending_state}
         self.step: Callable[..., None] = compile_function(self.step_source, "step", namespace)
         self.reset()
 
@@ -276,6 +332,7 @@ class TwoMassPlant:
         self.motor_position_rad = float(motor_position_rad)
         self.load_position_rad = float(load_position_rad)
         self.motor_velocity_rad_s = self.load_velocity_rad_s = 0.0
+        self.bending_state[:] = [0.0] * len(self.bending_state)  # in place: `step` holds the list
         self.cut_torque()
 
     def cut_torque(self) -> None:

@@ -80,12 +80,20 @@ def _read(path: Path) -> str:
         raise ConfigError([f"{path}: cannot be read: {exc}"]) from None
 
 
+# a section's validator names the field inside the section it refuses: `bending_modes.0.x: ...`
+_INNER_FIELD = re.compile(r"^([a-z_]+(?:\.[a-z0-9_]+)*): ")
+
+
 def format_errors(exc: ValidationError, source: str) -> list[str]:
     """One line per pydantic error: `file: field.path: what is wrong (got X)`."""
     lines = []
     for err in exc.errors(include_url=False):
-        loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p)) or "(top level)"
+        loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
         msg = err["msg"].removeprefix("Value error, ")
+        inner = _INNER_FIELD.match(msg) if loc else None
+        if inner:
+            loc, msg = f"{loc}.{inner.group(1)}", msg[inner.end():]
+        loc = loc or "(top level)"
         got = err.get("input")
         shown = "" if isinstance(got, (dict, list)) or err["type"] == "missing" else f" (got {got!r})"
         lines.append(f"{source}: {loc}: {msg}{shown}")

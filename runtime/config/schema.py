@@ -10,7 +10,9 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+
+from runtime.config.bending import branch_shafts, lowest_mode_rad_s
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -89,6 +91,18 @@ class Noise(Strict):
     torque_nm: Annotated[float, Field(ge=0, le=10)] = 0.0
 
 
+class BendingMode(Strict):
+    """A higher bending mode: a pole pair of the plant at frequency_rad_s with damping_ratio,
+    carried by inertia_share of the inertia of `side` (runtime.config.bending: a mass split
+    off that side behind a stiffer second shaft). Motor-side modes show in the motor
+    encoder's response, load-side ones hide behind the torsion bar and show on the load's."""
+
+    side: Literal["motor", "load"]
+    frequency_rad_s: Annotated[float, Field(gt=0, le=1e6)]  # above the two-mass resonance, below pi/period_s
+    damping_ratio: Annotated[float, Field(gt=0, le=0.5)]
+    inertia_share: Annotated[float, Field(gt=0, le=0.5)]  # of Im, or of Il with the flywheel
+
+
 class SimOptions(Strict):
     """Switchable non-idealities of the simulator; each is off when absent or disabled."""
 
@@ -101,6 +115,23 @@ class SimOptions(Strict):
     encoder_counts_per_rev: Annotated[int, Field(ge=4, le=1 << 30)] = 20000
     noise: Noise | None = None
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    # higher bending modes of the shaft (linear: part of the exact discretisation), in
+    # increasing frequency; checked against the plant and the period by `Rig`
+    bending_modes: Annotated[list[BendingMode], Field(max_length=4)] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _modes_ordered(self) -> SimOptions:
+        for side in ("motor", "load"):
+            shares = sum(m.inertia_share for m in self.bending_modes if m.side == side)
+            if shares >= 0.9:
+                raise ValueError(f"bending_modes: the {side} side's inertia_share add up to {shares:g}; allowed: "
+                                 "below 0.9 (the mass the drive and the encoder act on keeps the rest)")
+        for n in range(1, len(self.bending_modes)):
+            low, high = self.bending_modes[n - 1].frequency_rad_s, self.bending_modes[n].frequency_rad_s
+            if not high > low:
+                raise ValueError(f"bending_modes.{n}.frequency_rad_s: {high} rad/s is not above the previous "
+                                 f"mode's {low} rad/s; allowed: modes in increasing frequency")
+        return self
 
 
 class Limits(Strict):
@@ -206,6 +237,24 @@ class Rig(Strict):
     limits: Limits
     on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
     ethercat: EthercatOptions | None = None  # required by backend "ethercat"
+
+    @field_validator("sim")
+    @classmethod
+    def _bending_modes_fit(cls, sim: SimOptions, info: ValidationInfo) -> SimOptions:
+        # a mode below the two-mass resonance would be the resonance itself, one above the
+        # Nyquist frequency would alias: the loop could never see it where it is
+        plant, period_s = info.data.get("plant"), info.data.get("period_s")
+        if not sim.bending_modes or plant is None or period_s is None:
+            return sim
+        low, high = lowest_mode_rad_s(plant, sim.bending_modes), math.pi / period_s
+        for n, mode in enumerate(sim.bending_modes):
+            if not low < mode.frequency_rad_s < high:
+                raise ValueError(
+                    f"bending_modes.{n}.frequency_rad_s: {mode.frequency_rad_s} rad/s is outside what this rig can "
+                    f"have; allowed: above {low:.1f} rad/s, the two-mass resonance sqrt(k (1/Im1 + 1/Il1)) with the "
+                    f"modes' inertia split off, and below {high:.1f} rad/s, the Nyquist frequency pi/period_s")
+        branch_shafts(plant, sim.bending_modes)  # raises BendingModeError (a ValueError) with the field
+        return sim
 
     @model_validator(mode="after")
     def _backend_section(self) -> Rig:

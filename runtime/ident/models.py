@@ -8,19 +8,22 @@ continuous response at s = j w. Both structures go through `sampled_response`:
 * model (7): K/(tau1 s + 1) (s^2 + 2 xi_z w_z s + w_z^2)/(s^2 + 2 xi_n w_n s + w_n^2)
   1/(tau2 s + 1) e^{-delay s}, motor torque -> motor velocity;
 * the physical two-mass model, eq. (1) plus viscous friction and the current-loop lag
-  (`runtime.backends.sim_plant.continuous_model`), both torques -> both velocities.
+  (`runtime.backends.sim_plant.continuous_model`), both torques -> both velocities; with a
+  rig's `sim.bending_modes` given, the simulator's higher bending modes too (the true
+  response of that rig; the fitted structures themselves have none).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import tf2ss
 
 from runtime.backends.sim_plant import continuous_model, hold_integrals, split_delay
-from runtime.config.schema import PlantParams
+from runtime.config.schema import BendingMode, PlantParams
 
 MODEL7_NAMES = ("K", "tau1_s", "tau2_s", "xi_z", "w_z_rad_s", "xi_n", "w_n_rad_s", "delay_s")
 TWO_MASS_NAMES = ("motor_inertia_kg_m2", "load_inertia_kg_m2", "shaft_stiffness_nm_per_rad",
@@ -70,17 +73,19 @@ def plant_of(p: dict[str, float]) -> PlantParams:
     return PlantParams.model_construct(**p)
 
 
-def two_mass_state_space(plant: PlantParams) -> StateSpace:
+def two_mass_state_space(plant: PlantParams, bending_modes: Sequence[BendingMode] = ()) -> StateSpace:
     """Both commands -> (motor velocity, load velocity), the simulator's continuous model."""
-    states, a, b_cmd, _ = continuous_model(plant)
+    states, a, b_cmd, _ = continuous_model(plant, bending_modes)
     c = np.zeros((2, len(states)))
     c[0, states.index("wm")] = c[1, states.index("wl")] = 1.0
     return StateSpace(a, b_cmd, c)
 
 
-def two_mass_response(plant: PlantParams, period_s: float, w_rad_s: np.ndarray) -> np.ndarray:
-    """(F, 2, 2) sampled response: rows motor/load velocity, columns motor/load torque."""
-    return sampled_response(two_mass_state_space(plant), plant.network_delay_s, period_s, w_rad_s)
+def two_mass_response(plant: PlantParams, period_s: float, w_rad_s: np.ndarray,
+                      bending_modes: Sequence[BendingMode] = ()) -> np.ndarray:
+    """(F, 2, 2) sampled response: rows motor/load velocity, columns motor/load torque;
+    `bending_modes` (a rig's `sim.bending_modes`) adds the simulator's higher modes."""
+    return sampled_response(two_mass_state_space(plant, bending_modes), plant.network_delay_s, period_s, w_rad_s)
 
 
 def model7_from_plant(plant: PlantParams) -> dict[str, float]:

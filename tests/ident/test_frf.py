@@ -71,7 +71,7 @@ def test_joint_input_output_estimate_is_unbiased_where_the_plain_ratio_is_not() 
     data = closed_loop(rig, sch, kp)
     bins = sch.excitation.bins
     frf = estimate(data, sch, bins, OUTPUTS, ("motor.torque_cmd_nm",), ("excitation.motor_nm",))
-    true = two_mass_response(rig.plant, rig.period_s, 2 * np.pi * frf.frequencies_hz)[:, 0, 0]
+    true = two_mass_response(rig.plant, rig.period_s, 2 * np.pi * frf.frequencies_hz, rig.sim.bending_modes)[:, 0, 0]
     y = period_spectra(data["motor.velocity_rad_s"], sch, 0, bins)
     u = period_spectra(data["motor.torque_cmd_nm"], sch, 0, bins)
     naive = naive_ratio(y, u)
@@ -97,7 +97,7 @@ def test_two_by_two_frf_of_eq_6_matches_the_simulator() -> None:
     data = closed_loop(rig, sch, 0.01)
     inputs, refs = ("motor.torque_cmd_nm", "load.torque_cmd_nm"), ("excitation.motor_nm", "excitation.load_nm")
     frf = estimate(data, sch, sch.excitation.bins, OUTPUTS, inputs, refs)
-    true = two_mass_response(rig.plant, rig.period_s, 2 * np.pi * frf.frequencies_hz)
+    true = two_mass_response(rig.plant, rig.period_s, 2 * np.pi * frf.frequencies_hz, rig.sim.bending_modes)
     assert frf.response.shape == (len(sch.excitation.bins), 2, 2)
     # reciprocity of eq. (1): the two off-diagonal estimates agree within their bounds
     apart = np.abs(frf.response[:, 1, 0] - frf.response[:, 0, 1])

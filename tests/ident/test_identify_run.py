@@ -87,7 +87,7 @@ def test_true_response_lies_inside_the_frf_bounds(identified) -> None:
     signals["cycle"] = rec.signal_cycles["motor.velocity_rad_s"].astype(float)
     frf, _ = estimate_frf(load_preset("identify-multisine", str(out / "sim-paper-noisy.yaml")
                                       if rig.name == "sim-paper-noisy" else None), signals)
-    true = two_mass_response(rig.plant, rig.period_s, 2 * np.pi * frf.frequencies_hz)[:, :, :1]
+    true = two_mass_response(rig.plant, rig.period_s, 2 * np.pi * frf.frequencies_hz, rig.sim.bending_modes)[:, :, :1]
     inside = np.abs(frf.response - true) <= frf.radius
     print(f"{rig.name}: true response inside the 95 % bounds at {inside[:, 0, 0].mean():.1%} (motor) "
           f"and {inside[:, 1, 0].mean():.1%} (load) of {len(frf.frequencies_hz)} frequencies")
