@@ -1,8 +1,10 @@
 # The paper's plant with the non-idealities of a real bench switched on: drive torque
 # saturation, Coulomb friction, torque ripple and cogging (periodic in motor angle),
-# a load imbalance (periodic in load angle), encoder quantization and seeded noise.
+# a load imbalance (periodic in load angle), encoder quantization and seeded noise, and a
+# higher bending mode of the rotor at 2000 rad/s (318 Hz, above the identification's
+# 200 Hz band; sim-paper-bending has a stronger one on its own).
 name: sim-paper-real
-description: Simulated two-mass bench of the paper with friction, ripple, imbalance, quantization, noise
+description: Simulated two-mass bench of the paper with friction, ripple, imbalance, quantization, noise, bending
 backend: sim
 period_s: 0.001
 plant:
@@ -30,6 +32,8 @@ sim:
   encoder_counts_per_rev: 20000
   noise: {position_rad: 0.0, velocity_rad_s: 0.05, torque_nm: 0.001}
   seed: 1
+  bending_modes:                 # a tenth of the rotor swings against the encoder's end
+    - {side: motor, frequency_rad_s: 2000.0, damping_ratio: 0.015, inertia_share: 0.1}
 limits:
   torque_limit_nm: 0.5
   torque_saturation_trip_s: 0.5
