@@ -1,7 +1,8 @@
 """Runtime budgets (DESIGN section 9), printed as a table; never asserted.
 
 1. the simulated full cycle (plant, cascade PID, filters, safety, publish) in-process:
-   microseconds per cycle and the real-time factor at 1 kHz;
+   microseconds per cycle and the real-time factor at 1 kHz; also on sim-paper-bending,
+   whose bending mode adds two states to the plant's generated step;
 2. a headless as-fast-as-possible run end to end (loop process + forwarder + .rrd);
 3. loop lateness at 1 kHz in real-time mode for `--rt-seconds` (default 30 s).
 
@@ -29,9 +30,9 @@ from runtime.telemetry.events import EventRing
 from runtime.telemetry.ring import SignalRing
 
 
-def cycle_cost(preset: str, cycles: int, repeats: int = 5) -> list[float]:
+def cycle_cost(preset: str, cycles: int, repeats: int = 5, rig: str | None = None) -> list[float]:
     """µs per call of Loop.cycle with a running experiment; the ring is drained between repeats."""
-    exp = load_preset(preset, overrides=("duration_s=3600",))
+    exp = load_preset(preset, rig, overrides=("duration_s=3600",))
     ring = SignalRing.create(CHANNELS, 1 << 18)
     events, control = EventRing.create(256), ControlBlock.create()
     parent, child = Pipe()
@@ -79,10 +80,11 @@ def main() -> None:
           f"{platform.python_version()}, {platform.platform()}")
     print()
     print(f"{'measure':58s} {'value':>14s}  budget")
-    for preset in ("velocity-pi", "position-cascade"):
-        costs = cycle_cost(preset, args.cycles)
+    for preset, rig in (("velocity-pi", None), ("position-cascade", None), ("velocity-pi", "sim-paper-bending")):
+        costs = cycle_cost(preset, args.cycles, rig=rig)
         best, med = min(costs), statistics.median(costs)
-        print(f"{'full cycle, in process, ' + preset + ' (best / median)':58s} {best:6.2f} / {med:5.2f} us  <= 5 us")
+        name = preset + (f", {rig}" if rig else "")
+        print(f"{'full cycle, in process, ' + name + ' (best / median)':58s} {best:6.2f} / {med:5.2f} us  <= 5 us")
         print(f"{'  real-time factor at 1 kHz (best)':58s} {1000.0 / best:13.0f}x  >= 200x")
     factor, wall = headless_factor("velocity-pi", args.afap_seconds)
     print(f"{'headless run as fast as possible, end to end (+ .rrd)':58s} {factor:13.0f}x  ({args.afap_seconds:g} s simulated in {wall:.1f} s)")
