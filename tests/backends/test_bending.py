@@ -147,6 +147,24 @@ def test_below_a_third_of_the_mode_the_response_is_the_two_mass_one(bending):
     assert deviation[near].min() > 0.5  # and there the mode is plainly visible
 
 
+def test_the_simulators_model_is_the_chain_for_modes_on_both_sides():
+    """A load-side and a motor-side mode: all four entries of the 2x2 response are the
+    reference chain's, and the exact step's poles e^{s T} sit at the configured modes."""
+    rig = make_rig(sim={"bending_modes": TWO_MODES})
+    w = np.geomspace(1.0, 3000.0, 300)
+    model, chain = two_mass_response(rig.plant, rig.period_s, w, rig.sim.bending_modes), chain_ss(rig)
+    for row in (0, 1):
+        for col in (0, 1):
+            expected = zoh_frf(chain[row, col], rig.plant.network_delay_s, rig.period_s, w)
+            assert_allclose(model[:, row, col], expected, rtol=1e-7, err_msg=f"entry {row}{col}")
+    phi = TwoMassPlant(rig.plant, rig.period_s, rig.sim.bending_modes).model.phi
+    poles = np.log(np.linalg.eigvals(phi).astype(complex)) / rig.period_s
+    for mode in TWO_MODES:
+        pole = poles[np.argmin(np.abs(poles - mode["frequency_rad_s"] * complex(-mode["damping_ratio"], 1.0)))]
+        assert abs(pole) == pytest.approx(mode["frequency_rad_s"], rel=1e-9)
+        assert -pole.real / abs(pole) == pytest.approx(mode["damping_ratio"], rel=1e-6)
+
+
 def test_compiled_step_with_modes_equals_matrix_step():
     """The generated code with two modes is x' = Phi x + G u, the modes' states included."""
     rig = make_rig(plant={"network_delay_s": 1.75e-3}, sim={"bending_modes": TWO_MODES})
