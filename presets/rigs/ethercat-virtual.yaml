@@ -30,9 +30,10 @@ limits:
   heartbeat_timeout_s: 0.5
   # the virtual plant advances one period per process-data frame (runtime/virtual/line.py),
   # so a stalled loop cannot move it, as on the simulator: the same lenient loop-timing
-  # limits keep runs on a busy shared machine going. ethercat-maxpos.yaml keeps the strict
-  # defaults (stall 0.05 s, 10 overruns in a row; docs/safety.md).
-  stall_trip_s: 0.25
+  # limits keep runs on a busy shared machine going (below the 1 s SM watchdog, so that the
+  # master names a stall first). ethercat-maxpos.yaml keeps the strict defaults (stall
+  # 0.05 s, 10 overruns in a row; docs/safety.md).
+  stall_trip_s: 0.5
   overrun_trip_count: 50
 on_console_loss: safe_stop
 ethercat:

@@ -29,8 +29,9 @@ limits:
   safe_stop_gain_nm_s_per_rad: 0.02 # velocity P gain of each motor while braking
   heartbeat_timeout_s: 0.5
   # the simulator advances only when the loop writes, so a stalled loop cannot move the
-  # simulated bench: lenient loop-timing limits keep runs on a busy machine going.
-  # Real rigs keep the strict defaults (stall 0.05 s, 10 overruns in a row; docs/safety.md).
-  stall_trip_s: 0.25
+  # simulated bench: lenient loop-timing limits keep runs on a busy machine going (a shared
+  # 2-core machine was seen to hold a SCHED_FIFO loop for 0.43 s). Real rigs keep the strict
+  # defaults (stall 0.05 s, 10 overruns in a row; docs/safety.md).
+  stall_trip_s: 1.0
   overrun_trip_count: 50
 on_console_loss: safe_stop

@@ -85,7 +85,7 @@ def test_injected_fault_has_its_expected_outcome_and_no_runaway(preset: str, fau
     assert sig["safety.state"][-1] in (0.0, 3.0)  # idle after a normal end, or tripped
 
 
-@pytest.mark.parametrize("fault, interlock", [("loop_stall:value=0.5,at_s=0.5", "loop_stall"),
+@pytest.mark.parametrize("fault, interlock", [("loop_stall:value=1.5,at_s=0.5", "loop_stall"),
                                               ("heartbeat_loss", "console_heartbeat")])
 def test_wall_clock_faults_trip_the_real_time_loop(fault: str, interlock: str) -> None:
     """A real stall of the loop and a real silence of the console, at wall-clock pace."""
