@@ -20,8 +20,14 @@ first-order Pade approximant. The continuous controller is discretised by Tustin
 the loop period; its closed loop is then checked against the exact discrete plant of the
 simulator (runtime.course.loopmodel.plant_ss), not the approximant.
 
-Per cycle: u = C x + D e, x <- A x + B e (preallocated lists, no allocation); while the
-output is clamped the state holds (anti-windup of the controller's near-integrator).
+Per cycle: u = C x + D e, x <- A x + B e + L (sat(u) - u) (preallocated lists, no
+allocation): Hanus' conditioning in observer form. Unclamped the correction is exactly zero;
+clamped, the state is driven by A - L C (stable) and the applied torque instead of by the
+controller's own near-integrator and, for the H-infinity design, its unstable pair. L is a
+Kalman predictor gain of the controller's own model (anti_windup_gain), designed at build
+time. Holding the state instead (as before) leaves only D e to bring the output back inside
+the limit, and the H2 design's D is small (0.0014 N*m per rad/s): its 10 rad/s step stuck at
+the limit, overshot 123 % and tripped the twist limit.
 """
 
 from __future__ import annotations
@@ -156,25 +162,69 @@ def discrete_closed_loop_poles(plant: PlantParams, design: RobustDesign) -> np.n
     return control.feedback(g * design.discrete, 1).poles()
 
 
+ANTI_WINDUP_MISMATCH = 1.0  # rho: the output error's variance beyond D^2 (see anti_windup_gain)
+
+
+def anti_windup_gain(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float,
+                     mismatch: float = ANTI_WINDUP_MISMATCH) -> np.ndarray:
+    """L for StateSpaceController: the Kalman predictor gain of the controller's own model
+    x+ = A x + B e, u = C x + D e, with e white and unknown (the process noise B e and the
+    output noise D e are then correlated) plus an independent output noise of variance
+    mismatch * D^2. Requires D != 0 (both shipped designs are biproper).
+
+    With mismatch -> 0 this is Hanus' L = B / D whenever the controller's zeros (the
+    eigenvalues of A - B C / D) are stable; but the H2 design has a zero at z = -1 (Tustin)
+    and a pair in the right half plane (1.7 +- 256j rad/s), where B / D leaves A - L C
+    unstable, and the H-infinity design's zeros (-4.4 +- 246j rad/s) that cancel the shaft's
+    resonance are damped only 0.018. The filter reflects and moves them instead, so A - L C
+    is stable for any such K; mismatch = 1 gave the smallest 10 rad/s step overshoot on the
+    simulator of the values tried (0.01, 1, 100). Build time only (scipy's DARE).
+
+    Raises:
+        RobustDesignError: D == 0 (a strictly proper controller needs a designed L).
+    """
+    from scipy.linalg import solve_discrete_are
+
+    if d == 0.0:
+        raise RobustDesignError("the anti-windup gain needs a biproper controller (D != 0)")
+    bc, cr = np.asarray(b, dtype=float).reshape(-1, 1), np.asarray(c, dtype=float).reshape(1, -1)
+    cross = bc * d
+    output_var = np.array([[d * d * (1.0 + mismatch)]])
+    x = solve_discrete_are(np.asarray(a).T, cr.T, bc @ bc.T, output_var, s=cross)
+    gain = (a @ x @ cr.T + cross) @ np.linalg.inv(cr @ x @ cr.T + output_var)
+    return gain.ravel()
+
+
 class StateSpaceController:
-    """u = C x + D e, x[k+1] = A x[k] + B e[k] (discrete, one input, one output), clamped to
-    +-limit_nm with the state held while clamped. After update: `output`, `state_term` (C x)."""
+    """u = C x + D e, x[k+1] = A x[k] + B e[k] + L (sat(u) - u) (discrete, one input, one
+    output), sat clamping to +-limit_nm: the observer form of Hanus' conditioning technique,
+    x[k+1] = (A - L C) x + (B - L D) e + L sat(u). Unclamped, the correction is exactly zero
+    and this is the linear controller; clamped, the state follows the applied torque through
+    the stable dynamics A - L C instead of the controller's own (near-integral, and for the
+    H-infinity design unstable) modes, and leaves the limit as soon as the error asks for it
+    (bump-free: the output is C x + D e throughout). L = None: no anti-windup at all.
+    After update: `output`, `state_term` (C x)."""
 
-    __slots__ = ("_a", "_b", "_c", "_d", "_x", "_next", "_n", "limit", "output", "state_term")
+    __slots__ = ("_a", "_b", "_c", "_d", "_l", "_n", "_next", "_x", "limit", "output", "state_term")
 
-    def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, limit_nm: float) -> None:
+    def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray, d: float, limit_nm: float,
+                 anti_windup_gain: np.ndarray | None = None) -> None:
         self._a = tuple(tuple(float(v) for v in row) for row in np.atleast_2d(a))
         self._b = tuple(float(v) for v in np.asarray(b).ravel())
         self._c = tuple(float(v) for v in np.asarray(c).ravel())
         self._d = float(d)
         self._n = len(self._b)
+        gain = np.zeros(self._n) if anti_windup_gain is None else np.asarray(anti_windup_gain, dtype=float).ravel()
+        self._l = tuple(float(v) for v in gain)
         self.limit = limit_nm
         self.reset()
 
     @classmethod
     def from_design(cls, design: RobustDesign, limit_nm: float) -> StateSpaceController:
+        """The design's discrete controller with the anti-windup gain of anti_windup_gain()."""
         k = design.discrete
-        return cls(k.A, k.B, k.C, float(np.asarray(k.D).ravel()[0]), limit_nm)
+        d = float(np.asarray(k.D).ravel()[0])
+        return cls(k.A, k.B, k.C, d, limit_nm, anti_windup_gain(k.A, k.B, k.C, d))
 
     def reset(self) -> None:
         """At rest: the state zero, no output."""
@@ -184,23 +234,26 @@ class StateSpaceController:
 
     def update(self, error: float) -> float:
         """Torque command [N*m] from the velocity error [rad/s]."""
-        x, c = self._x, self._c
+        x, c, n = self._x, self._c, self._n
         acc = 0.0
-        for i in range(self._n):
+        for i in range(n):
             acc += c[i] * x[i]
         self.state_term = acc
         u = acc + self._d * error
         limit = self.limit
-        if u > limit or u < -limit:
-            self.output = limit if u > 0 else -limit
-            return self.output  # the state holds while clamped
+        applied = limit if u > limit else -limit if u < -limit else u
         a, b, nxt = self._a, self._b, self._next
-        for i in range(self._n):
+        for i in range(n):
             row = a[i]
             s = b[i] * error
-            for j in range(self._n):
+            for j in range(n):
                 s += row[j] * x[j]
             nxt[i] = s
+        if applied != u:  # clamped: the state is told the torque actually applied
+            excess = applied - u
+            gain = self._l
+            for i in range(n):
+                nxt[i] += gain[i] * excess
         self._x, self._next = nxt, x
-        self.output = u
-        return u
+        self.output = applied
+        return applied

@@ -1,6 +1,7 @@
 """The H-infinity / H2 synthesis against python-control's own norms, its discrete closed
 loop on the simulator's exact plant, and the per-cycle state-space update against
-python-control's simulation of the same discrete controller."""
+python-control's simulation of the same discrete controller (its anti-windup:
+test_robust_antiwindup.py)."""
 
 from __future__ import annotations
 
@@ -80,11 +81,10 @@ def test_state_space_update_equals_python_control_simulation(hinf) -> None:
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
 
 
-def test_clamped_output_holds_the_state(hinf) -> None:
+def test_clamped_output_is_the_limit_and_reset_zeroes_the_state(hinf) -> None:
+    # the anti-windup itself: tests/blocks/test_robust_antiwindup.py
     block = StateSpaceController.from_design(hinf, limit_nm=0.01)
-    block.update(0.5)
-    held = list(block._x)
-    assert block.update(100.0) == 0.01 and block._x == held
-    assert block.update(-100.0) == -0.01 and block._x == held
+    assert block.update(100.0) == 0.01 and block.update(-100.0) == -0.01
+    assert any(v != 0.0 for v in block._x)  # clamped, the state still moves (it follows the applied torque)
     block.reset()
     assert block.output == 0.0 and all(v == 0.0 for v in block._x)
