@@ -15,14 +15,18 @@ pytestmark = pytest.mark.slow
 _RUNS: dict[tuple[str, ...], dict] = {}
 
 
+def summary(*overrides: str) -> dict:
+    """The summary of one headless run, which must not trip (each override set runs once)."""
+    if overrides not in _RUNS:
+        code, result = run_headless("hinf-mixed", overrides=overrides, as_fast_as_possible=True, out=io.StringIO())
+        assert code == 0 and not result["tripped"], result["trips"]
+        _RUNS[overrides] = result
+    return _RUNS[overrides]
+
+
 def lesson(*overrides: str) -> dict:
-    """The summary's lesson of one headless run (each override set runs once)."""
-    if overrides in _RUNS:
-        return _RUNS[overrides]
-    code, summary = run_headless("hinf-mixed", overrides=overrides, as_fast_as_possible=True, out=io.StringIO())
-    assert code == 0 and not summary["tripped"], summary["trips"]
-    _RUNS[overrides] = summary["lesson"]
-    return summary["lesson"]
+    """The summary's lesson of one headless run."""
+    return summary(*overrides)["lesson"]
 
 
 def test_hinf_mixed_meets_its_weights_and_beats_the_pi_on_the_load_step() -> None:
@@ -40,3 +44,14 @@ def test_h2_variant_minimises_an_average_and_does_not_bound_the_peak() -> None:
     assert h2["achieved_norm"] > 0.0  # the H2 norm of the closed loop, finite
     assert h2["sensitivity_peak"] > lesson()["sensitivity_peak"]  # only H-infinity bounds the peak of |S|
     assert abs(h2["motor_steady_error_rad_s"]) < 0.01
+
+
+def test_both_designs_take_the_saturating_step_without_a_trip() -> None:
+    # the 10 rad/s step clamps the torque (0.5 N*m) for about 20 ms; with the state held while
+    # clamped (before the anti-windup) hinf overshot 32.0 % and h2 123 % and tripped the twist
+    # limit at 0.18 s; measured with the conditioned state: 29.8 % and 39.2 %
+    hinf, h2 = summary()["metrics"]["motor"], summary("robust.type=h2")["metrics"]["motor"]
+    print(f"10 rad/s step overshoot: hinf {hinf['overshoot_pct']:.1f} %, h2 {h2['overshoot_pct']:.1f} %")
+    assert hinf["overshoot_pct"] < 31.0
+    assert h2["overshoot_pct"] < 45.0
+    assert abs(lesson("robust.type=h2")["motor_steady_error_rad_s"]) < 0.01
