@@ -22,10 +22,10 @@ from pathlib import Path
 
 from runtime import channels as ch
 from runtime.backends.base import Sensors
-from runtime.config.load import load_preset
 from runtime.experiment import ExperimentChain
 from runtime.headless import run_headless
 from runtime.ident.design import build_excitation
+from runtime.presets import load_preset
 
 
 def design_s(preset: str) -> float:

@@ -24,10 +24,10 @@ from pathlib import Path
 
 from runtime.backends import make_backend
 from runtime.channels import CHANNELS
-from runtime.config.load import load_preset
 from runtime.headless import run_headless
 from runtime.loop.control import ControlBlock
 from runtime.loop.cycle import Loop
+from runtime.presets import load_preset
 from runtime.telemetry.events import EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.ring import SignalRing

@@ -19,11 +19,12 @@ from textual.widgets import ContentSwitcher, Footer, Input
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, StatusUpdate
 from console.screens.health import HealthView
-from console.screens.presets import PresetsView
+from console.screens.presets import PresetLoader, PresetsView
 from console.screens.run import RunView, state_line
 from console.screens.tune import TuneView
 from console.status import disconnected, parse_status
 from console.widgets.line import Line
+from runtime.config.load import read_preset
 from runtime.errors import IpcError
 
 ESTOP_KEY = "ctrl+e"
@@ -46,6 +47,8 @@ class ConsoleApp(App[None]):
     Args:
         socket_path: the runtime's command socket.
         presets_folder: where to browse presets (`presets_dir()` when None).
+        load_preset: reads and checks a preset for the browser (`motionbench console` hands in
+            runtime.presets.load_preset; by default config's checks only).
         save_dir: where runs are recorded (.rrd, written by the runtime); None: not saved.
         start_overrides: `--set` values applied to every start (path -> value).
         link: False to draw without a runtime (the link is started by default).
@@ -71,10 +74,12 @@ class ConsoleApp(App[None]):
     ]
 
     def __init__(self, socket_path: Path, presets_folder: Path | None = None, save_dir: Path | None = None,
-                 start_overrides: dict[str, Any] | None = None, link: bool = True) -> None:
+                 start_overrides: dict[str, Any] | None = None, link: bool = True,
+                 load_preset: PresetLoader = read_preset) -> None:
         super().__init__()
         self.socket_path = Path(socket_path)
         self.presets_folder = presets_folder
+        self.load_preset = load_preset
         self.save_dir = save_dir
         self.start_overrides = dict(start_overrides or {})
         self.view = disconnected("connecting...")
@@ -86,7 +91,7 @@ class ConsoleApp(App[None]):
         yield Line(id="statebar")
         yield Line(tab_bar("presets"), id="tabbar")
         with ContentSwitcher(initial="presets-view", id="tabs"):
-            yield PresetsView(self.presets_folder)
+            yield PresetsView(self.presets_folder, self.load_preset)
             yield RunView()
             yield TuneView()
             yield HealthView()

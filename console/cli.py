@@ -8,18 +8,22 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from console.link import ConsoleError, attach_or_spawn
 from console.terminal import prepare_colors
 from runtime.config.load import parse_assignment
 from runtime.errors import ConfigError
 
+if TYPE_CHECKING:  # the screens import textual, which must wait for prepare_colors
+    from console.screens.presets import PresetLoader
+
 DEFAULT_SAVE_DIR = Path.home() / "motionbench-recordings"
 
 
-def run(args: argparse.Namespace) -> int:
-    """Attach or spawn, then run the app until the operator quits."""
+def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
+    """Attach or spawn, then run the app until the operator quits; its preset browser
+    checks each preset with `load_preset` (runtime.presets.load_preset)."""
     prepare_colors()  # before textual reads TEXTUAL_COLOR_SYSTEM at its import
     from console.app import ConsoleApp  # textual only once the arguments are good
 
@@ -38,5 +42,5 @@ def run(args: argparse.Namespace) -> int:
     save_dir = None if args.no_save else (args.save_dir or DEFAULT_SAVE_DIR)
     if save_dir is not None:
         save_dir.mkdir(parents=True, exist_ok=True)
-    ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides).run()
+    ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides, load_preset=load_preset).run()
     return 0

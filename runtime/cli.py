@@ -92,8 +92,9 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "console":
         from console.cli import run as run_console  # lazy: the one import of the console
+        from runtime.presets import load_preset
 
-        return run_console(args)
+        return run_console(args, load_preset)  # the console may not import the course's checks itself
     raise AssertionError(args.command)
 
 
@@ -111,7 +112,7 @@ def _presets() -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from runtime.config.load import load_preset
+    from runtime.presets import load_preset
 
     exp = load_preset(args.preset, args.rig, tuple(args.overrides))
     print(f"{exp.preset_path}: ok ({exp.preset.kind} experiment on rig {exp.rig.name}, "

@@ -9,10 +9,11 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from runtime.backends.faults import parse_fault
-from runtime.config.load import Experiment, load_preset
+from runtime.config.load import Experiment
 from runtime.course.lessons import lesson_metrics
 from runtime.errors import MotionbenchError
 from runtime.metrics import experiment_metrics, timing_stats
+from runtime.presets import load_preset
 from runtime.server import Runtime, RunRecord
 
 

@@ -12,10 +12,11 @@ import signal
 from pathlib import Path
 from typing import Any
 
-from runtime.config.load import list_presets, load_preset, load_rig
+from runtime.config.load import list_presets, load_rig
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError
 from runtime.ipc.protocol import Request, default_socket_path
 from runtime.ipc.server import CommandServer
+from runtime.presets import load_preset
 from runtime.server import Runtime
 
 

@@ -1,8 +1,13 @@
 """Preset browser: every preset file with its description, rig and kind, a preview
-of its parameters, and its validation errors in place (never a traceback)."""
+of its parameters, and its validation errors in place (never a traceback).
+
+The console may not import the layers above config, whose checks (the identification's,
+the course's) a preset must also pass to start; so the check is handed in: `motionbench
+console` hands in runtime.presets.load_preset, the one the runtime starts presets with."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,8 +17,12 @@ from textual.containers import Horizontal, VerticalScroll
 from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
-from runtime.config.load import list_presets, load_preset
+from runtime.config.load import Experiment, list_presets, read_preset
 from runtime.errors import ConfigError
+
+
+PresetLoader = Callable[[Path], Experiment]
+"""Reads and checks one preset file; raises ConfigError with every problem."""
 
 
 @dataclass(frozen=True)
@@ -35,14 +44,15 @@ class PresetEntry:
         return not self.problems
 
 
-def read_presets(folder: Path | None = None) -> list[PresetEntry]:
-    """Load and validate every preset of a folder (`presets_dir()` when None)."""
-    return [_entry(path, name, description) for path, name, description in list_presets(folder)]
+def read_presets(folder: Path | None = None, load: PresetLoader = read_preset) -> list[PresetEntry]:
+    """Load and validate every preset of a folder (`presets_dir()` when None) with `load`
+    (by default config's checks only: runtime.config.load.read_preset)."""
+    return [_entry(path, name, description, load) for path, name, description in list_presets(folder)]
 
 
-def _entry(path: Path, name: str, description: str) -> PresetEntry:
+def _entry(path: Path, name: str, description: str, load: PresetLoader) -> PresetEntry:
     try:
-        exp = load_preset(path)
+        exp = load(path)
     except ConfigError as exc:
         return PresetEntry(path, name, "", problems=tuple(exc.problems))  # list_presets' description is the 1st problem
     preset = exp.preset
@@ -71,9 +81,10 @@ def _escape(text: str) -> str:
 class PresetsView(Horizontal):
     """Preset list (left) and the selected preset's details (right)."""
 
-    def __init__(self, folder: Path | None = None) -> None:
+    def __init__(self, folder: Path | None = None, load: PresetLoader = read_preset) -> None:
         super().__init__(id="presets-view")
         self.folder = folder
+        self.load = load
         self.entries: list[PresetEntry] = []
 
     def compose(self) -> ComposeResult:
@@ -85,7 +96,7 @@ class PresetsView(Horizontal):
         self.reload()
 
     def reload(self) -> None:
-        self.entries = read_presets(self.folder)
+        self.entries = read_presets(self.folder, self.load)
         options = self.query_one("#preset-list", OptionList)
         options.clear_options()
         options.add_options([Option(e.name if e.valid else f"! {e.name} (invalid)") for e in self.entries])

@@ -220,10 +220,9 @@ def get_path(data: Any, path: str) -> Any:
     return node
 
 
-def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
-    """Problems of a preset that only show against its rig: safety settings beyond
-    the rig's hard limits, tunables that cannot be tuned or start out of bounds,
-    frequencies and time constants the rig's loop period cannot realise."""
+def rig_limit_problems(preset: Preset, rig: Rig, source: str) -> list[str]:
+    """Safety settings beyond the rig's hard limits, a rig that runs on after console
+    loss without the preset's consent, tunables that cannot be tuned or start out of bounds."""
     problems = []
     limits = rig.limits
     for field in ("torque_limit_nm", "overspeed_rad_s", "twist_limit_rad", "heartbeat_timeout_s"):
@@ -236,17 +235,16 @@ def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
             f"{source}: rig {rig.name} runs on after console loss (on_console_loss: continue); "
             "the preset must declare allow_console_loss: true"
         )
-    problems += _check_tunables(preset, source)
-    problems += _excitation_problems(preset, rig, source)
-    problems += safety_problems(preset, rig, source)
-    problems += sampling_problems(preset, rig, source)
-    return problems
+    return problems + _check_tunables(preset, source)
 
 
-def _excitation_problems(preset: Preset, rig: Rig, source: str) -> list[str]:
-    from runtime.ident.design import excitation_problems  # identification presets only
-
-    return excitation_problems(preset, rig, source)
+def check_against_rig(preset: Preset, rig: Rig, source: str) -> list[str]:
+    """The problems of a preset against its rig that the schema alone can show: its
+    hard limits and tunables, the interlock settings, and the frequencies and time
+    constants its loop period cannot realise. runtime.presets.preset_problems adds the
+    identification's and the course's checks to these (a check added here goes there too)."""
+    return (rig_limit_problems(preset, rig, source) + safety_problems(preset, rig, source)
+            + sampling_problems(preset, rig, source))
 
 
 def _check_tunables(preset: Preset, source: str) -> list[str]:
@@ -266,12 +264,13 @@ def _check_tunables(preset: Preset, source: str) -> list[str]:
     return problems
 
 
-def load_preset(
+def read_experiment(
     name_or_path: str | Path,
     rig: str | Path | None = None,
     overrides: list[str] | tuple[str, ...] = (),
 ) -> Experiment:
-    """Read, override and validate a preset and its rig.
+    """Read, override and validate a preset and its rig, each against its schema only:
+    not yet against each other (read_preset, runtime.presets.load_preset do that).
 
     Args:
         name_or_path: a preset file, or a name under presets_dir().
@@ -279,7 +278,7 @@ def load_preset(
         overrides: `path=value` assignments applied to the preset before validation.
 
     Raises:
-        ConfigError: any problem in either file, the overrides or their combination.
+        ConfigError: any problem in either file or the overrides.
     """
     path = resolve_path(str(name_or_path), presets_dir())
     if not path.exists():
@@ -298,18 +297,26 @@ def load_preset(
                                                f"{path}{' (with --set)' if applied else ''}: rig")
     else:
         rig_obj, rig_path, rig_text = load_rig(rig, "--rig")
-    problems = check_against_rig(preset, rig_obj, str(path))
-    problems += course_problems(preset, rig_obj, path)
-    if problems:
-        raise ConfigError(problems)
     return Experiment(preset, rig_obj, path, rig_path, text, rig_text, applied)
 
 
-def course_problems(preset: Preset, rig: Rig, path: Path) -> list[str]:
-    """The course sections' checks against the rig (runtime.course.checks)."""
-    from runtime.course.checks import check_course  # the course builds on this module
+def read_preset(
+    name_or_path: str | Path,
+    rig: str | Path | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
+) -> Experiment:
+    """read_experiment, then check_against_rig: a preset valid as far as config knows.
+    A preset that may start also passes the identification's and the course's checks
+    (runtime.presets.load_preset).
 
-    return check_course(preset, rig, path)
+    Raises:
+        ConfigError: any problem in either file, the overrides or their combination.
+    """
+    experiment = read_experiment(name_or_path, rig, overrides)
+    problems = check_against_rig(experiment.preset, experiment.rig, str(experiment.preset_path))
+    if problems:
+        raise ConfigError(problems)
+    return experiment
 
 
 def _rig_ref(preset: Preset, preset_path: Path) -> str | Path:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from runtime.config.schema import Preset, Rig
 
-# settings that may only be lowered (the fields `check_against_rig` does not already cover)
+# settings that may only be lowered (the fields `rig_limit_problems` in load.py does not already cover)
 _AT_MOST = ("following_error_min_rad", "following_error_max_rad")
 
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from runtime.config.load import list_presets, load_preset, load_rig, parse_assignment, presets_dir
+from runtime.config.load import list_presets, load_rig, parse_assignment, presets_dir
+from runtime.presets import load_preset
 from runtime.errors import ConfigError
 
 PRESETS = sorted(presets_dir().glob("*.yaml"))

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from runtime.config.load import load_preset, presets_dir
+from runtime.config.load import presets_dir
+from runtime.presets import load_preset
 from runtime.errors import ConfigError
 
 RIGS = presets_dir() / "rigs"

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from runtime.config.load import load_preset, presets_dir
+from runtime.config.load import presets_dir
 from runtime.errors import ConfigError
+from runtime.presets import load_preset
 
 
 def _variant(tmp_path: Path, name: str, old: str, new: str) -> Path:

@@ -39,8 +39,9 @@ def test_12_basis_function_ilc_with_fewer_functions_learns_less() -> None:
 
 
 def test_unusable_combinations_are_refused_at_load_with_the_field(tmp_path) -> None:
-    from runtime.config.load import load_preset, presets_dir
+    from runtime.config.load import presets_dir
     from runtime.errors import ConfigError
+    from runtime.presets import load_preset
 
     with pytest.raises(ConfigError) as caught:
         load_preset("ilc-basis", None, ("ilc.basis_count=800",))

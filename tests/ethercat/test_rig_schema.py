@@ -9,8 +9,9 @@ import pytest
 import yaml
 
 from runtime.backends import make_backend
-from runtime.config.load import load_preset, load_rig
+from runtime.config.load import load_rig
 from runtime.errors import ConfigError
+from runtime.presets import load_preset
 
 ROOT = Path(__file__).resolve().parents[2]
 VIRTUAL = ROOT / "presets" / "rigs" / "ethercat-virtual.yaml"

@@ -10,10 +10,10 @@ import pytest
 
 from runtime import channels as ch
 from runtime.backends.base import Sensors
-from runtime.config.load import load_preset
 from runtime.errors import ConfigError
 from runtime.experiment import ExperimentChain
 from runtime.ident.design import build_schedule
+from runtime.presets import load_preset
 
 SHORT = ("excitation.periods=2", "excitation.period_s=0.512", "duration_s=3.0")
 

@@ -84,8 +84,8 @@ def test_a_bad_model_file_names_file_and_field(tmp_path: Path) -> None:
 
 
 def test_output_paths_follow_model_then_summary_then_save(tmp_path: Path) -> None:
-    from runtime.config.load import load_preset
     from runtime.ident.report import output_paths
+    from runtime.presets import load_preset
 
     exp = load_preset("identify-multisine")
     assert output_paths(exp, tmp_path / "a.rrd", tmp_path / "b.json", tmp_path / "m.yaml") == (

@@ -12,11 +12,11 @@ import pytest
 import yaml
 from rerun.chunk import RrdReader
 
-from runtime.config.load import load_preset
 from runtime.config.schema import Rig
 from runtime.headless import run_headless
 from runtime.config.model_file import load_model
 from runtime.ident.models import model7_from_plant, two_mass_response
+from runtime.presets import load_preset
 from runtime.telemetry.readback import read_recording
 
 pytestmark = pytest.mark.slow

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from runtime.config.load import load_preset
 from runtime.errors import CommandRefused
 from runtime.experiment import ExperimentChain
+from runtime.presets import load_preset
 
 
 @pytest.mark.parametrize(

@@ -7,8 +7,8 @@ import numpy as np
 from numpy.testing import assert_allclose
 
 from runtime.channels import CHANNELS, INDEX
-from runtime.config.load import load_preset
 from runtime.livestatus import LIVE_CHANNELS, TIMING_WINDOW, LiveStatus
+from runtime.presets import load_preset
 from runtime.telemetry.events import Event
 
 

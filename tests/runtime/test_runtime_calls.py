@@ -7,8 +7,9 @@ from collections.abc import Iterator
 
 import pytest
 
-from runtime.config.load import load_preset, load_rig
+from runtime.config.load import load_rig
 from runtime.errors import CommandRefused, MotionbenchError
+from runtime.presets import load_preset
 from runtime.server import Runtime
 
 

@@ -19,10 +19,11 @@ import yaml
 from runtime.backends.faults import FaultInjector
 from runtime.backends.sim import SimBackend
 from runtime.channels import CHANNELS
-from runtime.config.load import Experiment, apply_assignment, load_preset, presets_dir
+from runtime.config.load import Experiment, apply_assignment, presets_dir
 from runtime.errors import CommandRefused
 from runtime.loop.control import ControlBlock
 from runtime.loop.cycle import Loop
+from runtime.presets import load_preset
 from runtime.safety.supervisor import TRIPPED
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.ring import SignalRing

@@ -23,8 +23,9 @@ import yaml
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from runtime.config.load import LIVE_TUNABLE, load_preset, load_rig, presets_dir
+from runtime.config.load import LIVE_TUNABLE, load_rig, presets_dir
 from runtime.errors import CommandRefused, ConfigError
+from runtime.presets import load_preset
 from safety_bench import Bench
 
 CASES = settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.config.load import load_preset
+from runtime.presets import load_preset
 from runtime.server import Runtime
 from runtime.telemetry.readback import read_recording
 
@@ -63,7 +63,7 @@ CHILD = textwrap.dedent("""
     import sys, time
     from pathlib import Path
     from runtime.backends.faults import parse_fault
-    from runtime.config.load import load_preset
+    from runtime.presets import load_preset
     from runtime.server import Runtime
 
     def main():

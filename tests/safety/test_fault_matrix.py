@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from runtime.backends.faults import parse_fault
-from runtime.config.load import load_preset
+from runtime.presets import load_preset
 from runtime.server import Runtime
 
 pytestmark = pytest.mark.slow

@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from runtime.config.load import load_preset, load_rig, presets_dir
+from runtime.config.load import load_rig, presets_dir
 from runtime.config.schema import Limits, SafetySettings
 from runtime.errors import ConfigError
+from runtime.presets import load_preset
 from runtime.safety.supervisor import EffectiveLimits
 from safety_bench import experiment
 
