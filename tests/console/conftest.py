@@ -15,6 +15,7 @@ from console.app import ConsoleApp
 from runtime.config.load import presets_dir
 from runtime.errors import CommandRefused
 from runtime.ipc.client import RuntimeClient
+from runtime.presets import load_preset
 
 
 TEST_HEARTBEAT_TIMEOUT_S = 2.0
@@ -111,6 +112,7 @@ def make_app(runtime: RuntimeProcess, tmp_path: Path) -> Callable[..., ConsoleAp
     def make(**kwargs) -> ConsoleApp:
         kwargs.setdefault("start_overrides", {"duration_s": 30.0})
         kwargs.setdefault("save_dir", tmp_path)
+        kwargs.setdefault("load_preset", load_preset)  # the full check, as `motionbench console` has it
         return ConsoleApp(runtime.socket, **kwargs)
 
     return make

@@ -179,6 +179,21 @@ async def test_a_preset_with_errors_is_shown_in_place_and_cannot_start(make_app,
         assert "INVALID" not in str(app.query_one("#preset-detail").render())
 
 
+async def test_a_course_check_error_is_shown_in_the_browser(make_app, tmp_path: Path) -> None:
+    """An error only the course's checks find (runtime.presets, handed in as the CLI does)."""
+    folder = tmp_path / "presets"
+    folder.mkdir()
+    text = (presets_dir() / "ilc-basis.yaml").read_text()
+    (folder / "ilc-basis.yaml").write_text(text.replace("basis_count: 50,", "basis_count: 800,"))
+    app = make_app(presets_folder=folder)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await connected(pilot)
+        await pilot.press("1", "home")
+        detail = str(app.query_one("#preset-detail").render())
+        assert "INVALID" in detail and "Traceback" not in detail
+        assert "ilc.basis_count: 800 basis functions for a trial of 700 samples" in detail, detail
+
+
 async def test_a_new_console_attaches_to_a_running_experiment(make_app, runtime: RuntimeProcess) -> None:
     beating = threading.Event()
 

@@ -15,6 +15,7 @@ import pytest
 
 from console.app import ConsoleApp
 from runtime.config.load import presets_dir
+from runtime.presets import load_preset
 from tests.console.conftest import RuntimeProcess
 from tests.console.pilot import until
 
@@ -38,7 +39,7 @@ def test_screen(snap_compare, runtime_server: RuntimeProcess, presets_folder: Pa
                 size: tuple[int, int]) -> None:
     runtime_server.settle()
     assert runtime_server.status().get("run") is None, "the snapshots show a runtime that has run nothing"
-    app = ConsoleApp(runtime_server.socket, presets_folder=presets_folder, save_dir=None)
+    app = ConsoleApp(runtime_server.socket, presets_folder=presets_folder, save_dir=None, load_preset=load_preset)
 
     async def attached(pilot) -> None:
         await until(pilot, lambda: app.view.connected, what="the console to attach")
