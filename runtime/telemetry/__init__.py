@@ -4,6 +4,7 @@
   shared memory (the loop writes one row per cycle).
 * `events.EventRing` — the same for rare, variable-size events (start, trip, ...).
 * `forwarder.Forwarder` — drains both rings into a .rrd file and/or a live viewer.
+* `entities` — the names a recording is made of (timelines, entity paths).
 * `blueprint.default_blueprint` — the layout recordings open on.
 * `readback.read_recording` — reads a saved .rrd back (rerun.chunk.RrdReader).
 
@@ -22,13 +23,14 @@ from .ring import SignalRing
 
 if TYPE_CHECKING:
     from .blueprint import default_blueprint
-    from .forwarder import Forwarder, ForwarderConfig, entity_path
+    from .entities import entity_path
+    from .forwarder import Forwarder, ForwarderConfig
     from .readback import Recording, read_recording
 
 _LAZY = {
     "Forwarder": "forwarder",
     "ForwarderConfig": "forwarder",
-    "entity_path": "forwarder",
+    "entity_path": "entities",
     "default_blueprint": "blueprint",
     "Recording": "readback",
     "read_recording": "readback",

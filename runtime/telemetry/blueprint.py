@@ -20,7 +20,7 @@ from collections.abc import Iterable, Sequence
 
 import rerun.blueprint as rrb
 
-from .forwarder import EVENTS_ENTITY, INDEX_CHANNELS, entity_path
+from .entities import EVENTS_ENTITY, INDEX_CHANNELS, entity_path
 
 # (title, [(group, leaf prefix), ...])
 PLOTS: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = (

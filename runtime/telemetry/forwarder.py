@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import logging
-import re
 import threading
 import time
 import uuid
@@ -37,6 +36,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 import rerun as rr
 
+from .entities import CYCLE_TIMELINE, EVENTS_ENTITY, INDEX_CHANNELS, TELEMETRY_PROPERTY, TIME_TIMELINE, entity_path
 from .events import WARN_KINDS, Event, EventRing
 from .ring import SignalRing
 
@@ -45,29 +45,7 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-INDEX_CHANNELS = ("cycle", "time_s")  # the timelines, not logged as scalars
-CYCLE_TIMELINE = "cycle"
-TIME_TIMELINE = "time"
-EVENTS_ENTITY = "events"
-TELEMETRY_PROPERTY = "telemetry"  # what the forwarder itself records about the run
 DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
-
-_PART = re.compile(r"^[A-Za-z0-9_\-]+$")
-
-
-def entity_path(channel: str) -> str:
-    """Entity path of a channel: dots are hierarchy, "motor.position_rad" -> "motor/position_rad"."""
-    parts = channel.split(".")
-    for part in parts:
-        if not _PART.match(part):
-            raise ValueError(
-                f"channel {channel!r}: every dot-separated part must be letters, digits, '_' or '-'")
-    return "/".join(parts)
-
-
-def channel_name(path: str) -> str:
-    """Inverse of `entity_path` (a leading slash is ignored)."""
-    return path.strip("/").replace("/", ".")
 
 
 def event_level(kind: str) -> str:
@@ -353,12 +331,8 @@ def _any_values(values: dict[str, object]) -> rr.AnyValues:
 
 __all__ = [
     "DEFAULT_VIEWER_URL",
-    "EVENTS_ENTITY",
-    "INDEX_CHANNELS",
     "Forwarder",
     "ForwarderConfig",
-    "channel_name",
-    "entity_path",
     "event_level",
     "event_text",
 ]

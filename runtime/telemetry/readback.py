@@ -16,8 +16,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 from rerun.chunk import RrdReader
 
-from .events import Event
-from .forwarder import (
+from .entities import (
     CYCLE_TIMELINE,
     EVENTS_ENTITY,
     TELEMETRY_PROPERTY,
@@ -25,6 +24,7 @@ from .forwarder import (
     channel_name,
     entity_path,
 )
+from .events import Event
 
 _PROPERTIES = "/__properties"
 _SCALARS = "Scalars:scalars"

@@ -19,7 +19,8 @@ from rerun.chunk import RrdReader
 
 from runtime.telemetry.blueprint import default_blueprint, plot_channels
 from runtime.telemetry.events import Event, EventRing
-from runtime.telemetry.forwarder import Forwarder, ForwarderConfig, entity_path
+from runtime.telemetry.entities import entity_path
+from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.readback import blueprint_views, read_recording
 from runtime.telemetry.ring import SignalRing
 
