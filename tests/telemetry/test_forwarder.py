@@ -4,11 +4,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import shutil
 import signal
-import socket
 import subprocess
-import sys
 import time
 import warnings
 from pathlib import Path
@@ -23,6 +20,7 @@ from runtime.telemetry.entities import entity_path
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.readback import blueprint_views, read_recording
 from runtime.telemetry.ring import SignalRing
+from tests.telemetry.viewer import free_port, rerun_cli, stand_in_viewer
 
 SCALARS = [
     "motor.position_rad", "motor.velocity_rad_s", "motor.torque_cmd_nm", "motor.torque_nm",
@@ -49,11 +47,6 @@ EVENTS = [
     Event(4999, 0.4999, "stop", "done", {}),
 ]
 LEVELS = {"trip": "WARN", "fault": "WARN"}
-
-
-def rerun_cli() -> str:
-    exe = Path(sys.executable).with_name("rerun")
-    return str(exe) if exe.exists() else (shutil.which("rerun") or "rerun")
 
 
 def make_rows(n: int, channels=CHANNELS, seed: int = 1) -> np.ndarray:
@@ -231,37 +224,17 @@ def test_a_killed_forwarder_leaves_a_readable_file_missing_only_the_last_instant
     assert np.array_equal(rec.signals["motor.position_rad"][:read_at_mark], np.arange(read_at_mark) * 0.5)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_listening(port: int, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.05)
-    raise TimeoutError(f"nothing listens on port {port}")
-
-
 def test_viewer_connect_and_disconnect_while_the_file_goes_on(rings, tmp_path):
     ring, events = rings
-    port = _free_port()
     received = tmp_path / "viewer.rrd"
     # a headless stand-in for the viewer: a rerun gRPC server saving what it receives
-    viewer = subprocess.Popen([rerun_cli(), "--port", str(port), "--save", str(received)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        _wait_listening(port, 30)
+    with stand_in_viewer(received) as url:
         path = tmp_path / "run.rrd"
         fw = Forwarder(ring, events, ForwarderConfig(save_path=path, properties=PROPERTIES), PERIOD_S)
         rows = make_rows(3000)
         push_all(ring, rows[:1000])
         fw.drain_once()
-        fw.connect(f"rerun+http://127.0.0.1:{port}/proxy")
+        fw.connect(url)
         assert fw.viewer_connected
         push_all(ring, rows[1000:2000], events, [Event(1500, 0.15, "trip", "overspeed", {})])
         fw.drain_once()
@@ -292,20 +265,13 @@ def test_viewer_connect_and_disconnect_while_the_file_goes_on(rings, tmp_path):
                               rows[1000:2000, k].view(np.uint64))
         assert seen.events == [(1500, "WARN", "trip: overspeed")]
         assert seen.properties["preset"] == PROPERTIES["preset"]
-    finally:
-        viewer.send_signal(signal.SIGINT)
-        try:
-            viewer.wait(10)
-        except subprocess.TimeoutExpired:
-            viewer.kill()
-            viewer.wait(10)
 
 
 @pytest.mark.slow
 def test_a_viewer_that_is_not_there_does_not_hurt_the_file(rings, tmp_path):
     ring, events = rings
     path = tmp_path / "run.rrd"
-    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"  # nothing listens there
+    url = f"rerun+http://127.0.0.1:{free_port()}/proxy"  # nothing listens there
     fw = Forwarder(ring, events, ForwarderConfig(save_path=path, connect_url=url), PERIOD_S)
     fw.start()
     rows = make_rows(2000)
