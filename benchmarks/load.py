@@ -48,6 +48,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stall-s", type=float, default=0.12)
     args = parser.parse_args()
+    if not 0.0 < args.stall_s <= 0.5:  # NaN fails this too
+        parser.error(f"--stall-s {args.stall_s}: allowed 0 < seconds <= 0.5 (a stall every 0.5 s)")
     workers = [mp.Process(target=spin, daemon=True)]
     if os.geteuid() == 0:
         workers.append(mp.Process(target=stall, args=(args.stall_s,), daemon=True))
