@@ -41,12 +41,14 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
             runtime.inject(fault.kind, fault.axis, fault.value, 0.0 if fault.at_s is None else fault.at_s,
                            fault.duration_s)
         run = runtime.start_run(experiment, save, connect_url)
+        for note in run.notes:  # e.g. the save path existed: a new name, never an overwrite
+            print(f"motionbench: {note}", file=out)
         interrupted = _follow(runtime, run, out)
     finally:
         runtime.close()
     summary = build_summary(experiment, run, runtime.realtime_report)
     if experiment.preset.kind == "identify":
-        summary["identification"] = _identification(experiment, run, save, summary_path, model_path)
+        summary["identification"] = _identification(experiment, run, run.save_path, summary_path, model_path)
     if summary_path is not None:
         summary_path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print(format_summary(summary), file=out)
@@ -78,9 +80,7 @@ def _follow(runtime: Runtime, run: RunRecord, out: TextIO) -> bool:
         try:
             if show:
                 _progress(out, runtime.control["run_time_s"], duration)
-            run.ended.wait(0.2)
-            if not runtime.process.is_alive():
-                runtime.wait_run(timeout_s=5.0)
+            run.ended.wait(0.2)  # the runtime's pipe reader ends the run, dead loop or not
         except KeyboardInterrupt:
             interrupts += 1
             _interrupt(runtime, interrupts, out)

@@ -27,6 +27,7 @@ class CommandHandler:
         self.runtime = runtime
         self.rig_path = rig_path
         self.shutdown = asyncio.Event()
+        self.consoles: set[str] = set()  # clients that heartbeat (by their name)
 
     async def __call__(self, request: Request) -> dict[str, Any]:
         method = getattr(self, f"_{request.cmd}", None)
@@ -38,6 +39,7 @@ class CommandHandler:
         return self.runtime.status()
 
     def _heartbeat(self, client: str = "") -> dict[str, Any]:
+        self.consoles.add(client)
         self.runtime.heartbeat()
         return {"state": self.runtime.status()["state"]}
 
@@ -55,7 +57,9 @@ class CommandHandler:
             from runtime.ident.report import identify_when_ended
 
             identify_when_ended(run)
-        return {"preset": run.experiment.preset.name, "save": save}
+        # the save path actually used: an existing file is never overwritten (run.notes says so)
+        return {"preset": run.experiment.preset.name, "save": str(run.save_path) if run.save_path else None,
+                "notes": run.notes}
 
     def _stop(self) -> dict[str, Any]:
         return self.runtime.call("stop")
@@ -96,6 +100,14 @@ class CommandHandler:
     def _presets(self) -> dict[str, Any]:
         return {"presets": [{"path": str(p), "name": n, "description": d} for p, n, d in list_presets()]}
 
+    def client_left(self, client_id: str) -> None:
+        """A connection closed (CommandServer.on_disconnect): when it was the last console,
+        the runtime stops watching heartbeats once nothing moves (Runtime.console_left)."""
+        if client_id in self.consoles:
+            self.consoles.discard(client_id)
+            if not self.consoles:
+                self.runtime.console_left()
+
     def _shutdown(self) -> dict[str, Any]:
         self.shutdown.set()
         return {}
@@ -108,7 +120,7 @@ async def serve(rig: str, socket_path: Path | None = None) -> None:
     runtime.start()
     handler = CommandHandler(runtime, rig_path)
     path = socket_path or default_socket_path()
-    server = CommandServer(path, handler)
+    server = CommandServer(path, handler, on_disconnect=handler.client_left)
     try:
         await server.start()
         print(f"motionbench runtime: rig {rig_obj.name}, socket {path}, "

@@ -7,6 +7,7 @@ process; this side only relays commands, heartbeats and status.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import multiprocessing as mp
 import queue
@@ -15,9 +16,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 import runtime
 from runtime.channels import CHANNELS
@@ -28,30 +27,45 @@ from runtime.experiment import build_chain
 from runtime.livestatus import LiveStatus
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
+from runtime.rowstore import RowStore
 from runtime.safety.supervisor import STATE_NAMES
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.ring import SignalRing
 
+if TYPE_CHECKING:
+    import numpy as np
+
 # the longest a start may take to answer: the loop receives the chain (ILC: megabytes) and
 # arms the supervisor; generous, for a busy machine
 START_TIMEOUT_S = 30.0
+# the longest the loop process may take to report that it is ready (its interpreter and
+# imports, then the plant backend's bring-up); a loaded 2-core machine needs far more than
+# an idle one, and a readiness report ends the wait at once
+READY_TIMEOUT_S = 120.0
+# the longest the end of a run may take to complete its recording after the loop's "ended"
+# (the forwarder drains the ring and flushes the file)
+FINISH_TIMEOUT_S = 120.0
 
 
 @dataclass
 class RunRecord:
-    """What a run left behind: the loop's account and every recorded row."""
+    """What a run left behind: the loop's account and its recorded rows (on disk)."""
 
     experiment: Experiment
     save_path: Path | None
     info: dict[str, Any] = field(default_factory=dict)
-    blocks: list[np.ndarray] = field(default_factory=list)
+    rows: RowStore = field(default_factory=lambda: RowStore(CHANNELS))
     ended: threading.Event = field(default_factory=threading.Event)
     live: LiveStatus | None = None  # decimated view for consoles (runtime.livestatus)
+    notes: list[str] = field(default_factory=list)  # what the runtime chose for the run (a new save name)
+    end_info: dict[str, Any] | None = field(default=None, repr=False)  # the loop's account, once it came
+    forwarder: Forwarder | None = field(default=None, repr=False)
+    finishing: bool = field(default=False, repr=False)  # claimed by the one thread that ends it
 
     def signals(self) -> dict[str, np.ndarray]:
-        rows = np.concatenate(self.blocks) if self.blocks else np.zeros((0, len(CHANNELS)))
-        return {name: rows[:, i] for i, name in enumerate(CHANNELS)}
+        """Every channel's column (read-only, backed by the run's row file)."""
+        return self.rows.signals()
 
 
 class Runtime:
@@ -81,38 +95,54 @@ class Runtime:
         self._replies: queue.Queue[tuple[int, bool, Any]] = queue.Queue()
         self._sent = 0  # commands sent to the loop; the loop numbers its replies the same way
         self._call_lock = threading.Lock()
+        self._start_lock = threading.Lock()  # one start in flight (check, chain build, send)
+        self._run_lock = threading.Lock()  # guards run, forwarder and _starting against the pipe reader
+        self._starting: RunRecord | None = None  # a start sent to the loop, not yet answered
+        self._reader: threading.Thread | None = None
         self.realtime_report: dict[str, Any] = {}
         self.run: RunRecord | None = None
         self.forwarder: Forwarder | None = None
         self.fault: str | None = None
         self.log: list[str] = []  # events outside runs (e.g. reset), for status
-        self._exited = threading.Event()
+        # every loop event seen, in the loop's order, as (kind, text): what happened, bounded
+        self.history: collections.deque[tuple[str, str]] = collections.deque(maxlen=1000)
+        self._events_lock = threading.Lock()  # the event ring has one reader at a time
+        self._exited = threading.Event()  # the pipe reader is done (the loop process has gone)
         self.heartbeats_blocked = False  # fault injection: console heartbeats are not relayed
+        self.console_present = False  # a console heartbeats; when it leaves, see console_left
 
     # -- lifecycle ---------------------------------------------------------------
 
-    def start(self, timeout_s: float = 30.0) -> None:
-        """Start the loop process and wait until it has set up its scheduling."""
+    def start(self, timeout_s: float = READY_TIMEOUT_S) -> None:
+        """Start the loop process and wait until it reports ready: its scheduling set up
+        ("ready"), then its plant backend open ("opened")."""
         self.process.start()
-        if not self._conn.poll(timeout_s):
-            self.close()
-            raise MotionbenchError(f"the loop process did not come up within {timeout_s} s")
-        kind, report = self._conn.recv()
-        self.realtime_report = report
+        self.realtime_report = self._expect("ready", timeout_s, "report ready (interpreter started, "
+                                            "shared memory attached, real-time scheduling set up)")
         # then the backend's bring-up (EtherCAT: seconds), so that a bus that does not come
         # up is this call's error, not a later start that waits behind it
+        self._expect("opened", timeout_s, "open its plant backend")
+        self._reader = threading.Thread(target=self._read_pipe, name="loop-pipe", daemon=True)
+        self._reader.start()
+
+    def _expect(self, wanted: str, timeout_s: float, what: str) -> dict[str, Any]:
+        """The next message of the loop process during start-up, which must be `wanted`."""
         if not self._conn.poll(timeout_s):
             self.close()
-            raise MotionbenchError(f"the plant backend did not come up within {timeout_s} s")
-        kind, detail = self._conn.recv()
-        if kind != "opened":
+            raise MotionbenchError(f"the loop process did not {what} within {timeout_s:g} s")
+        try:
+            kind, detail = self._conn.recv()
+        except (EOFError, OSError):
             self.process.join(5.0)
-            self.close()
-            raise BackendError(f"the plant backend did not come up: {detail}")
-        threading.Thread(target=self._read_pipe, name="loop-pipe", daemon=True).start()
+            kind, detail = "exited", f"it exited (code {self.process.exitcode})"
+        if kind == wanted:
+            return detail
+        self.process.join(5.0)
+        self.close()
+        raise BackendError(f"the loop process did not {what}: {detail}")
 
     def close(self, timeout_s: float = 5.0) -> None:
-        """Stop the loop process (torque off), the forwarder, and free the shared memory."""
+        """Stop the loop process (torque off), end the run's recording, free the shared memory."""
         if self.process.is_alive():
             try:
                 self._send(("quit",))
@@ -122,13 +152,21 @@ class Runtime:
             if self.process.is_alive():
                 self.process.kill()
                 self.process.join(timeout_s)
-        if self.forwarder is not None:
-            self.forwarder.stop()
-            self.forwarder = None
-        for shm in (self.ring, self.events, self.control):
-            shm.close()
+        reader = self._reader
+        if reader is not None:  # it completes the last run's recording, then it stops
+            reader.join(FINISH_TIMEOUT_S)
+        if reader is not None and reader.is_alive():  # never unmap a ring it still reads
+            self.log.append("the pipe reader did not finish; shared memory left mapped")
+        else:
+            if self.forwarder is not None:
+                self.forwarder.stop()
+                self.forwarder = None
+            self.ring.close()
+            self.events.close()
+        self.control.close()  # the owner's close also unlinks it
         self.ring.unlink()
         self.events.unlink()
+        self._conn.close()
 
     # -- commands ----------------------------------------------------------------
 
@@ -149,8 +187,13 @@ class Runtime:
             number, deadline = self._sent, time.monotonic() + timeout_s
             while True:
                 try:
-                    answered, ok, result = self._replies.get(timeout=max(0.0, deadline - time.monotonic()))
+                    answered, ok, result = self._replies.get(timeout=min(0.1, max(0.0, deadline - time.monotonic())))
                 except queue.Empty:
+                    if self._exited.is_set() and self._replies.empty():
+                        raise MotionbenchError(f"the loop process exited before it answered {kind!r} "
+                                               f"({self._death_info()['fault']})") from None
+                    if time.monotonic() < deadline:
+                        continue
                     raise MotionbenchError(f"the loop process did not answer {kind!r} within {timeout_s:g} s") from None
                 if answered == number:
                     break
@@ -161,31 +204,54 @@ class Runtime:
 
     def start_run(self, experiment: Experiment, save_path: Path | None = None,
                   connect_url: str | None = None) -> RunRecord:
-        """Start an experiment, recording it to `save_path` and/or a live viewer."""
+        """Start an experiment, recording it to `save_path` and/or a live viewer.
+
+        One start at a time: a second one while the first builds its chain or waits for the
+        loop is refused. A refused start changes nothing: the running experiment keeps its
+        forwarder, recording and limits, and no file is opened, truncated or deleted (the
+        recording's file is created only once the loop has accepted; an existing file is
+        never overwritten: the run records to a new name, said in `run.notes`)."""
+        if not self._start_lock.acquire(blocking=False):
+            raise CommandRefused(f"another start of an experiment is in flight; {experiment.preset.name} "
+                                 "was not started (try again once it has been answered)")
+        try:
+            return self._start_run(experiment, save_path, connect_url)
+        finally:
+            self._start_lock.release()
+
+    def _start_run(self, experiment: Experiment, save_path: Path | None, connect_url: str | None) -> RunRecord:
         if experiment.rig.backend != self.rig.backend:
             raise CommandRefused(f"preset {experiment.preset.name} is for a {experiment.rig.backend} rig; "
                                  f"this runtime drives {self.rig.name}")
         if self.run is not None and not self.run.ended.is_set():
             raise CommandRefused(f"{self.run.experiment.preset.name} is still running; stop it first")
+        run = RunRecord(experiment, None)
+        run.save_path = _unused_save_path(save_path, run.notes)
         # the designs (a robust synthesis, lifted ILC matrices) are done here, not in the loop
         # process: the loop keeps cycling (and the EtherCAT drives' watchdogs fed) meanwhile
         chain = build_chain(experiment)
-        self._drain_stale_events()
-        run, previous = RunRecord(experiment, save_path), self.run
-        forwarder = self.forwarder = self._make_forwarder(run, connect_url)
-        forwarder.start()
-        self.run = run
+        self.drain_events()
+        with self._run_lock:
+            self._starting = run
         try:
             self.call("start", experiment, chain, timeout_s=START_TIMEOUT_S)
         except MotionbenchError as error:
+            with self._run_lock:
+                self._starting = None  # the refused run never existed
             if not isinstance(error, CommandRefused):
                 self._abandon_start()
-            # the pipe reader may have dropped the forwarder already (the loop died meanwhile)
-            forwarder.stop()
-            self.forwarder, self.run = None, previous  # the refused run never existed
-            if save_path is not None:
-                save_path.unlink(missing_ok=True)
             raise
+        return self._accepted(run, connect_url)
+
+    def _accepted(self, run: RunRecord, connect_url: str | None) -> RunRecord:
+        """The loop runs `run`: its rows wait in the ring until this forwarder drains them."""
+        forwarder = self._make_forwarder(run, connect_url)
+        forwarder.start()  # before the pipe reader can see it: it may stop it at once
+        with self._run_lock:
+            self.run, self.forwarder, run.forwarder, self._starting = run, forwarder, forwarder, None
+            ended_meanwhile = run.end_info  # a short run may be over before its start returned
+        if ended_meanwhile is not None or self._exited.is_set():
+            self._finish_run(run, ended_meanwhile or self._death_info())
         return run
 
     def _abandon_start(self) -> None:
@@ -196,19 +262,20 @@ class Runtime:
                 self.call("abort", timeout_s=START_TIMEOUT_S)
 
     def wait_run(self, timeout_s: float | None = None) -> RunRecord:
-        """Block until the current run has ended and its recording is complete."""
+        """Block until the current run has ended and its recording is complete.
+
+        Only the pipe reader ends a run (after the loop's "ended", or after the loop
+        process went away without one), so an orderly end is never taken for a death."""
         run = self.run
         if run is None:
             raise CommandRefused("no run was started")
-        while not run.ended.wait(0.1):
-            if timeout_s is not None and (timeout_s := timeout_s - 0.1) <= 0:
-                raise MotionbenchError("the run did not end in time")
-            if not self.process.is_alive() and not run.ended.is_set():
-                self._finish_run({"tripped": True, "trips": [], "fault": self.fault or "loop process died"})
+        if not run.ended.wait(timeout_s):
+            raise MotionbenchError(f"the run {run.experiment.preset.name} did not end within {timeout_s:g} s")
         return run
 
     def heartbeat(self) -> None:
         """A console is alive: keep its session; from now on its silence trips the bench."""
+        self.console_present = True
         if self.heartbeats_blocked:  # an injected heartbeat loss: the loop sees the console go silent
             return
         self.control["heartbeat_s"] = time.monotonic()
@@ -218,16 +285,29 @@ class Runtime:
         """No console session to watch any more (headless, or a deliberate detach at rest)."""
         self.control["heartbeat_required"] = 0.0
 
+    def console_left(self) -> None:
+        """The last console has gone. A run that moves the bench still needs its heartbeat
+        (its silence trips the run, per on_console_loss); at rest, or once that run has
+        ended, nobody is watched, so later starts and resets need no heartbeat."""
+        self.console_present = False
+        run = self.run
+        if not self.heartbeats_blocked and (run is None or run.ended.is_set()):
+            self.release_console()
+
     def status(self) -> dict[str, Any]:
         snap = self.control.snapshot()
         run = self.run
-        status = {"state": STATE_NAMES.get(int(snap["state"]), "unknown"), "rig": self.rig.name,
+        alive = self.process.is_alive()
+        # a dead loop's last snapshot may say "running": the state is the process's then
+        state = STATE_NAMES.get(int(snap["state"]), "unknown") if alive else "loop_dead"
+        status = {"state": state, "rig": self.rig.name,
                   "period_s": self.rig.period_s,
-                  "loop_alive": self.process.is_alive(), "fault": self.fault,
+                  "loop_alive": alive, "fault": self.fault if alive else self._death_info()["fault"],
                   "realtime": self.realtime_report, "live": snap, "log": self.log[-20:]}
         if run is not None:
             status["run"] = {"preset": run.experiment.preset.name, "ended": run.ended.is_set(),
-                             "save": str(run.save_path) if run.save_path else None, **run.info}
+                             "save": str(run.save_path) if run.save_path else None, "notes": run.notes,
+                             **run.info}
             if run.live is not None:
                 status.update(run.live.as_status())
         forwarder = self.forwarder
@@ -239,7 +319,7 @@ class Runtime:
         # the runtime as stalled or gone
         status["runtime_heartbeat"] = {"loop_cycle": int(snap["loop_cycle"]),
                                        "age_s": max(0.0, time.monotonic() - snap["alive_s"]) if snap["alive_s"] else None,
-                                       "loop_alive": self.process.is_alive()}
+                                       "loop_alive": alive}
         return status
 
     def inject(self, kind: str, axis: str = "motor", value: float | None = None, at_s: float | None = None,
@@ -271,7 +351,8 @@ class Runtime:
         self._sent += 1
 
     def _read_pipe(self) -> None:
-        """Dispatch what the loop sends: replies, the end of a run, a fault."""
+        """Dispatch what the loop sends: replies, the end of a run, a fault. The only
+        place a run ends: after "ended", or when the loop process has gone without one."""
         while True:
             try:
                 kind, *payload = self._conn.recv()
@@ -280,44 +361,99 @@ class Runtime:
             if kind == "reply":
                 self._replies.put((payload[0], payload[1], payload[2]))
             elif kind == "ended":
-                self._finish_run(payload[0])
+                self._on_ended(payload[0])
             elif kind == "fault":
                 self.fault = payload[0]
                 self.log.append(f"loop fault: {payload[0]}")
             elif kind == "exited":
                 break
-        self._exited.set()
-        if self.run is not None and not self.run.ended.is_set():
-            self._finish_run({"tripped": True, "trips": [], "fault": self.fault or "loop process exited"})
+        with self._run_lock:
+            self._exited.set()
+            run = self.run if self.run is not None and self.run.forwarder is not None else None
+        if run is not None and run.end_info is None:
+            self.process.join(5.0)  # for its exit code
+            self._finish_run(run, self._death_info())
 
-    def _finish_run(self, info: dict[str, Any]) -> None:
-        run, forwarder = self.run, self.forwarder
-        if run is None or run.ended.is_set():
-            return
+    def _death_info(self) -> dict[str, Any]:
+        code = self.process.exitcode
+        why = self.fault or ("loop process exited" if code == 0 else f"loop process died (exit code {code})")
+        return {"tripped": True, "trips": [], "fault": why}
+
+    def _on_ended(self, info: dict[str, Any]) -> None:
+        with self._run_lock:
+            run = self._starting or self.run
+            if run is None or run.end_info is not None:
+                run = None  # the end of a start that was abandoned: its rows belong to no run
+            else:
+                run.end_info = info
+            deferred = run is not None and run is self._starting  # _accepted finishes it
+        if run is None:
+            self._discard_orphan(info)
+        elif not deferred:
+            self._finish_run(run, info)
+
+    def _discard_orphan(self, info: dict[str, Any]) -> None:
+        """Rows and events of a run nobody records (an abandoned start), up to its end."""
+        left = int(info.get("ring_written", 0)) - self.ring.read_count()
+        if left > 0:
+            self.ring.read_available(left)
+        self.drain_events()
+
+    def _finish_run(self, run: RunRecord, info: dict[str, Any]) -> None:
+        with self._run_lock:  # the pipe reader and _accepted may both get here: one finishes
+            if run.finishing:
+                return
+            run.finishing = True
+        forwarder = run.forwarder
         if forwarder is not None and info.get("fault"):  # the loop could not record this itself
             forwarder.drain_once()
-            last = run.blocks[-1][-1] if run.blocks and len(run.blocks[-1]) else None
+            last = run.rows.last_row
             cycle, t = (int(last[0]), float(last[1])) if last is not None else (0, 0.0)
             forwarder.note(Event(cycle, t, "fault", f"run ended: {info['fault']}", {"error": info["fault"]}))
         if forwarder is not None:
             forwarder.stop()  # drains every row and event left, completes the file
-            self.forwarder = None
+        with self._run_lock:
+            if self.forwarder is forwarder:
+                self.forwarder = None
+        run.forwarder = None
         run.info.update(info)
+        if not self.console_present and not self.heartbeats_blocked:
+            self.release_console()  # the console left during the run: nobody to watch now
         run.ended.set()
 
-    def _drain_stale_events(self) -> None:
-        for event in self.events.read_available():
-            self.log.append(event.text)
+    def drain_events(self) -> None:
+        """Take the loop's events that no run records (between runs) into log and history.
+        Call only while no run records: then nothing else reads the event ring."""
+        with self._events_lock:
+            self._log_events(self.events.read_available())
 
     def _make_forwarder(self, run: RunRecord, connect_url: str | None) -> Forwarder:
         exp = run.experiment
         config = ForwarderConfig(save_path=run.save_path, connect_url=connect_url,
                                  recording_id=None, properties=_recording_properties(exp))
         forwarder = Forwarder(self.ring, self.events, config, exp.rig.period_s)
-        forwarder.add_listener(run.blocks.append, lambda events: self.log.extend(e.text for e in events))
+        forwarder.add_listener(run.rows.append, self._log_events)
         run.live = LiveStatus(exp)
         forwarder.add_listener(run.live.on_rows, run.live.on_events)
         return forwarder
+
+    def _log_events(self, events: list[Event]) -> None:
+        self.log.extend(e.text for e in events)
+        self.history.extend((e.kind, e.text) for e in events)
+        del self.log[:-200]  # the status shows the last 20; the server keeps a bounded tail
+
+
+def _unused_save_path(save_path: Path | None, notes: list[str]) -> Path | None:
+    """`save_path`, or when a file is there already the first free `<stem>-<n><suffix>`
+    beside it: an existing recording is never overwritten (a note says which name)."""
+    if save_path is None or not save_path.exists():
+        return save_path
+    for n in range(2, 10_000):
+        candidate = save_path.with_name(f"{save_path.stem}-{n}{save_path.suffix}")
+        if not candidate.exists():
+            notes.append(f"{save_path} exists; recording to {candidate} instead")
+            return candidate
+    raise CommandRefused(f"{save_path} and its numbered variants exist; give another save path")
 
 
 def _recording_properties(exp: Experiment) -> dict[str, dict[str, str]]:

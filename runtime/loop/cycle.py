@@ -81,18 +81,18 @@ class Loop(SafetyCommands):
         """Start `experiment` with its chain as the server built it (`build_chain`), or
         built here when none is given; either way before anything moves."""
         self.previous_wake_ns = None  # receiving or building a chain takes its time: not a stall
-        if chain is None:
-            chain = build_chain(experiment)
-        self.supervisor.limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
-        self.supervisor.__post_init__()
-        refusal = self.supervisor.arm()
+        # a refusal changes nothing: checked before a chain is built or a limit replaced, and
+        # the supervisor takes the new limits only together with its acceptance (arm_with)
+        refusal = self.supervisor.start_refusal()
         if refusal:
             raise CommandRefused(refusal)
+        if chain is None:
+            chain = build_chain(experiment)
         self.backend.read(self.sensors)
-        outside = self.supervisor.enable_refusal(self.sensors.motor_position_rad, self.sensors.load_position_rad)
-        if outside:
-            self.supervisor.state, self.supervisor.torque_on = IDLE, False
-            raise CommandRefused(outside)
+        limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
+        refusal = self.supervisor.arm_with(limits, self.sensors.motor_position_rad, self.sensors.load_position_rad)
+        if refusal:
+            raise CommandRefused(refusal)
         excitation = experiment.preset.excitation
         self.supervisor.restart(self.sensors, judge_following=excitation is None or excitation.loop == "closed",
                                 judge_oscillation=excitation is None)
@@ -115,9 +115,7 @@ class Loop(SafetyCommands):
         if self.supervisor.state == IDLE and not self.recording:
             raise CommandRefused("nothing to abort")
         self._event("abort", "torque off at once", {})
-        if self.supervisor.state != TRIPPED:
-            self.supervisor.state = IDLE
-        self.supervisor.torque_on = False
+        self.supervisor.abort()
         return {}
 
     def _cmd_estop(self, reason: str) -> dict[str, Any]:
@@ -156,6 +154,12 @@ class Loop(SafetyCommands):
         self.chain.set_param(path, float(value))
         self._event("parameter", f"{path} = {value:g}", {"path": path, "value": float(value)})
         return {"path": path, "value": float(value), "cycle": self.run_cycle}
+
+    def _cmd_limits(self) -> dict[str, Any]:
+        """The limits in force and whose they are: the running experiment's own, or the
+        last accepted one's (a refused start never replaces them)."""
+        return {"state": self.supervisor.state, "preset": self.run_info.get("preset"),
+                "limits": asdict(self.supervisor.limits)}
 
     def _cmd_quit(self) -> dict[str, Any]:
         self.quit = True
@@ -302,7 +306,8 @@ class Loop(SafetyCommands):
         trips = [asdict(t) for t in ([sup.first_trip] if sup.first_trip else []) + sup.consequential]
         info = {**self.run_info, "cycles": self.run_cycle, "duration_s": self.run_time(),
                 "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
-                "dropped": self.ring.dropped()}
+                "dropped": self.ring.dropped(),
+                "ring_written": self.ring.write_count()}  # where this run's rows end in the ring
         self._event("end", "run ended" + (" (tripped)" if info["tripped"] else ""), {"tripped": info["tripped"]})
         self.loop_faults.clear()  # scheduled faults belong to the run; active ones stay until cleared
         if self.injector is not None:

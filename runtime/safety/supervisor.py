@@ -160,6 +160,15 @@ class SafeStop:
         return self.still_s >= self.dwell_s or self.elapsed_s >= self.limits.stop_timeout_s
 
 
+def _soft_limit_refusal(interlocks: Interlocks, motor_position_rad: float, load_position_rad: float) -> str | None:
+    soft = interlocks.soft
+    for axis, position in (("motor", motor_position_rad), ("load", load_position_rad)):
+        if soft.outside(position):
+            return (f"{axis} position {position:.4g} rad is outside the soft limits "
+                    f"[{soft.min_rad}, {soft.max_rad}] rad; move it inside first")
+    return None
+
+
 def _towards_zero(value: float, step: float) -> float:
     if value > step:
         return value - step
@@ -192,6 +201,37 @@ class Supervisor:
 
     # -- commands (between cycles) -------------------------------------------
 
+    def start_refusal(self) -> str | None:
+        """Why no experiment may start now (tripped, or not idle), or None; changes nothing."""
+        if self.state == TRIPPED:
+            return f"tripped ({self.first_trip.describe() if self.first_trip else 'unknown'}); reset first"
+        if self.state != IDLE:
+            return f"cannot start while {STATE_NAMES[self.state]}"
+        return None
+
+    def arm_with(self, limits: EffectiveLimits, motor_position_rad: float,
+                 load_position_rad: float) -> str | None:
+        """Enter RUNNING under an accepted experiment's `limits`; returns a refusal reason
+        (and changes nothing: limits, interlocks and state stay as they were) or None.
+
+        The new limits and their SafeStop/Interlocks are checked (soft limits) before they
+        replace the old ones, so that a refused start never loosens a running experiment."""
+        refusal = self.start_refusal()
+        if refusal:
+            return refusal
+        candidate = Interlocks(limits, self.dt_s)
+        outside = _soft_limit_refusal(candidate, motor_position_rad, load_position_rad)
+        if outside:
+            return outside
+        self.limits, self.interlocks, self._stop = limits, candidate, SafeStop(limits, self.dt_s)
+        return self.arm()
+
+    def abort(self) -> None:
+        """Torque off at once (STO-like); a latched trip stays latched."""
+        if self.state != TRIPPED:
+            self.state = IDLE
+        self.torque_on = False
+
     def arm(self) -> str | None:
         """Enter RUNNING for a new experiment; returns a refusal reason or None."""
         if self.state == TRIPPED:
@@ -204,12 +244,7 @@ class Supervisor:
 
     def enable_refusal(self, motor_position_rad: float, load_position_rad: float) -> str | None:
         """Why an experiment may not start from here (outside the soft limits), or None."""
-        soft = self.interlocks.soft
-        for axis, position in (("motor", motor_position_rad), ("load", load_position_rad)):
-            if soft.outside(position):
-                return (f"{axis} position {position:.4g} rad is outside the soft limits "
-                        f"[{soft.min_rad}, {soft.max_rad}] rad; move it inside first")
-        return None
+        return _soft_limit_refusal(self.interlocks, motor_position_rad, load_position_rad)
 
     def restart(self, sensors: Any, *, judge_following: bool = True, judge_oscillation: bool = True) -> None:
         """A new run: the second layer's histories start from the measured state

@@ -24,6 +24,7 @@ process loses at most ~150 ms of data.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import threading
@@ -31,10 +32,11 @@ import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 import rerun as rr
+import rerun_bindings
 
 from .entities import CYCLE_TIMELINE, EVENTS_ENTITY, INDEX_CHANNELS, TELEMETRY_PROPERTY, TIME_TIMELINE, entity_path
 from .events import WARN_KINDS, Event, EventRing
@@ -109,6 +111,7 @@ class Forwarder:
         self._stop_evt = threading.Event()
         self._thread: threading.Thread | None = None
         self._stopped = False
+        self._stop_lock = threading.Lock()  # a second stop() waits until the first has closed the sinks
         self._viewer: rr.RecordingStream | None = None
         self.viewer_url: str | None = None
         self._row_listeners: list[Callable[[np.ndarray], None]] = []
@@ -119,7 +122,9 @@ class Forwarder:
             path = Path(config.save_path)
             path.parent.mkdir(parents=True, exist_ok=True)
             rec = self._new_stream(rr.ChunkBatcherConfig(flush_tick=config.flush_tick_s))
-            rec.set_sinks(rr.FileSink(str(path)), default_blueprint=self.blueprint)
+            with _blueprint_storage(config.application_id, self.blueprint) as blueprint:
+                rerun_bindings.set_sinks([rr.FileSink(str(path))], default_blueprint=blueprint,
+                                         recording=rec.to_native())
             self._send_properties(rec)
             self._file = rec
         if config.connect_url is not None:
@@ -258,25 +263,37 @@ class Forwarder:
                     log.exception("telemetry drain failed; draining goes on")
 
     def stop(self, timeout_s: float = 30.0) -> None:
-        """Drain what is left, flush, and close the sinks: the .rrd is complete after this."""
-        if self._stopped:
-            return
-        self._stopped = True
-        self._stop_evt.set()
-        if self._thread is not None:
-            self._thread.join()
-        for _ in range(64):  # what the writer left; bounded in case it still writes
-            if self.drain_once() == 0 and (self._events is None or self._events.pending() == 0):
-                break
-        self.disconnect_viewer()
+        """Drain what is left, flush, and close the sinks: the .rrd is complete after this.
+
+        Idempotent and safe from two threads: a second call returns once the first is done,
+        so whoever then frees the rings knows that nothing reads them any more."""
+        with self._stop_lock:
+            if self._stopped:
+                return
+            self._stopped = True
+            self._stop_evt.set()
+            if self._thread is not None:
+                self._thread.join()
+            try:
+                for _ in range(64):  # what the writer left; bounded in case it still writes
+                    if self.drain_once() == 0 and (self._events is None or self._events.pending() == 0):
+                        break
+            finally:
+                self.disconnect_viewer()
+                self._close_file(timeout_s)
+
+    def _close_file(self, timeout_s: float) -> None:
         rec, self._file = self._file, None
-        if rec is not None:
+        if rec is None:
+            return
+        try:
             rec.send_property(TELEMETRY_PROPERTY, _any_values(
                 self._telemetry_property(final=True) | self.config.properties.get(TELEMETRY_PROPERTY, {})))
-            try:
-                rec.flush(timeout_sec=timeout_s)
-            finally:
-                rec.disconnect()  # closes the FileSink, which writes the footer
+            rec.flush(timeout_sec=timeout_s)
+        finally:
+            rec.disconnect()  # closes the FileSink, which writes the footer
+            rec = None  # our last reference: the stream is an orphan now
+            _cleanup_orphans()
 
     @property
     def cpu_time_s(self) -> float:
@@ -298,7 +315,9 @@ class Forwarder:
             raise RuntimeError("forwarder stopped")
         self.disconnect_viewer()
         rec = self._new_stream(rr.ChunkBatcherConfig.LOW_LATENCY())
-        rec.connect_grpc(url or DEFAULT_VIEWER_URL, default_blueprint=self.blueprint)
+        with _blueprint_storage(self.config.application_id, self.blueprint) as blueprint:
+            rerun_bindings.connect_grpc(url or DEFAULT_VIEWER_URL, default_blueprint=blueprint,
+                                        recording=rec.to_native())
         self._send_properties(rec)
         with self._lock:
             self._viewer = rec
@@ -316,10 +335,44 @@ class Forwarder:
         except Exception as exc:  # a viewer that went away must not fail the run
             log.warning("viewer flush failed: %s", exc)
         rec.disconnect()
+        rec = None
+        _cleanup_orphans()
 
     @property
     def viewer_connected(self) -> bool:
         return self._viewer is not None
+
+
+@contextlib.contextmanager
+def _blueprint_storage(application_id: str, blueprint: rrb.Blueprint) -> Iterator[object]:
+    """The blueprint as a sink takes it (what `rr.set_sinks(default_blueprint=)` builds in
+    rerun.blueprint.api.create_in_memory_blueprint), and then the end of the stream that
+    encoded it: rerun leaves that stream, with its two threads, alive for every sink set
+    up otherwise (one more pair per recording, for good)."""
+    stream = rr.RecordingStream._from_native(rerun_bindings.new_blueprint(
+        application_id=application_id, make_default=False, make_thread_default=False, default_enabled=True))
+    memory = None
+    try:
+        stream.set_time("blueprint", sequence=0)
+        blueprint.to_blueprint()._log_to_stream(stream)
+        memory = stream.memory_recording()
+        yield memory.storage
+    finally:
+        stream.disconnect()
+        stream = memory = None  # noqa: F841 - the last references: the stream is an orphan now
+        _cleanup_orphans()
+
+
+def _cleanup_orphans() -> None:
+    """End the threads of streams nobody holds any more. A RecordingStream made from
+    Python is never dropped by rerun on its own (rerun issue #2116): its batcher and sink
+    threads live on after `disconnect`, two or more per stream, so a server that records
+    run after run would gather threads without end. Once our last reference is gone the
+    stream is an orphan, and rerun's cleanup of orphans (what `rr.init` does too) joins them."""
+    try:
+        rerun_bindings.flush_and_cleanup_orphaned_recordings()
+    except Exception as exc:  # an orphaned viewer stream that never connected fails its flush
+        log.warning("cleanup of finished rerun streams: %s", exc)
 
 
 def _any_values(values: dict[str, object]) -> rr.AnyValues:
