@@ -24,6 +24,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,6 +109,8 @@ def one_cycle(client: RuntimeClient, n: int, save_dir: Path) -> None:
     elif n % 5 == 3:
         _refused(client, "abort")
     status = wait_until(client, run_ended, "the end of a run")
+    if n % 5 == 1:  # an E-stop latches even after the end (the status may lag a snapshot behind)
+        status = wait_until(client, lambda s: s["state"] == "tripped", "the E-stop's latch")
     if status["state"] == "tripped":
         _refused(client, "start", preset="velocity-pi")  # refused while tripped
         wait_until(client, lambda s: not s["live"]["torque_on"], "torque off")
@@ -135,6 +138,7 @@ def soak(cycles: int, every: int = 100) -> tuple[list[tuple[int, Resources]], Re
                 samples = [(0, Resources.of(proc.pid))]
                 for n in range(2):  # warm-up: the first recordings load rerun's encoders
                     one_cycle(client, n, folder)
+                warm_up_workers(folder / "rt.sock")
                 idle = Resources.of(proc.pid)
                 for n in range(1, cycles + 1):
                     one_cycle(client, n, folder)
@@ -148,6 +152,21 @@ def soak(cycles: int, every: int = 100) -> tuple[list[tuple[int, Resources]], Re
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(10)
+
+
+def warm_up_workers(socket_path: Path, clients: int = 8, calls: int = 25) -> None:
+    """Concurrent status calls, so the server's worker pool (asyncio.to_thread: at most
+    min(32, cores + 4) threads, made on demand) has all its threads before idle is taken."""
+    def poll() -> None:
+        with RuntimeClient(socket_path, timeout_s=30.0) as client:
+            for _ in range(calls):
+                client.call("status")
+
+    threads = [threading.Thread(target=poll) for _ in range(clients)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
 
 
 def print_soak(samples: list[tuple[int, Resources]], idle: Resources) -> None:
