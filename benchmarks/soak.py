@@ -127,18 +127,19 @@ def _refused(client: RuntimeClient, cmd: str, **args) -> None:
         pass
 
 
-def soak(cycles: int, every: int = 100) -> tuple[list[tuple[int, Resources]], Resources]:
+def soak(cycles: int, warm_up: int = 50, every: int = 100) -> tuple[list[tuple[int, Resources]], Resources]:
     """Mixed cycles against one served runtime; the resources at 0, every `every`, the end,
-    and the idle state after a first warm-up cycle (imports, first recording)."""
+    and the idle state after `warm_up` cycles (rerun's encoders loaded, the worker pool and
+    its allocator arenas filled, the bounded logs full): growth is counted from there."""
     with tempfile.TemporaryDirectory(prefix="motionbench-soak-") as tmp:
         folder = Path(tmp)
         proc = serve(folder / "rt.sock")
         try:
             with RuntimeClient(folder / "rt.sock", timeout_s=30.0) as client:
                 samples = [(0, Resources.of(proc.pid))]
-                for n in range(2):  # warm-up: the first recordings load rerun's encoders
-                    one_cycle(client, n, folder)
                 warm_up_workers(folder / "rt.sock")
+                for n in range(warm_up):
+                    one_cycle(client, n, folder)
                 idle = Resources.of(proc.pid)
                 for n in range(1, cycles + 1):
                     one_cycle(client, n, folder)
@@ -170,12 +171,13 @@ def warm_up_workers(socket_path: Path, clients: int = 8, calls: int = 25) -> Non
 
 
 def print_soak(samples: list[tuple[int, Resources]], idle: Resources) -> None:
-    print(f"soak: {samples[-1][0]} mixed cycles against one served runtime (sim-paper, {RUN_S} s runs)")
+    print(f"soak: {samples[-1][0]} mixed cycles against one served runtime (sim-paper, {RUN_S} s runs), "
+          "counted after the warm-up")
     print(f"{'cycles':>7} {'RSS MB':>8} {'threads':>8} {'fds':>5} {'shm mapped':>11} {'/dev/shm':>9}")
     rows = [("idle", idle), *((str(n), r) for n, r in samples)]
     for name, r in rows:
         print(f"{name:>7} {r.rss_mb:8.1f} {r.threads:8d} {r.fds:5d} {r.shm_mapped:11d} {r.shm_entries:9d}"
-              + ("  (after warm-up)" if name == "idle" else ""))
+              + ("  (after warm-up)" if name == "idle" else "  (server up, nothing run)" if name == "0" else ""))
     last_n, last = samples[-1]
     per100 = 100.0 / max(1, last_n)
     print(f"growth per 100 cycles: RSS {(last.rss_mb - idle.rss_mb) * per100:+.2f} MB, threads "
@@ -234,15 +236,18 @@ def print_memory(results: list[tuple[float, float, int]]) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--cycles", type=int, default=1000, help="mixed start/stop cycles (default 1000)")
+    parser.add_argument("--cycles", type=int, default=1000, help="mixed start/stop cycles (default 1000; 0: none)")
+    parser.add_argument("--warm-up", type=int, default=50, help="cycles before idle is taken (default 50)")
     parser.add_argument("--memory", action="store_true", help="also the 60 s / 600 s memory comparison")
     parser.add_argument("--check", action="store_true", help="exit 1 on growth beyond the targets")
     args = parser.parse_args()
-    if args.cycles < 1:
-        parser.error(f"--cycles must be at least 1, got {args.cycles}")
-    samples, idle = soak(args.cycles)
-    print_soak(samples, idle)
-    problems = soak_problems(samples, idle)
+    if args.cycles < 0 or args.warm_up < 0:
+        parser.error(f"--cycles and --warm-up must be 0 or more, got {args.cycles} and {args.warm_up}")
+    problems = []
+    if args.cycles:  # 0: only the memory comparison
+        samples, idle = soak(args.cycles, args.warm_up)
+        print_soak(samples, idle)
+        problems += soak_problems(samples, idle)
     if args.memory:
         results = memory()
         print_memory(results)

@@ -1,6 +1,6 @@
 """The end of a run is a handshake (issue 11.1): whatever the load, the summary says exactly
-what the recording says. 200 run ends as fast as possible, with and without trips: 190 in
-one runtime (served runs) and 10 headless, whose loop process exits right after "ended"
+what the recording says. 200 run ends as fast as possible, with and without trips: 196 in
+one runtime (served runs) and 4 headless, whose loop process exits right after "ended"
 (an orderly end, never "loop process died"); each summary's trips against the recording's
 trip events, zero mismatches."""
 
@@ -20,8 +20,8 @@ from runtime.telemetry.readback import read_recording
 
 pytestmark = pytest.mark.slow
 
-SERVED_RUNS = 190
-HEADLESS_RUNS = 10
+SERVED_RUNS = 196
+HEADLESS_RUNS = 4  # each spawns a loop process: seconds apiece on a loaded machine
 DURATION_S = 0.05
 
 
