@@ -254,6 +254,8 @@ class SignalRing:
         """Copy up to `max_rows` unread rows (n x channels float64) and release their slots."""
         import numpy as np
 
+        if self._closed:  # a clear error, not "operation forbidden on released memoryview"
+            raise RuntimeError(f"signal ring {self.name!r} is closed; nothing can be read from it")
         if self._np_rows is None:
             self._np_rows = np.frombuffer(self._data, dtype=np.float64).reshape(self.capacity, self._n)
         r = self._r

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -87,3 +89,26 @@ def test_a_loop_process_that_dies_is_told_as_such(tmp_path: Path) -> None:
         runtime.close()
     kinds = [e.kind for e in read_recording(tmp_path / "killed.rrd").event_records]
     assert kinds[0] == "start" and kinds[-1] == "fault"
+
+
+def test_closing_the_runtime_mid_run_completes_the_recording_and_no_thread_fails(tmp_path: Path) -> None:
+    failures: list[str] = []
+    previous_hook = threading.excepthook
+    threading.excepthook = lambda args: failures.append(f"{args.thread.name}: {args.exc_type.__name__}: {args.exc_value}")
+    try:
+        rig, _, _ = load_rig("sim-paper")
+        runtime = Runtime(rig, realtime=False)
+        runtime.start()
+        try:
+            run = runtime.start_run(load_preset("velocity-pi", overrides=("duration_s=30",)), tmp_path / "cut.rrd")
+            deadline = time.monotonic() + 60
+            while run.rows.rows < 200:  # under way, rows in the recording
+                assert time.monotonic() < deadline
+                time.sleep(0.01)
+        finally:
+            runtime.close()  # the loop exits mid-run; the pipe reader ends the run before the ring goes
+        assert run.ended.is_set() and failures == []
+    finally:
+        threading.excepthook = previous_hook
+    recording = read_recording(tmp_path / "cut.rrd")
+    assert recording.has_footer and [e.kind for e in recording.event_records][0] == "start"
