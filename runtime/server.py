@@ -10,6 +10,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import multiprocessing as mp
+import os
 import queue
 import subprocess
 import threading
@@ -227,6 +228,7 @@ class Runtime:
             raise CommandRefused(f"{self.run.experiment.preset.name} is still running; stop it first")
         run = RunRecord(experiment, None)
         run.save_path = _unused_save_path(save_path, run.notes)
+        _check_save_folder(run.save_path)
         # the designs (a robust synthesis, lifted ILC matrices) are done here, not in the loop
         # process: the loop keeps cycling (and the EtherCAT drives' watchdogs fed) meanwhile
         chain = build_chain(experiment)
@@ -245,7 +247,14 @@ class Runtime:
 
     def _accepted(self, run: RunRecord, connect_url: str | None) -> RunRecord:
         """The loop runs `run`: its rows wait in the ring until this forwarder drains them."""
-        forwarder = self._make_forwarder(run, connect_url)
+        try:
+            forwarder = self._make_forwarder(run, connect_url)
+        except Exception as exc:  # a run nobody records must not move the bench
+            with self._run_lock:
+                self._starting = None  # its end is an orphan's: rows and events discarded
+            self._abandon_start()
+            raise CommandRefused(f"{run.experiment.preset.name}: the recording could not be set up "
+                                 f"({type(exc).__name__}: {exc}); the run was aborted") from exc
         forwarder.start()  # before the pipe reader can see it: it may stop it at once
         with self._run_lock:
             self.run, self.forwarder, run.forwarder, self._starting = run, forwarder, forwarder, None
@@ -441,6 +450,19 @@ class Runtime:
         self.log.extend(e.text for e in events)
         self.history.extend((e.kind, e.text) for e in events)
         del self.log[:-200]  # the status shows the last 20; the server keeps a bounded tail
+
+
+def _check_save_folder(save_path: Path | None) -> None:
+    """Refuse, before anything starts, a recording whose folder cannot be written."""
+    if save_path is None:
+        return
+    folder = save_path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CommandRefused(f"save {save_path}: cannot create its folder ({exc.strerror})") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CommandRefused(f"save {save_path}: the folder {folder} is not writable")
 
 
 def _unused_save_path(save_path: Path | None, notes: list[str]) -> Path | None:

@@ -113,3 +113,13 @@ def test_an_existing_save_path_is_never_overwritten(runtime: Runtime, tmp_path: 
     assert run.save_path == tmp_path / "run-2.rrd"
     assert any("run-2.rrd" in note for note in run.notes), run.notes
     assert event_kinds(run.save_path)[:1] == ["start"]
+
+
+def test_a_save_folder_that_cannot_be_written_is_refused_before_anything_moves(runtime: Runtime,
+                                                                             tmp_path: Path) -> None:
+    blocked = tmp_path / "file-not-folder"
+    blocked.write_text("x")
+    with pytest.raises(CommandRefused, match="cannot create its folder"):
+        runtime.start_run(load_preset("velocity-pi"), blocked / "run.rrd")
+    assert runtime.run is None and runtime.status()["state"] == "idle"
+    assert blocked.read_text() == "x"
