@@ -21,7 +21,9 @@ If the console dies, the heartbeats stop and the runtime applies its rig's
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 import subprocess
 from concurrent.futures import ThreadPoolExecutor
 import sys
@@ -32,7 +34,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from runtime.errors import CommandRefused, IpcError
-from runtime.ipc.client import Probe, RuntimeClient, probe
+from runtime.ipc.client import Probe, RuntimeClient, check_socket_dir, foreign_runtime_message, listener_uid, probe
 from runtime.ipc.protocol import default_socket_path
 
 HEARTBEAT_PERIOD_S = 0.1
@@ -80,6 +82,8 @@ def attach_or_spawn(socket_path: Path | None, rig: str, spawn: bool = True,
     """
     path = Path(socket_path) if socket_path is not None else default_socket_path()
     found = probe(path)
+    if found is Probe.FOREIGN:  # a socket planted by another user: never attach, never send the E-stop there
+        raise ConsoleError(foreign_runtime_message(path, listener_uid(path) or -1))
     if found is Probe.LIVE:
         return Attached(path)
     if found in (Probe.NOT_SOCKET, Probe.DENIED):
@@ -92,15 +96,28 @@ def attach_or_spawn(socket_path: Path | None, rig: str, spawn: bool = True,
 
 
 def _spawn(path: Path, rig: str, timeout_s: float) -> Attached:
-    """Start `motionbench serve` in its own session: it outlives the console and SSH."""
-    path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+    """Start `motionbench serve` in its own session: it outlives the console and SSH.
+
+    The socket's folder must be ours and 0700 before anything is written in it, and the
+    log is opened without following a symbolic link: a folder another user made first
+    (/tmp/motionbench-<uid>) could otherwise point the log at any file of ours.
+    """
+    try:
+        check_socket_dir(path.parent)
+    except IpcError as exc:
+        raise ConsoleError(str(exc)) from None
     log_path = path.with_suffix(".log")
-    with open(log_path, "ab") as log:
+    log_fd = _open_log(log_path)
+    try:
         proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--rig", rig, "--socket", str(path)],
-                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, stdout=log_fd, stderr=subprocess.STDOUT,
                                 start_new_session=True, close_fds=True)
+    finally:
+        os.close(log_fd)
     deadline = time.monotonic() + timeout_s
-    while probe(path) is not Probe.LIVE:
+    while (found := probe(path)) is not Probe.LIVE:
+        if found is Probe.FOREIGN:
+            raise ConsoleError(foreign_runtime_message(path, listener_uid(path) or -1))
         if proc.poll() is not None:
             raise ConsoleError(f"the runtime exited with code {proc.returncode} before listening; "
                                f"see {log_path}")
@@ -108,6 +125,25 @@ def _spawn(path: Path, rig: str, timeout_s: float) -> Attached:
             raise ConsoleError(f"the runtime did not listen at {path} within {timeout_s:g} s; see {log_path}")
         time.sleep(0.05)
     return Attached(path, proc.pid, log_path)
+
+
+def _open_log(log_path: Path) -> int:
+    """The runtime's log, appended to: created 0600, never through a symbolic link, and
+    only a regular file of ours."""
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK
+    try:
+        fd = os.open(log_path, flags, 0o600)
+    except OSError as exc:
+        why = "it is a symbolic link" if exc.errno == errno.ELOOP else exc.strerror or str(exc)
+        raise ConsoleError(f"cannot open the runtime's log {log_path}: {why}; remove it, or pick another "
+                           "socket path with --attach or MOTIONBENCH_SOCKET") from None
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode) or info.st_uid != os.getuid():
+        os.close(fd)
+        raise ConsoleError(f"the runtime's log {log_path} is not a regular file of yours; remove it, or pick "
+                           "another socket path with --attach or MOTIONBENCH_SOCKET")
+    os.set_blocking(fd, True)
+    return fd
 
 
 @dataclass(frozen=True)

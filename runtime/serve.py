@@ -1,61 +1,198 @@
 """`motionbench serve`: the command socket in front of a long-lived Runtime.
 
 Consoles attach and detach; the runtime and its loop process stay. Every command
-gets a reply; refusals carry the reason. Blocking work runs in worker threads so
-that heartbeats and status keep flowing.
+gets a reply; refusals carry the reason.
+
+Nothing a command waits for may delay the E-stop, so requests take one of four paths:
+
+- the E-stop (the socket command and SIGUSR1) is sent to the loop by a thread of its own,
+  past any ordinary command in flight (`Runtime.send_estop`), and its reply is awaited
+  on the event loop: it reaches the loop within its next poll (one cycle) plus the pipe;
+- heartbeats are answered on the event loop: two writes and one read of shared memory;
+- commands relayed to the loop (status, stop, reset, set, inject, the start itself) run in
+  a pool of their own, each bounded by the Runtime's timeouts;
+- work outside the process that may hang (reading a preset or the preset folder,
+  reaching a viewer) runs in daemon threads (`OutsideWork`), each awaited with a
+  timeout: a stuck one is answered with a refusal and never takes a thread the loop
+  commands need, nor keeps SIGTERM from ending the server.
 """
 
 from __future__ import annotations
 
 import asyncio
+import functools
+import os
 import signal
+import stat
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-from runtime.config.load import list_presets, load_rig
-from runtime.errors import CommandRefused, ConfigError, MotionbenchError
+from runtime.config.load import list_presets, load_rig, presets_dir, resolve_path
+from runtime.errors import CommandRefused, ConfigError, MotionbenchError, TelemetryError
 from runtime.ipc.protocol import Request, default_socket_path
 from runtime.ipc.server import CommandServer
 from runtime.presets import load_preset
+from runtime.safety.supervisor import STATE_NAMES
 from runtime.server import Runtime
+from runtime.telemetry.forwarder import DEFAULT_VIEWER_URL
+from runtime.telemetry.viewer_probe import check_viewer
+
+ESTOP_REPLY_TIMEOUT_S = 1.0
+"""How long the E-stop's reply may take: the loop answers at its next poll (one cycle)."""
+
+PRESET_READ_TIMEOUT_S = 15.0
+"""Reading and checking a preset (the course's checks build loop models: seconds on a busy Pi)."""
+
+PRESET_LIST_TIMEOUT_S = 30.0
+"""Reading every preset of the folder for `presets`."""
+
+VIEWER_PROBE_TIMEOUT_S = 3.0
+"""How long a viewer may take to answer the HTTP/2 handshake before it is refused."""
+
+VIEWER_CONNECT_TIMEOUT_S = 15.0
+"""The whole connect or disconnect, probe included (rerun sends the recording's properties)."""
+
+LOOP_CALL_WORKERS = 6
+"""Threads for commands relayed to the loop; each is bounded by a Runtime timeout."""
+
+OUTSIDE_WORKERS = 4
+"""At most this many reads of files or viewer connections at once; a hung one keeps its slot."""
+
+_LOOP_CALLS = frozenset({"status", "stop", "abort", "reset", "set", "inject", "clear_faults"})
+
+
+class OutsideWork:
+    """Blocking work that may hang (files, network) in daemon threads, awaited with a timeout.
+
+    A thread that never returns keeps one of `limit` slots and nothing else: the request
+    is answered with a refusal when its time is up, other requests go on, and the process
+    can still exit (daemon threads are not joined).
+    """
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self._slots = asyncio.Semaphore(limit)
+
+    async def run(self, what: str, timeout_s: float, fn: Callable[[], Any]) -> Any:
+        """`fn()` in a daemon thread; its result, or its exception re-raised.
+
+        Raises:
+            CommandRefused: it did not finish within `timeout_s` (the message names `what`).
+        """
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        try:
+            await asyncio.wait_for(self._slots.acquire(), timeout_s)
+        except TimeoutError:
+            raise CommandRefused(f"{what} refused: {self.limit} earlier requests of the kind (files, "
+                                 f"viewers) are still stuck after {timeout_s:g} s; see the runtime's log") from None
+        done: asyncio.Future[Any] = loop.create_future()
+        threading.Thread(target=self._work, args=(loop, fn, done), name="serve-outside", daemon=True).start()
+        try:
+            return await asyncio.wait_for(asyncio.shield(done), max(0.0, deadline - loop.time()))
+        except TimeoutError:
+            raise CommandRefused(f"{what} did not finish within {timeout_s:g} s (a file that never "
+                                 "delivers, or a host that never answers); nothing was changed") from None
+
+    def _work(self, loop: asyncio.AbstractEventLoop, fn: Callable[[], Any], done: asyncio.Future[Any]) -> None:
+        try:
+            outcome: tuple[bool, Any] = (True, fn())
+        except BaseException as exc:  # noqa: BLE001 - handed to the awaiting request as it is
+            outcome = (False, exc)
+        try:
+            loop.call_soon_threadsafe(self._finish, done, outcome)
+        except RuntimeError:  # the event loop is closed: the server has stopped
+            pass
+
+    def _finish(self, done: asyncio.Future[Any], outcome: tuple[bool, Any]) -> None:
+        self._slots.release()
+        if done.done():  # its request timed out meanwhile
+            return
+        ok, value = outcome
+        if ok:
+            done.set_result(value)
+        else:
+            done.set_exception(value)
 
 
 class CommandHandler:
-    """Turns socket requests into Runtime calls."""
+    """Turns socket requests into Runtime calls, each on its path (module docstring)."""
 
     def __init__(self, runtime: Runtime, rig_path: Path) -> None:
         self.runtime = runtime
         self.rig_path = rig_path
         self.shutdown = asyncio.Event()
+        self.last_estop: dict[str, Any] | None = None  # the latest E-stop's account, for status
+        self._loop_calls = ThreadPoolExecutor(LOOP_CALL_WORKERS, thread_name_prefix="serve-loop-call")
+        self._estop_sender = ThreadPoolExecutor(1, thread_name_prefix="serve-estop")
+        self._outside = OutsideWork(OUTSIDE_WORKERS)
+
+    def close(self) -> None:
+        """Let the pools go; nothing waits for a command still running."""
+        self._loop_calls.shutdown(wait=False, cancel_futures=True)
+        self._estop_sender.shutdown(wait=False, cancel_futures=True)
 
     async def __call__(self, request: Request) -> dict[str, Any]:
-        method = getattr(self, f"_{request.cmd}", None)
-        if method is None:
-            raise CommandRefused(f"command {request.cmd!r} is not served by this runtime")
-        return await asyncio.to_thread(method, **request.args)
+        args, cmd = request.args, request.cmd
+        if cmd == "estop":
+            return await self.estop(args.get("reason") or "operator")
+        if cmd == "heartbeat":
+            return self._heartbeat()
+        if cmd == "shutdown":
+            self.shutdown.set()
+            return {}
+        if cmd == "start":
+            return await self._start(**args)
+        if cmd == "connect_viewer":
+            return await self._connect_viewer(**args)
+        if cmd == "disconnect_viewer":
+            return await self._disconnect_viewer()
+        if cmd == "presets":
+            return await self._outside.run("presets", PRESET_LIST_TIMEOUT_S, _preset_list)
+        if cmd in _LOOP_CALLS:
+            return await self._in_loop_pool(getattr(self, f"_{cmd}"), **args)
+        raise CommandRefused(f"command {cmd!r} is not served by this runtime")
+
+    async def _in_loop_pool(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        return await asyncio.get_running_loop().run_in_executor(
+            self._loop_calls, functools.partial(fn, *args, **kwargs))
+
+    # -- the E-stop and the heartbeat: never behind anything ------------------------------
+
+    async def estop(self, reason: str) -> dict[str, Any]:
+        """Latch the E-stop in the loop; the reply says when, in the runtime's clock
+        (`time.monotonic`, which the loop process shares): `received_s` here, `latched_s`
+        in the loop.
+
+        Raises:
+            MotionbenchError: the loop is gone or did not answer within ESTOP_REPLY_TIMEOUT_S.
+        """
+        received_s = time.monotonic()
+        loop = asyncio.get_running_loop()
+        reply = await loop.run_in_executor(self._estop_sender, self.runtime.send_estop, reason)
+        try:
+            ok, result = await asyncio.wait_for(asyncio.shield(asyncio.wrap_future(reply)), ESTOP_REPLY_TIMEOUT_S)
+        except TimeoutError:
+            raise MotionbenchError(f"the loop process did not answer the E-stop within "
+                                   f"{ESTOP_REPLY_TIMEOUT_S:g} s; use the hardware E-stop") from None
+        if not ok:
+            raise CommandRefused(result)
+        self.last_estop = {"reason": reason, "received_s": received_s, **result}
+        return self.last_estop
+
+    def _heartbeat(self) -> dict[str, Any]:
+        self.runtime.heartbeat()
+        return {"state": STATE_NAMES.get(int(self.runtime.control["state"]), "unknown")}
+
+    # -- commands relayed to the loop ---------------------------------------------------
 
     def _status(self) -> dict[str, Any]:
-        return self.runtime.status()
-
-    def _heartbeat(self, client: str = "") -> dict[str, Any]:
-        self.runtime.heartbeat()
-        return {"state": self.runtime.status()["state"]}
-
-    def _start(self, preset: str, rig: str | None = None, set: dict[str, Any] | None = None,
-               save: str | None = None) -> dict[str, Any]:
-        if rig is not None and Path(rig).stem != self.runtime.rig.name and rig != self.runtime.rig.name:
-            raise CommandRefused(f"this runtime drives rig {self.runtime.rig.name}, not {rig}")
-        overrides = tuple(f"{k}={v}" for k, v in (set or {}).items())
-        try:
-            experiment = load_preset(preset, self.rig_path, overrides)
-        except ConfigError as exc:
-            raise CommandRefused("\n".join(exc.problems)) from None
-        run = self.runtime.start_run(experiment, Path(save) if save else None)
-        if experiment.preset.kind == "identify":  # estimated here, in the server, once the run has ended
-            from runtime.ident.report import identify_when_ended
-
-            identify_when_ended(run)
-        return {"preset": run.experiment.preset.name, "save": save}
+        status = self.runtime.status()
+        status["last_estop"] = self.last_estop
+        return status
 
     def _stop(self) -> dict[str, Any]:
         return self.runtime.call("stop")
@@ -63,28 +200,11 @@ class CommandHandler:
     def _abort(self) -> dict[str, Any]:
         return self.runtime.call("abort")
 
-    def _estop(self, reason: str = "operator") -> dict[str, Any]:
-        return self.runtime.call("estop", reason)
-
     def _reset(self) -> dict[str, Any]:
         return self.runtime.call("reset")
 
     def _set(self, path: str, value: float) -> dict[str, Any]:
         return self.runtime.call("set", path, value)
-
-    def _connect_viewer(self, url: str | None = None) -> dict[str, Any]:
-        forwarder = self.runtime.forwarder
-        if forwarder is None:
-            raise CommandRefused("no run is being recorded; start one first")
-        forwarder.connect(url)
-        return {"url": url}
-
-    def _disconnect_viewer(self) -> dict[str, Any]:
-        forwarder = self.runtime.forwarder
-        if forwarder is None:
-            raise CommandRefused("no run is being recorded")
-        forwarder.disconnect_viewer()
-        return {}
 
     def _inject(self, kind: str, axis: str = "motor", value: float | None = None,
                 at_s: float | None = None, duration_s: float | None = None) -> dict[str, Any]:
@@ -93,12 +213,73 @@ class CommandHandler:
     def _clear_faults(self) -> dict[str, Any]:
         return self.runtime.clear_faults()
 
-    def _presets(self) -> dict[str, Any]:
-        return {"presets": [{"path": str(p), "name": n, "description": d} for p, n, d in list_presets()]}
+    # -- start: the preset read outside, the start in the loop pool -----------------------
 
-    def _shutdown(self) -> dict[str, Any]:
-        self.shutdown.set()
+    async def _start(self, preset: str, rig: str | None = None, set: dict[str, Any] | None = None,
+                     save: str | None = None) -> dict[str, Any]:
+        if rig is not None and Path(rig).stem != self.runtime.rig.name and rig != self.runtime.rig.name:
+            raise CommandRefused(f"this runtime drives rig {self.runtime.rig.name}, not {rig}")
+        overrides = tuple(f"{k}={v}" for k, v in (set or {}).items())
+        save_path = Path(save) if save else None
+        if save_path is not None:
+            _refuse_special_file(save_path, "save")
+        experiment = await self._outside.run(
+            f"start {preset}: reading the preset", PRESET_READ_TIMEOUT_S,
+            functools.partial(self._read_preset, preset, overrides))
+        run = await self._in_loop_pool(self.runtime.start_run, experiment, save_path)
+        if experiment.preset.kind == "identify":  # estimated here, in the server, once the run has ended
+            from runtime.ident.report import identify_when_ended
+
+            identify_when_ended(run)
+        return {"preset": run.experiment.preset.name, "save": save}
+
+    def _read_preset(self, preset: str, overrides: tuple[str, ...]) -> Any:
+        _refuse_special_file(resolve_path(preset, presets_dir()), "preset")
+        try:
+            return load_preset(preset, self.rig_path, overrides)
+        except ConfigError as exc:
+            raise CommandRefused("\n".join(exc.problems)) from None
+
+    # -- the viewer: probed with a deadline before rerun is told to connect ---------------
+
+    async def _connect_viewer(self, url: str | None = None) -> dict[str, Any]:
+        forwarder = self.runtime.forwarder
+        if forwarder is None:
+            raise CommandRefused("no run is being recorded; start one first")
+        target = url or DEFAULT_VIEWER_URL
+
+        def connect() -> None:
+            try:
+                check_viewer(target, VIEWER_PROBE_TIMEOUT_S)
+            except TelemetryError as exc:
+                raise CommandRefused(str(exc)) from None
+            forwarder.connect(target)
+
+        await self._outside.run(f"connect_viewer {target}", VIEWER_CONNECT_TIMEOUT_S, connect)
+        return {"url": url}
+
+    async def _disconnect_viewer(self) -> dict[str, Any]:
+        forwarder = self.runtime.forwarder
+        if forwarder is None:
+            raise CommandRefused("no run is being recorded")
+        await self._outside.run("disconnect_viewer", VIEWER_CONNECT_TIMEOUT_S, forwarder.disconnect_viewer)
         return {}
+
+
+def _preset_list() -> dict[str, Any]:
+    return {"presets": [{"path": str(p), "name": n, "description": d} for p, n, d in list_presets()]}
+
+
+def _refuse_special_file(path: Path, field: str) -> None:
+    """A FIFO, socket or device as a preset or a recording would block the thread that
+    opens it until someone else opens the other end: refuse it without opening it."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return  # missing or unreadable: the reader says so in its own words
+    if not stat.S_ISREG(mode):
+        kind = "a FIFO" if stat.S_ISFIFO(mode) else "a directory" if stat.S_ISDIR(mode) else "not a regular file"
+        raise CommandRefused(f"{field} {path}: is {kind}; a {field} must be a regular file")
 
 
 async def serve(rig: str, socket_path: Path | None = None) -> None:
@@ -117,15 +298,16 @@ async def serve(rig: str, socket_path: Path | None = None) -> None:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, handler.shutdown.set)
         # the E-stop as a signal to the runtime (DESIGN 7): `kill -USR1 <pid>` safe-stops and latches
-        loop.add_signal_handler(signal.SIGUSR1, lambda: asyncio.ensure_future(_signal_estop(runtime)))
+        loop.add_signal_handler(signal.SIGUSR1, lambda: asyncio.ensure_future(_signal_estop(handler)))
         await handler.shutdown.wait()
     finally:
         await server.stop()
+        handler.close()
         runtime.close()
 
 
-async def _signal_estop(runtime: Runtime) -> None:
+async def _signal_estop(handler: CommandHandler) -> None:
     try:
-        await asyncio.to_thread(runtime.call, "estop", "SIGUSR1 to the runtime")
+        await handler.estop("SIGUSR1 to the runtime")
     except MotionbenchError as exc:  # e.g. the loop is gone: nothing left to stop
         print(f"motionbench runtime: E-stop signal: {exc}", flush=True)

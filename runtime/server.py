@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
-import queue
 import subprocess
 import threading
 import time
+from concurrent.futures import Future
+from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -78,9 +79,11 @@ class Runtime:
         ctx = mp.get_context("spawn")
         self._conn, child = ctx.Pipe()
         self.process = ctx.Process(target=loop_main, args=(spec, child), name="motionbench-loop", daemon=True)
-        self._replies: queue.Queue[tuple[int, bool, Any]] = queue.Queue()
         self._sent = 0  # commands sent to the loop; the loop numbers its replies the same way
-        self._call_lock = threading.Lock()
+        # the reply each sent command waits for, by number; a late reply finds none and is dropped
+        self._awaited: dict[int, Future[tuple[bool, Any]]] = {}
+        self._send_lock = threading.Lock()  # one message on the pipe at a time, held only to send
+        self._call_lock = threading.Lock()  # ordinary commands one at a time; the E-stop skips it
         self.realtime_report: dict[str, Any] = {}
         self.run: RunRecord | None = None
         self.forwarder: Forwarder | None = None
@@ -143,21 +146,46 @@ class Runtime:
             MotionbenchError: the loop process is gone or did not answer.
         """
         with self._call_lock:
-            if not self.process.is_alive():
-                raise MotionbenchError(f"the loop process is not running ({self.fault or 'exited'})")
-            self._send((kind, *args))
-            number, deadline = self._sent, time.monotonic() + timeout_s
-            while True:
-                try:
-                    answered, ok, result = self._replies.get(timeout=max(0.0, deadline - time.monotonic()))
-                except queue.Empty:
-                    raise MotionbenchError(f"the loop process did not answer {kind!r} within {timeout_s:g} s") from None
-                if answered == number:
-                    break
-                self.log.append(f"late reply to an abandoned command dropped ({'ok' if ok else result})")
+            ok, result = self._exchange(kind, args, timeout_s)
         if not ok:
             raise CommandRefused(result)
         return result
+
+    def estop(self, reason: str, timeout_s: float = 1.0) -> dict[str, Any]:
+        """Send the E-stop now, past any ordinary command in flight, and wait for the latch.
+
+        Raises:
+            MotionbenchError: the loop process is gone or did not answer within `timeout_s`.
+        """
+        try:
+            ok, result = self.send_estop(reason).result(timeout=timeout_s)
+        except FutureTimeout:
+            raise MotionbenchError(f"the loop process did not answer 'estop' within {timeout_s:g} s") from None
+        if not ok:
+            raise CommandRefused(result)
+        return result
+
+    def send_estop(self, reason: str) -> Future[tuple[bool, Any]]:
+        """Send the E-stop without waiting for `call`'s lock (a start may hold it for
+        seconds): the loop reads it at its next poll, behind at most the one ordinary
+        command already in the pipe. Returns the future of its reply, (ok, result).
+
+        Raises:
+            MotionbenchError: the loop process is not running.
+        """
+        if not self.process.is_alive():
+            raise MotionbenchError(f"the loop process is not running ({self.fault or 'exited'})")
+        return self._send(("estop", reason))[1]
+
+    def _exchange(self, kind: str, args: tuple, timeout_s: float) -> tuple[bool, Any]:
+        if not self.process.is_alive():
+            raise MotionbenchError(f"the loop process is not running ({self.fault or 'exited'})")
+        number, reply = self._send((kind, *args))
+        try:
+            return reply.result(timeout=timeout_s)
+        except FutureTimeout:
+            self._awaited.pop(number, None)  # its reply, if it ever comes, is dropped
+            raise MotionbenchError(f"the loop process did not answer {kind!r} within {timeout_s:g} s") from None
 
     def start_run(self, experiment: Experiment, save_path: Path | None = None,
                   connect_url: str | None = None) -> RunRecord:
@@ -266,9 +294,33 @@ class Runtime:
 
     # -- internals -------------------------------------------------------------------
 
-    def _send(self, message: tuple) -> None:
-        self._conn.send(message)
-        self._sent += 1
+    def _send(self, message: tuple) -> tuple[int, Future[tuple[bool, Any]]]:
+        """Send one command; returns its number and the future its reply will complete."""
+        reply: Future[tuple[bool, Any]] = Future()
+        with self._send_lock:
+            number = self._sent + 1
+            self._awaited[number] = reply
+            try:
+                self._conn.send(message)
+            except BaseException:
+                self._awaited.pop(number, None)
+                raise
+            self._sent = number
+        return number, reply
+
+    def _reply_arrived(self, number: int, ok: bool, result: Any) -> None:
+        reply = self._awaited.pop(number, None)
+        if reply is None or reply.cancelled():  # its caller gave up waiting
+            self.log.append(f"late reply to an abandoned command dropped ({'ok' if ok else result})")
+        else:
+            reply.set_result((ok, result))
+
+    def _fail_awaited(self, why: str) -> None:
+        """No reply will come any more: every command still waiting fails now, not at its timeout."""
+        while self._awaited:
+            _, reply = self._awaited.popitem()
+            if not reply.done():
+                reply.set_exception(MotionbenchError(f"the loop process is not running ({why})"))
 
     def _read_pipe(self) -> None:
         """Dispatch what the loop sends: replies, the end of a run, a fault."""
@@ -278,7 +330,7 @@ class Runtime:
             except (EOFError, OSError):
                 break
             if kind == "reply":
-                self._replies.put((payload[0], payload[1], payload[2]))
+                self._reply_arrived(payload[0], payload[1], payload[2])
             elif kind == "ended":
                 self._finish_run(payload[0])
             elif kind == "fault":
@@ -287,6 +339,7 @@ class Runtime:
             elif kind == "exited":
                 break
         self._exited.set()
+        self._fail_awaited(self.fault or "exited")
         if self.run is not None and not self.run.ended.is_set():
             self._finish_run({"tripped": True, "trips": [], "fault": self.fault or "loop process exited"})
 

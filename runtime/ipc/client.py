@@ -2,6 +2,11 @@
 
 Blocking and thread-safe: calls from several threads are serialised on one
 connection. No asyncio, stdlib only, so the console can use it from a worker thread.
+
+Only a runtime of the same user is spoken to: after connecting, the listener's uid
+(SO_PEERCRED) must be ours, so that a socket planted by another local user (a fake
+runtime that would show made-up values and swallow the E-stop) is refused before a
+byte is sent. The socket's folder must be ours and 0700 (`check_socket_dir`).
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ import itertools
 import os
 import socket
 import stat
+import struct
 import threading
 import time
 from enum import Enum
@@ -40,6 +46,67 @@ class Probe(Enum):
     LIVE = "live"              # something accepts connections
     NOT_SOCKET = "not_socket"  # a file that is not a socket
     DENIED = "denied"          # a socket we may not connect to
+    FOREIGN = "foreign"        # something listens, as another user (SO_PEERCRED)
+
+
+_UCRED = struct.Struct("3i")  # struct ucred: pid, uid, gid
+
+
+def peer_uid(sock: socket.socket) -> int:
+    """The uid of the process at the other end of a connected Unix socket (for a client:
+    the one that listens), from the kernel (SO_PEERCRED), not from anything it says."""
+    _pid, uid, _gid = _UCRED.unpack(sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED, _UCRED.size))
+    return uid
+
+
+def foreign_runtime_message(path: Path, uid: int) -> str:
+    """Why a runtime of another user is not spoken to, and what to do."""
+    return (f"the runtime at {path} runs as uid {uid}, not as you (uid {os.getuid()}): refusing to talk to it "
+            "(another user's socket may be a fake runtime that ignores your E-stop); remove it or pick "
+            "another path with --attach or MOTIONBENCH_SOCKET")
+
+
+def check_socket_dir(folder: Path, create: bool = True) -> None:
+    """Make sure nobody but us can put or replace anything in the socket's folder.
+
+    Creates the folder 0700 when missing (and `create`); refuses a folder that is a
+    symbolic link, not a directory, not ours, or open to others (any group/other bit):
+    another local user who made /tmp/motionbench-<uid> first could otherwise plant a fake
+    runtime socket or a symlink where the runtime's log is written.
+
+    Raises:
+        IpcError: the folder is not safe or not usable; the message says what to do.
+    """
+    if create and not os.path.lexists(folder):
+        try:
+            os.makedirs(folder, mode=0o700)
+            os.chmod(folder, 0o700)  # makedirs' mode is filtered by the umask
+        except FileExistsError:
+            pass  # created meanwhile: checked below like any existing folder
+        except OSError as exc:
+            raise IpcError(f"cannot create the socket directory {folder}: {exc.strerror or exc}") from None
+    try:
+        info = os.lstat(folder)
+    except OSError as exc:
+        raise IpcError(f"cannot use the socket directory {folder}: {exc.strerror or exc}") from None
+    problem = _socket_dir_problem(info)
+    if problem:
+        remedy = f"`chmod 700 {folder}`" if problem.startswith("has mode") else "remove it"
+        raise IpcError(f"the socket directory {folder} {problem}; it must be a directory of yours "
+                       f"(uid {os.getuid()}) with mode 0700, or another user could plant a fake runtime "
+                       f"or a symlink in it: {remedy}, or set MOTIONBENCH_SOCKET to a path in such a directory")
+
+
+def _socket_dir_problem(info: os.stat_result) -> str | None:
+    if stat.S_ISLNK(info.st_mode):
+        return "is a symbolic link"
+    if not stat.S_ISDIR(info.st_mode):
+        return "is not a directory"
+    if info.st_uid != os.getuid():
+        return f"belongs to uid {info.st_uid}, not to you"
+    if info.st_mode & 0o077:
+        return f"has mode {stat.S_IMODE(info.st_mode):04o}, not 0700"
+    return None
 
 
 def check_path_length(path: Path) -> None:
@@ -63,7 +130,8 @@ def probe(path: Path, timeout_s: float = 0.5) -> Probe:
 
     Returns:
         What the path holds; a connection that is neither accepted nor refused in
-        time counts as LIVE (a listener with a full backlog).
+        time counts as LIVE (a listener with a full backlog); a listener running as
+        another user is FOREIGN (SO_PEERCRED).
     """
     try:
         mode = os.stat(path).st_mode
@@ -87,7 +155,18 @@ def probe(path: Path, timeout_s: float = 0.5) -> Probe:
             return Probe.LIVE
         except OSError:
             return Probe.STALE
-    return Probe.LIVE
+        return Probe.LIVE if peer_uid(sock) == os.getuid() else Probe.FOREIGN
+
+
+def listener_uid(path: Path, timeout_s: float = 0.5) -> int | None:
+    """The uid of the process listening at a socket path, or None when nothing answers."""
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+        sock.settimeout(timeout_s)
+        try:
+            sock.connect(os.fspath(path))
+        except OSError:
+            return None
+        return peer_uid(sock)
 
 
 def runtime_running(path: Path | None = None) -> bool:
@@ -157,6 +236,10 @@ class RuntimeClient:
         except OSError as exc:
             sock.close()
             raise IpcError(f"cannot connect to the runtime at {self.path}: {exc.strerror or exc}") from None
+        uid = peer_uid(sock)
+        if uid != os.getuid():  # before a byte is sent: not even a status request goes to a stranger
+            sock.close()
+            raise IpcError(foreign_runtime_message(self.path, uid))
         self._sock = sock
         self._splitter = LineSplitter()
         self._closing = False

@@ -8,6 +8,11 @@ logged and answered with "internal error: ...", and the server keeps serving.
 Only one runtime may serve a path: `start` takes an exclusive lock on
 ``<path>.lock`` (held until `stop` or process exit) and also refuses to start when
 something already accepts connections on the path.
+
+Only the user the server runs as is served: the socket is 0600 in a folder of ours with
+mode 0700 (`check_socket_dir`), and a connection whose peer has another uid
+(SO_PEERCRED, root included) gets one refusal line and is closed before any request
+is read.
 """
 
 from __future__ import annotations
@@ -20,13 +25,20 @@ import itertools
 import logging
 import os
 import socket
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Awaitable, Callable, Union
 
 from runtime.errors import CommandRefused, IpcError
-from runtime.ipc.client import AF_UNIX_PATH_MAX, Probe, check_path_length, probe
+from runtime.ipc.client import (
+    AF_UNIX_PATH_MAX,
+    Probe,
+    check_path_length,
+    check_socket_dir,
+    listener_uid,
+    peer_uid,
+    probe,
+)
 from runtime.ipc.protocol import (
     MAX_LINE_BYTES,
     LineSplitter,
@@ -130,9 +142,9 @@ class CommandServer:
     async def start(self) -> None:
         """Take the path and start accepting clients.
 
-        Creates the socket's directory (mode 0o700) if missing, removes a stale
-        socket file, and binds the socket owner-only (0o600); the socket file
-        appears only once it accepts connections.
+        Creates the socket's directory (mode 0o700) if missing, refuses one that is
+        not ours or open to others, removes a stale socket file, and binds the socket
+        owner-only (0o600); the socket file appears only once it accepts connections.
 
         Raises:
             IpcError: a runtime is already running at the path, the path is not a
@@ -190,30 +202,7 @@ class CommandServer:
     # ----------------------------------------------------------------- path handling
 
     def _prepare_dir(self) -> None:
-        parent = self.path.parent
-        if not parent.exists():
-            try:
-                parent.mkdir(parents=True, mode=0o700)
-                os.chmod(parent, 0o700)  # mkdir's mode is filtered by the umask
-            except FileExistsError:
-                pass  # created meanwhile: checked below like any existing directory
-            except OSError as exc:
-                raise IpcError(f"cannot create the socket directory {parent}: {exc.strerror or exc}") from None
-        self._check_dir(parent)
-
-    def _check_dir(self, parent: Path) -> None:
-        try:
-            info = os.stat(parent)
-        except OSError as exc:
-            raise IpcError(f"cannot use the socket directory {parent}: {exc.strerror or exc}") from None
-        if not stat.S_ISDIR(info.st_mode):
-            raise IpcError(f"{parent} is not a directory; set MOTIONBENCH_SOCKET to a path in a directory")
-        others_may_replace = info.st_mode & (stat.S_IWGRP | stat.S_IWOTH) and not info.st_mode & stat.S_ISVTX
-        if info.st_uid != os.getuid() and not info.st_mode & stat.S_ISVTX:
-            raise IpcError(f"the socket directory {parent} belongs to uid {info.st_uid}, not to you "
-                           f"(uid {os.getuid()}); remove it or set MOTIONBENCH_SOCKET elsewhere")
-        if others_may_replace:
-            log.warning("socket directory %s is writable by others: they could replace the socket", parent)
+        check_socket_dir(self.path.parent)
 
     def _take_lock(self) -> None:
         flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
@@ -243,6 +232,9 @@ class CommandServer:
             raise IpcError(f"a runtime is already running at {self.path}; stop it first")
         if found is Probe.NOT_SOCKET:
             raise IpcError(f"{self.path} exists and is not a socket; remove it or set MOTIONBENCH_SOCKET elsewhere")
+        if found is Probe.FOREIGN:
+            raise IpcError(f"a runtime of another user (uid {listener_uid(self.path)}) listens at {self.path}; "
+                           "set MOTIONBENCH_SOCKET to a path in a directory of yours")
         if found is Probe.DENIED:
             raise IpcError(f"{self.path} exists and may not be used by you; remove it or set "
                            "MOTIONBENCH_SOCKET elsewhere")
@@ -292,6 +284,8 @@ class CommandServer:
     # ----------------------------------------------------------------- connections
 
     async def _serve_client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        if not await self._same_user(writer):
+            return
         conn = _Connection(f"conn-{next(self._ids)}", writer, asyncio.current_task())
         self._conns[conn.conn_id] = conn
         log.debug("client %s connected", conn.conn_id)
@@ -304,6 +298,25 @@ class CommandServer:
             writer.close()
             if not self._stopping:
                 self._notify_disconnect(conn.client_id)
+
+    async def _same_user(self, writer: asyncio.StreamWriter) -> bool:
+        """Serve only our own uid; anyone else gets one refusal line, and the door."""
+        try:
+            uid = peer_uid(writer.get_extra_info("socket"))
+        except OSError:
+            uid = -1
+        if uid == os.getuid():
+            return True
+        log.warning("refused a connection from uid %s on %s", uid, self.path)
+        try:
+            writer.write(encode_reply(_error_reply(
+                None, f"refused: this runtime serves only its own user (uid {os.getuid()}); you are uid {uid}")))
+            await writer.drain()
+        except (ConnectionError, OSError):
+            pass
+        finally:
+            writer.close()
+        return False
 
     async def _converse(self, conn: _Connection, reader: asyncio.StreamReader) -> None:
         splitter = LineSplitter()

@@ -123,7 +123,9 @@ class Loop(SafetyCommands):
     def _cmd_estop(self, reason: str) -> dict[str, Any]:
         trip = self.supervisor.trip("estop", 1.0, 0.0, self.run_time(), self.run_cycle)
         self._event("estop", reason or "operator", asdict(trip))
-        return {}
+        # when it latched, in the clock the server shares (CLOCK_MONOTONIC): the server
+        # reports it against the time it received the request
+        return {"latched_s": time.monotonic(), "loop_cycle": self.loop_cycle}
 
     def _cmd_reset(self) -> dict[str, Any]:
         s = self.sensors

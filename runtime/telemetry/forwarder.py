@@ -38,6 +38,7 @@ import rerun as rr
 
 from .entities import CYCLE_TIMELINE, EVENTS_ENTITY, INDEX_CHANNELS, TELEMETRY_PROPERTY, TIME_TIMELINE, entity_path
 from .events import WARN_KINDS, Event, EventRing
+from .private_files import create_private_file
 from .ring import SignalRing
 
 if TYPE_CHECKING:
@@ -117,7 +118,7 @@ class Forwarder:
         self._file: rr.RecordingStream | None = None
         if config.save_path is not None:
             path = Path(config.save_path)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            create_private_file(path)  # 0600 in folders made 0700: no other user reads the recording
             rec = self._new_stream(rr.ChunkBatcherConfig(flush_tick=config.flush_tick_s))
             rec.set_sinks(rr.FileSink(str(path)), default_blueprint=self.blueprint)
             self._send_properties(rec)

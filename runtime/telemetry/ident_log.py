@@ -32,6 +32,7 @@ import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
 from runtime.errors import TelemetryError
+from runtime.telemetry.private_files import create_private_file
 
 if TYPE_CHECKING:
     from runtime.ident.analysis import Identification
@@ -117,6 +118,8 @@ def log_identification(rrd_path: Path, ident: Identification) -> None:
     rec = rr.RecordingStream(store.application_id, recording_id=store.recording_id, make_default=False,
                              make_thread_default=False)
     try:
+        create_private_file(part)  # both owner-only, like the recording they end up in
+        create_private_file(merged)
         rec.set_sinks(rr.FileSink(str(part)), default_blueprint=identification_blueprint(ident))
         _log(rec, ident)
         rec.flush(timeout_sec=30.0)

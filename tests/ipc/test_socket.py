@@ -169,11 +169,25 @@ async def test_socket_is_owner_only_and_dir_is_private(sock_path: Path, rec: Rec
         await srv.stop()
 
 
-async def test_existing_socket_dir_is_kept_as_it_is(tmp_path: Path, rec: Recorder) -> None:
-    os.chmod(tmp_path, 0o755)
-    async with CommandServer(tmp_path / "rt.sock", rec.handle):
-        assert stat.S_IMODE(os.stat(tmp_path).st_mode) == 0o755  # never chmod a directory we did not create
-        assert stat.S_IMODE(os.stat(tmp_path / "rt.sock").st_mode) == 0o600
+@pytest.mark.parametrize("mode", [0o755, 0o770, 0o1777])
+async def test_socket_dir_open_to_others_is_refused_and_left_as_it_is(tmp_path: Path, rec: Recorder,
+                                                                      mode: int) -> None:
+    folder = tmp_path / "run"
+    folder.mkdir()
+    os.chmod(folder, mode)
+    with pytest.raises(IpcError, match=f"has mode {mode:04o}, not 0700.*chmod 700 {folder}"):
+        await CommandServer(folder / "rt.sock", rec.handle).start()
+    assert stat.S_IMODE(os.stat(folder).st_mode) == mode  # never chmod a directory we did not create
+    assert os.listdir(folder) == []  # nothing made in it, not even the lock file
+
+
+async def test_socket_dir_that_is_a_symlink_is_refused(tmp_path: Path, rec: Recorder) -> None:
+    real = tmp_path / "real"
+    real.mkdir(mode=0o700)
+    (tmp_path / "link").symlink_to(real)
+    with pytest.raises(IpcError, match="is a symbolic link"):
+        await CommandServer(tmp_path / "link" / "rt.sock", rec.handle).start()
+    assert os.listdir(real) == []
 
 
 async def test_stop_closes_clients_without_reporting_them_lost(server: CommandServer, rec: Recorder,
@@ -461,9 +475,9 @@ async def test_socket_path_at_the_length_limit_works(tmp_path: Path, rec: Record
 @pytest.mark.skipif(os.getuid() != 0, reason="needs root to give a directory to another user")
 async def test_socket_dir_of_another_user_refused(tmp_path: Path, rec: Recorder) -> None:
     theirs = tmp_path / "theirs"
-    theirs.mkdir(mode=0o755)
+    theirs.mkdir(mode=0o700)
     os.chown(theirs, 65534, 65534)
-    with pytest.raises(IpcError, match="belongs to uid 65534"):
+    with pytest.raises(IpcError, match="belongs to uid 65534, not to you.*remove it"):
         await CommandServer(theirs / "rt.sock", rec.handle).start()
 
 
