@@ -316,11 +316,22 @@ class Forwarder:
             rec.flush(timeout_sec=timeout_s)
         except Exception as exc:  # a viewer that went away must not fail the run
             log.warning("viewer flush failed: %s", exc)
-        rec.disconnect()
+        _disconnect_within(rec, timeout_s)
 
     @property
     def viewer_connected(self) -> bool:
         return self._viewer is not None
+
+
+def _disconnect_within(rec: rr.RecordingStream, timeout_s: float) -> None:
+    """rerun's disconnect flushes the gRPC sink without a deadline: to a viewer that holds
+    the connection but stopped reading (a frozen process) it never returns. Wait for it
+    `timeout_s` in a daemon thread, then leave it behind rather than hang the run's end."""
+    closer = threading.Thread(target=rec.disconnect, name="viewer-disconnect", daemon=True)
+    closer.start()
+    closer.join(timeout_s)
+    if closer.is_alive():
+        log.warning("the viewer did not take the last data within %g s; its connection is left behind", timeout_s)
 
 
 def _any_values(values: dict[str, object]) -> rr.AnyValues:
