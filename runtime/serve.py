@@ -55,8 +55,14 @@ VIEWER_PROBE_TIMEOUT_S = 3.0
 VIEWER_CONNECT_TIMEOUT_S = 15.0
 """The whole connect or disconnect, probe included (rerun sends the recording's properties)."""
 
-LOOP_CALL_WORKERS = 6
-"""Threads for commands relayed to the loop; each is bounded by a Runtime timeout."""
+LOOP_CALL_WORKERS = 4
+"""Threads for commands relayed to the loop; each is bounded by a Runtime timeout. More
+would not answer faster (they share the GIL) but would keep the event loop waiting longer."""
+
+STATUS_MAX_AGE_S = 0.02
+"""A status is built at most this often and shared by every client asking meanwhile (the
+console polls at 10 Hz): building one takes milliseconds, and 200 polling clients must
+not keep the server's threads, and with them the E-stop's request, waiting."""
 
 OUTSIDE_WORKERS = 4
 """At most this many reads of files or viewer connections at once; a hung one keeps its slot."""
@@ -118,6 +124,25 @@ class OutsideWork:
             done.set_exception(value)
 
 
+class SharedStatus:
+    """The runtime's status, built at most once per `max_age_s` whoever asks for it."""
+
+    def __init__(self, build: Callable[[], dict[str, Any]], max_age_s: float) -> None:
+        self._build, self.max_age_s = build, max_age_s
+        self._lock = threading.Lock()  # one build at a time; the others take its result
+        self._status: dict[str, Any] | None = None
+        self._built_s = 0.0
+
+    def get(self) -> dict[str, Any]:
+        with self._lock:
+            if self._status is None or time.monotonic() - self._built_s > self.max_age_s:
+                self._status, self._built_s = self._build(), time.monotonic()
+            return self._status
+
+    def forget(self) -> None:
+        self._status = None
+
+
 class CommandHandler:
     """Turns socket requests into Runtime calls, each on its path (module docstring)."""
 
@@ -129,6 +154,7 @@ class CommandHandler:
         self._loop_calls = ThreadPoolExecutor(LOOP_CALL_WORKERS, thread_name_prefix="serve-loop-call")
         self._estop_sender = ThreadPoolExecutor(1, thread_name_prefix="serve-estop")
         self._outside = OutsideWork(OUTSIDE_WORKERS)
+        self._status_cache = SharedStatus(runtime.status, STATUS_MAX_AGE_S)
 
     def close(self) -> None:
         """Let the pools go; nothing waits for a command still running."""
@@ -153,6 +179,8 @@ class CommandHandler:
         if cmd == "presets":
             return await self._outside.run("presets", PRESET_LIST_TIMEOUT_S, _preset_list)
         if cmd in _LOOP_CALLS:
+            if cmd != "status":
+                self._status_cache.forget()  # the next status shows what this command did
             return await self._in_loop_pool(getattr(self, f"_{cmd}"), **args)
         raise CommandRefused(f"command {cmd!r} is not served by this runtime")
 
@@ -171,8 +199,13 @@ class CommandHandler:
             MotionbenchError: the loop is gone or did not answer within ESTOP_REPLY_TIMEOUT_S.
         """
         received_s = time.monotonic()
-        loop = asyncio.get_running_loop()
-        reply = await loop.run_in_executor(self._estop_sender, self.runtime.send_estop, reason)
+        self._status_cache.forget()
+        # sent from here when the pipe is free (no thread hop, no wait for the GIL); only
+        # while another message is going down the pipe does the E-stop thread wait its turn
+        reply = self.runtime.send_estop(reason, block=False)
+        if reply is None:
+            reply = await asyncio.get_running_loop().run_in_executor(
+                self._estop_sender, self.runtime.send_estop, reason)
         try:
             ok, result = await asyncio.wait_for(asyncio.shield(asyncio.wrap_future(reply)), ESTOP_REPLY_TIMEOUT_S)
         except TimeoutError:
@@ -190,9 +223,7 @@ class CommandHandler:
     # -- commands relayed to the loop ---------------------------------------------------
 
     def _status(self) -> dict[str, Any]:
-        status = self.runtime.status()
-        status["last_estop"] = self.last_estop
-        return status
+        return {**self._status_cache.get(), "last_estop": self.last_estop}
 
     def _stop(self) -> dict[str, Any]:
         return self.runtime.call("stop")
@@ -223,6 +254,7 @@ class CommandHandler:
         save_path = Path(save) if save else None
         if save_path is not None:
             _refuse_special_file(save_path, "save")
+        _refuse_special_file(resolve_path(preset, presets_dir()), "preset")  # before it may take a worker
         experiment = await self._outside.run(
             f"start {preset}: reading the preset", PRESET_READ_TIMEOUT_S,
             functools.partial(self._read_preset, preset, overrides))
@@ -234,7 +266,6 @@ class CommandHandler:
         return {"preset": run.experiment.preset.name, "save": save}
 
     def _read_preset(self, preset: str, overrides: tuple[str, ...]) -> Any:
-        _refuse_special_file(resolve_path(preset, presets_dir()), "preset")
         try:
             return load_preset(preset, self.rig_path, overrides)
         except ConfigError as exc:

@@ -165,22 +165,24 @@ class Runtime:
             raise CommandRefused(result)
         return result
 
-    def send_estop(self, reason: str) -> Future[tuple[bool, Any]]:
+    def send_estop(self, reason: str, block: bool = True) -> Future[tuple[bool, Any]] | None:
         """Send the E-stop without waiting for `call`'s lock (a start may hold it for
         seconds): the loop reads it at its next poll, behind at most the one ordinary
-        command already in the pipe. Returns the future of its reply, (ok, result).
+        command already in the pipe. Returns the future of its reply, (ok, result); with
+        `block` False, None at once when another message is being sent just now.
 
         Raises:
             MotionbenchError: the loop process is not running.
         """
         if not self.process.is_alive():
             raise MotionbenchError(f"the loop process is not running ({self.fault or 'exited'})")
-        return self._send(("estop", reason))[1]
+        sent = self._send(("estop", reason), block)
+        return sent[1] if sent is not None else None
 
     def _exchange(self, kind: str, args: tuple, timeout_s: float) -> tuple[bool, Any]:
         if not self.process.is_alive():
             raise MotionbenchError(f"the loop process is not running ({self.fault or 'exited'})")
-        number, reply = self._send((kind, *args))
+        number, reply = self._send((kind, *args))  # type: ignore[misc] # blocking: never None
         try:
             return reply.result(timeout=timeout_s)
         except FutureTimeout:
@@ -294,10 +296,13 @@ class Runtime:
 
     # -- internals -------------------------------------------------------------------
 
-    def _send(self, message: tuple) -> tuple[int, Future[tuple[bool, Any]]]:
-        """Send one command; returns its number and the future its reply will complete."""
+    def _send(self, message: tuple, block: bool = True) -> tuple[int, Future[tuple[bool, Any]]] | None:
+        """Send one command; returns its number and the future its reply will complete
+        (None when not `block`ing and another message is being sent)."""
         reply: Future[tuple[bool, Any]] = Future()
-        with self._send_lock:
+        if not self._send_lock.acquire(blocking=block):
+            return None
+        try:
             number = self._sent + 1
             self._awaited[number] = reply
             try:
@@ -306,6 +311,8 @@ class Runtime:
                 self._awaited.pop(number, None)
                 raise
             self._sent = number
+        finally:
+            self._send_lock.release()
         return number, reply
 
     def _reply_arrived(self, number: int, ok: bool, result: Any) -> None:
