@@ -258,7 +258,10 @@ class CommandHandler:
         experiment = await self._outside.run(
             f"start {preset}: reading the preset", PRESET_READ_TIMEOUT_S,
             functools.partial(self._read_preset, preset, overrides))
-        run = await self._in_loop_pool(self.runtime.start_run, experiment, save_path)
+        try:
+            run = await self._in_loop_pool(self.runtime.start_run, experiment, save_path)
+        except TelemetryError as exc:  # the recording could not be created: nothing started
+            raise CommandRefused(str(exc)) from None
         if experiment.preset.kind == "identify":  # estimated here, in the server, once the run has ended
             from runtime.ident.report import identify_when_ended
 
@@ -303,14 +306,18 @@ def _preset_list() -> dict[str, Any]:
 
 def _refuse_special_file(path: Path, field: str) -> None:
     """A FIFO, socket or device as a preset or a recording would block the thread that
-    opens it until someone else opens the other end: refuse it without opening it."""
+    opens it until someone else opens the other end: refuse it without opening it. A
+    recording is never written through a symbolic link (one planted by another user
+    would make the runtime overwrite whatever it points at)."""
     try:
-        mode = os.stat(path).st_mode
+        mode = (os.lstat if field == "save" else os.stat)(path).st_mode
     except OSError:
         return  # missing or unreadable: the reader says so in its own words
-    if not stat.S_ISREG(mode):
-        kind = "a FIFO" if stat.S_ISFIFO(mode) else "a directory" if stat.S_ISDIR(mode) else "not a regular file"
-        raise CommandRefused(f"{field} {path}: is {kind}; a {field} must be a regular file")
+    if stat.S_ISREG(mode):
+        return
+    kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a symbolic link" if stat.S_ISLNK(mode)
+            else "a directory" if stat.S_ISDIR(mode) else "not a regular file")
+    raise CommandRefused(f"{field} {path}: is {kind}; a {field} must be a regular file")
 
 
 async def serve(rig: str, socket_path: Path | None = None) -> None:

@@ -38,6 +38,9 @@ def create_private_file(path: Path) -> None:
             (another user may have planted it), or cannot be created.
     """
     make_private_folders(path.parent)
+    if os.path.islink(path):  # said in words before the kernel says ELOOP or EACCES
+        raise TelemetryError(f"recording {path}: is a symbolic link; a recording is written only to a "
+                             "regular file of yours or a new path: choose another path")
     flags = os.O_WRONLY | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC | os.O_NONBLOCK
     try:
         fd = os.open(path, flags, 0o600)
