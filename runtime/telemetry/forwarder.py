@@ -40,6 +40,7 @@ import rerun_bindings
 
 from .entities import CYCLE_TIMELINE, EVENTS_ENTITY, INDEX_CHANNELS, TELEMETRY_PROPERTY, TIME_TIMELINE, entity_path
 from .events import WARN_KINDS, Event, EventRing
+from .private_files import create_private_file
 from .ring import SignalRing
 
 if TYPE_CHECKING:
@@ -120,7 +121,7 @@ class Forwarder:
         self._file: rr.RecordingStream | None = None
         if config.save_path is not None:
             path = Path(config.save_path)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            create_private_file(path)  # 0600 in folders made 0700: no other user reads the recording
             rec = self._new_stream(rr.ChunkBatcherConfig(flush_tick=config.flush_tick_s))
             with _blueprint_storage(config.application_id, self.blueprint) as blueprint:
                 rerun_bindings.set_sinks([rr.FileSink(str(path))], default_blueprint=blueprint,
@@ -334,9 +335,9 @@ class Forwarder:
             rec.flush(timeout_sec=timeout_s)
         except Exception as exc:  # a viewer that went away must not fail the run
             log.warning("viewer flush failed: %s", exc)
-        rec.disconnect()
-        rec = None
-        _cleanup_orphans()
+        if _disconnect_within(rec, timeout_s):  # a hung stream is left alone: its cleanup would hang too
+            rec = None
+            _cleanup_orphans()
 
     @property
     def viewer_connected(self) -> bool:
@@ -373,6 +374,19 @@ def _cleanup_orphans() -> None:
         rerun_bindings.flush_and_cleanup_orphaned_recordings()
     except Exception as exc:  # an orphaned viewer stream that never connected fails its flush
         log.warning("cleanup of finished rerun streams: %s", exc)
+
+
+def _disconnect_within(rec: rr.RecordingStream, timeout_s: float) -> bool:
+    """rerun's disconnect flushes the gRPC sink without a deadline: to a viewer that holds
+    the connection but stopped reading (a frozen process) it never returns. Wait for it
+    `timeout_s` in a daemon thread, then leave it behind rather than hang the run's end."""
+    closer = threading.Thread(target=rec.disconnect, name="viewer-disconnect", daemon=True)
+    closer.start()
+    closer.join(timeout_s)
+    if closer.is_alive():
+        log.warning("the viewer did not take the last data within %g s; its connection is left behind", timeout_s)
+        return False
+    return True
 
 
 def _any_values(values: dict[str, object]) -> rr.AnyValues:
