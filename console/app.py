@@ -5,19 +5,23 @@ The tabs are a plain ContentSwitcher under a one-line tab bar: switching is imme
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
 
 from rich.text import Text
-from textual import on
+from textual import events, on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.css.query import NoMatches
+from textual.driver import Driver
 from textual.widgets import ContentSwitcher, Footer, Input
 
+from console.keys import INPUT_ACTIONS, QuitConfirm
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, StatusUpdate
+from console.presence import OperatorPresence, SessionWatch
 from console.screens.health import HealthView
 from console.screens.presets import PresetLoader, PresetsView
 from console.screens.run import RunView, state_line
@@ -71,6 +75,7 @@ class ConsoleApp(App[None]):
         Binding("v", "viewer", "Viewer"),
         Binding("V", "disconnect_viewer", "Viewer off", show=False),
         Binding("q", "quit", "Quit"),
+        Binding("escape", "leave_input", "Leave input", show=False),
     ]
 
     def __init__(self, socket_path: Path, presets_folder: Path | None = None, save_dir: Path | None = None,
@@ -84,8 +89,21 @@ class ConsoleApp(App[None]):
         self.start_overrides = dict(start_overrides or {})
         self.view = disconnected("connecting...")
         self.console_log: list[str] = []
-        self._quit_armed = False
+        self.quit_confirm = QuitConfirm()
+        self.presence: OperatorPresence | None = None  # set on a real terminal (console.driver)
+        self._withheld: str | None = None
         self.link = Link(self.socket_path, self._on_status) if link else None
+
+    def get_driver_class(self) -> type[Driver]:
+        """Textual's driver; on Linux the one that takes the terminal's presence answers."""
+        driver = super().get_driver_class()
+        from textual.drivers.linux_driver import LinuxDriver  # not importable on Windows: here only
+
+        if driver is LinuxDriver:
+            from console.driver import PresenceDriver
+
+            return PresenceDriver
+        return driver
 
     def compose(self) -> ComposeResult:
         yield Line(id="statebar")
@@ -104,10 +122,23 @@ class ConsoleApp(App[None]):
 
     def on_mount(self) -> None:
         self._draw_statebar()
+        self._start_presence()
         if self.link is not None:
             self.link.start()
 
+    def _start_presence(self) -> None:
+        """On a real terminal, heartbeats go out only while it answers (console.presence);
+        a headless test driver has no terminal to ask, and heartbeats unconditionally."""
+        attach = getattr(self._driver, "attach_round_trip", None)
+        if attach is None or self.link is None:
+            return
+        self.presence = OperatorPresence(attach(), SessionWatch(os.environ))
+        self.presence.start()
+        self.link.presence = self.presence.absence
+
     def on_unmount(self) -> None:
+        if self.presence is not None:
+            self.presence.stop()
         if self.link is not None:
             self.link.close()
 
@@ -120,18 +151,30 @@ class ConsoleApp(App[None]):
 
     def on_status_update(self, message: StatusUpdate) -> None:
         self.view = message.view
+        if self.presence is not None:
+            self.presence.detach_policy = self.view.on_console_detach
+        self._note_withheld()
         try:
             self._draw_statebar()
             self._draw_tab(self.active_tab)
         except NoMatches:  # a status that arrived while the app is closing: nothing to draw on
             pass
 
-    def _draw_tab(self, tab: str) -> None:
+    def _note_withheld(self) -> None:
+        """Log when the heartbeat is held back for an absent operator, and when it resumes."""
+        withheld = self.link.withheld if self.link is not None else None
+        if withheld != self._withheld:
+            self._withheld = withheld
+            self.say(f"heartbeat withheld: {withheld}" if withheld else "operator present: heartbeat resumed",
+                     error=withheld is not None)
+
+    def _draw_tab(self, tab: str, switched: bool = False) -> None:
         """Redraw only what is on screen (the console stays light); the plots' history
-        is kept whatever the tab, so the run view is complete when it comes back."""
+        is kept whatever the tab, so the run view is complete when it comes back.
+        `switched`: the tab has just come on screen, so everything on it is drawn anew."""
         run_view = self.query_one(RunView)
         if tab == "run":
-            run_view.update_view(self.view)
+            run_view.update_view(self.view, redraw=switched)
         else:
             run_view.keep(self.view)
         if tab == "tune":
@@ -180,11 +223,26 @@ class ConsoleApp(App[None]):
 
     # -- actions -----------------------------------------------------------------------
 
+    async def on_event(self, event: events.Event) -> None:
+        if isinstance(event, events.Key) and not event.is_forwarded and event.key != "q":
+            self.quit_confirm.disarm()  # q, then anything else: the next q asks again
+        await super().on_event(event)
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """While an input has focus only the E-stop and Escape act (console.keys)."""
+        return action in INPUT_ACTIONS or not isinstance(self.focused, Input)
+
+    def action_leave_input(self) -> None:
+        if isinstance(self.focused, Input):
+            if self.focused.id == "tune-input":
+                self.query_one(TuneView).end_edit()
+            else:
+                self.set_focus(None)
+
     async def action_quit(self) -> None:
-        """Quit the console; the runtime stays. During a run, ask for a second q: the
-        run then ends by the rig's on_console_loss policy (default: a safe stop)."""
-        if self.view.state in ("running", "stopping") and not self._quit_armed:
-            self._quit_armed = True
+        """Quit the console; the runtime stays. During a run, ask for a second q right
+        after the first: the run then ends by the rig's on_console_loss policy."""
+        if self.view.state in ("running", "stopping") and not self.quit_confirm.press():
             self.say("a run is in progress: without a console the runtime applies its on_console_loss "
                      "policy (safe stop); press q again to quit", error=True)
             return
@@ -204,6 +262,9 @@ class ConsoleApp(App[None]):
             return
         if not entry.valid:
             self.say(f"{entry.name} has errors and cannot start: {entry.problems[0]}", error=True)
+            return
+        if self.link is not None and self.link.withheld:  # a run nobody watches: not from this console
+            self.say(f"not started: the operator counts as absent ({self.link.withheld})", error=True)
             return
         save = None
         if self.save_dir is not None:
@@ -229,7 +290,7 @@ class ConsoleApp(App[None]):
     def _connect_viewer(self, event: Input.Submitted) -> None:
         url = self.query_one(HealthView).viewer_url
         self.send("connect_viewer", "forwarding to the viewer at {url}", url=url)
-        self.set_focus(None)
+        # the field keeps the focus: keys typed on after Enter stay text (Escape leaves it)
 
     def action_disconnect_viewer(self) -> None:
         self.send("disconnect_viewer", "viewer forwarding stopped")
@@ -237,7 +298,7 @@ class ConsoleApp(App[None]):
     def action_tab(self, tab: str) -> None:
         self.query_one(ContentSwitcher).current = f"{tab}-view"
         self.query_one("#tabbar", Line).show(tab_bar(tab))
-        self._draw_tab(tab)
+        self._draw_tab(tab, switched=True)
         focus = {"presets": "#preset-list", "tune": "#tune-table"}.get(tab)
         self.set_focus(self.query_one(focus) if focus else None)
 

@@ -3,7 +3,8 @@
 Three connections on purpose, each a `runtime.ipc.client.RuntimeClient`:
 
 - the heartbeat thread keeps the console's session alive (every `heartbeat_period_s`)
-  and is never held up by a slow command or a busy UI;
+  and is never held up by a slow command or a busy UI; it sends only while the
+  operator is present (`presence`: the terminal answers, see console.presence);
 - the status thread polls `status` at the console's refresh rate and hands each reply
   to a callback (the app posts it as a replaceable message);
 - commands (start, stop, tune...) go in order, one at a time, on their own connection;
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from console.presence import raise_thread_priority
 from runtime.errors import CommandRefused, IpcError
 from runtime.ipc.client import Probe, RuntimeClient, probe
 from runtime.ipc.protocol import default_socket_path
@@ -134,11 +136,14 @@ class Link:
         refresh_period_s: between status polls.
         heartbeat_period_s: between heartbeats.
         client_name: sent with each heartbeat.
+        presence: says why the operator is absent (no heartbeat then), or None when present
+            (console.presence.OperatorPresence.absence); None: always present (no terminal).
     """
 
     def __init__(self, socket_path: Path, on_status: Callable[[dict[str, Any] | IpcError], None],
                  refresh_period_s: float = REFRESH_PERIOD_S, heartbeat_period_s: float = HEARTBEAT_PERIOD_S,
-                 client_name: str = f"console-{os.getpid()}") -> None:
+                 client_name: str = f"console-{os.getpid()}",
+                 presence: Callable[[], str | None] | None = None) -> None:
         self.socket_path = socket_path
         self.on_status = on_status
         self.refresh_period_s = refresh_period_s
@@ -155,6 +160,8 @@ class Link:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self.heartbeat_error: str | None = None
+        self.presence = presence
+        self.withheld: str | None = None  # why heartbeats are held back now, in words
 
     def start(self) -> None:
         """Start the heartbeat and status threads (daemons: they die with the console)."""
@@ -202,13 +209,19 @@ class Link:
         done(outcome)
 
     def _beat(self) -> None:
+        raise_thread_priority()  # a loaded machine must not starve the heartbeat (console.presence)
         while not self._stop.is_set():
-            try:
-                self._beater.call("heartbeat", client=self.client_name)
-                self.heartbeat_error = None
-            except (IpcError, CommandRefused) as exc:
-                self.heartbeat_error = str(exc)
+            self.withheld = self.presence() if self.presence is not None else None
+            if self.withheld is None:
+                self._send_heartbeat()
             self._stop.wait(self.heartbeat_period_s)
+
+    def _send_heartbeat(self) -> None:
+        try:
+            self._beater.call("heartbeat", client=self.client_name)
+            self.heartbeat_error = None
+        except (IpcError, CommandRefused) as exc:
+            self.heartbeat_error = str(exc)
 
     def _poll(self) -> None:
         next_at = time.monotonic()

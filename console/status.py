@@ -63,6 +63,7 @@ class StatusView:
     tunables: tuple[Tunable, ...] = ()
     save: str | None = None
     viewer_url: str | None = None
+    on_console_detach: str = "safe_stop"  # the run's policy when its tmux/screen session has no client
 
     @property
     def progress(self) -> float:
@@ -96,7 +97,8 @@ def parse_status(status: dict[str, Any]) -> StatusView:
         realtime=dict(status.get("realtime") or {}), interlocks=_interlocks(status.get("interlocks")),
         first_fault=_first_fault(status, run), log=tuple(str(x) for x in status.get("log") or ()),
         tunables=_tunables(status.get("tunable")), save=recording.get("save", run.get("save")),
-        viewer_url=recording.get("viewer_url"))
+        viewer_url=recording.get("viewer_url"),
+        on_console_detach="continue" if status.get("on_console_detach") == "continue" else "safe_stop")
 
 
 def _num(value: Any, default: float = 0.0) -> float:
@@ -104,12 +106,15 @@ def _num(value: Any, default: float = 0.0) -> float:
 
 
 def _signals(status: dict[str, Any], live: dict[str, Any]) -> dict[str, float]:
-    out = {channel: float(live[slot]) for slot, channel in SNAPSHOT_SIGNALS.items()
-           if isinstance(live.get(slot), (int, float))}
-    for name, value in (status.get("signals") or {}).items():
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            out[name] = float(value)
-    return out
+    """The run's latest row (`signals`) over the loop's live snapshot; once the run has
+    ended its last row is history and the snapshot, still written every cycle, is now."""
+    snapshot = {channel: float(live[slot]) for slot, channel in SNAPSHOT_SIGNALS.items()
+                if isinstance(live.get(slot), (int, float))}
+    row = {name: float(value) for name, value in (status.get("signals") or {}).items()
+           if isinstance(value, (int, float)) and not isinstance(value, bool)}
+    if (status.get("run") or {}).get("ended", True):
+        return {**row, **snapshot}
+    return {**snapshot, **row}
 
 
 def _interlocks(raw: Any) -> tuple[InterlockRow, ...]:
@@ -156,7 +161,10 @@ def _describe_trip(trip: dict[str, Any]) -> str:
     name = trip.get("interlock") or trip.get("name") or "?"
     value, threshold = trip.get("value"), trip.get("threshold")
     where = f"at t={_num(trip.get('time_s')):.3f} s (cycle {trip.get('cycle', '?')})"
-    if isinstance(value, (int, float)) and isinstance(threshold, (int, float)):
+    numbers = isinstance(value, (int, float)) and isinstance(threshold, (int, float))
+    if numbers and name == "console_heartbeat":  # as runtime.safety.supervisor.Trip.describe says it
+        return f"{name}: operator link silent for {value:.2f} s (limit {threshold:.2f} s) {where}"
+    if numbers:
         return f"{name}: {value:.4g} beyond {threshold:.4g} {where}"
     return f"{name} {where}"
 

@@ -23,6 +23,7 @@ import runtime
 from runtime.channels import CHANNELS
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
+from runtime.config.schema import console_detach_policy
 from runtime.errors import BackendError, CommandRefused, MotionbenchError
 from runtime.experiment import build_chain
 from runtime.livestatus import LiveStatus
@@ -224,7 +225,8 @@ class Runtime:
         status = {"state": STATE_NAMES.get(int(snap["state"]), "unknown"), "rig": self.rig.name,
                   "period_s": self.rig.period_s,
                   "loop_alive": self.process.is_alive(), "fault": self.fault,
-                  "realtime": self.realtime_report, "live": snap, "log": self.log[-20:]}
+                  "realtime": self.realtime_report, "live": snap, "log": self.log[-20:],
+                  "on_console_detach": console_detach_policy(run.experiment.preset if run else None, self.rig)}
         if run is not None:
             status["run"] = {"preset": run.experiment.preset.name, "ended": run.ended.is_set(),
                              "save": str(run.save_path) if run.save_path else None, **run.info}

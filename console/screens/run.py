@@ -31,6 +31,7 @@ class RunView(Vertical):
         super().__init__(id="run-view")
         self.plot_set = "velocity"
         self.history = SignalHistory()
+        self.current: dict[str, float] = {}  # the latest status's values, shown beside the plots
 
     def compose(self) -> ComposeResult:
         yield Line(id="run-state")
@@ -51,12 +52,16 @@ class RunView(Vertical):
         self._draw_plots()
         return self.plot_set
 
-    def update_view(self, view: StatusView) -> None:
+    def update_view(self, view: StatusView, redraw: bool = False) -> None:
+        """Draw `view`; the plots when a new sample came, or always with `redraw` (the tab
+        has just come on screen: what it shows must be now, not when it was last seen)."""
         self.query_one("#run-state", Line).show(state_line(view))
         trip = f"[b red]first fault: {view.first_fault}[/]  (R resets)" if view.tripped and view.first_fault else ""
         self.query_one("#run-trip", Line).show(trip)
         self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
-        if view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals):
+        added = view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals)
+        current, self.current = self.current, dict(view.signals) if view.connected else {}
+        if added or redraw or current != self.current:
             self._draw_plots()
 
     def keep(self, view: StatusView) -> None:
@@ -68,7 +73,7 @@ class RunView(Vertical):
         names = " ".join(f"[reverse]{n}[/]" if n == self.plot_set else n for n in PLOT_SETS)
         self.query_one("#plot-set", Line).show(f"plots (p): {names}")
         for row, (channel, label) in zip(self.query(PlotRow), PLOT_SETS[self.plot_set]):
-            row.show(channel, label, self.history.of(channel))
+            row.show(channel, label, self.history.of(channel), self.current.get(channel))
 
     def message(self, text: str) -> None:
         self.query_one("#run-message", Static).update(text)

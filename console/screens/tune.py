@@ -93,7 +93,10 @@ class TuneView(Vertical):
         except TuneRefused as exc:
             self.message(f"[b red]refused by the console:[/] {exc}; nothing changed")
             return
-        self.end_edit()
+        # the input keeps the focus, its text selected: keys typed on after Enter (under
+        # lag, or 'abc' meant for it) stay text here, never reach the table or a binding
+        event.input.select_all()
+        self.message(f"applying {tunable.path} = {value:g}; Enter applies another value, Esc leaves")
         self.post_message(self.Apply(tunable.path, value))
 
     def key_escape(self) -> None:

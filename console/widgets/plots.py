@@ -93,16 +93,21 @@ class PlotRow(Widget):
         self.channel = ""
         self.label = ""
         self.data: list[float] = []
+        self.current: float | None = None
 
-    def show(self, channel: str, label: str, data: list[float]) -> None:
-        self.channel, self.label, self.data = channel, label, data
+    def show(self, channel: str, label: str, data: list[float], current: float | None = None) -> None:
+        """Plot `data`; the value shown is `current` (the bench now) or else the newest sample."""
+        self.channel, self.label, self.data, self.current = channel, label, data, current
         self.refresh()
 
     def render(self) -> Text:
         width = self.size.width
+        value = self.current if self.current is not None else (self.data[-1] if self.data else None)
         if self.data:
-            head = (f"{self.label:<16}{self.data[-1]:>+10.4f}   "
+            head = (f"{self.label:<16}{value:>+10.4f}   "
                     f"range [{min(self.data):+.4g}, {max(self.data):+.4g}]")
+        elif value is not None:
+            head = f"{self.label:<16}{value:>+10.4f}"
         else:
             head = f"{self.label:<16}{'-':>10}"
         top, bottom = strip_chart(self.data, width)

@@ -236,6 +236,8 @@ class Rig(Strict):
     sim: SimOptions = Field(default_factory=SimOptions)
     limits: Limits
     on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
+    # a console whose tmux/screen session has no client attached: an absent operator (console.presence)
+    on_console_detach: Literal["safe_stop", "continue"] = "safe_stop"
     ethercat: EthercatOptions | None = None  # required by backend "ethercat"
 
     @field_validator("sim")
@@ -691,6 +693,7 @@ class Preset(Strict):
     metrics: MetricsSettings = Field(default_factory=MetricsSettings)
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] | None = None  # overrides the rig's sim seed
     allow_console_loss: bool = False  # may run on with on_console_loss: continue
+    on_console_detach: Literal["safe_stop", "continue"] | None = None  # None: the rig's policy
     excitation: ExcitationSettings | None = None  # kind 'identify' only (runtime/ident)
     prefilter: CourseFilter | None = None  # on the reference (value, rate and accel alike)
     measurement_filter: CourseFilter | None = None  # on the fed-back velocity, after feedback_filter
@@ -716,3 +719,13 @@ class Preset(Strict):
         if self.kind != "identify" and self.excitation is not None:
             raise ValueError("an 'excitation' section needs kind 'identify'")
         return self
+
+
+def console_detach_policy(preset: Preset | None, rig: Rig) -> str:
+    """What a console does when its tmux/screen session loses its last client: the
+    experiment's `on_console_detach` if it sets one, else the rig's ("safe_stop" by default).
+    "continue" suits a long run the operator leaves on purpose (detach, come back later);
+    the console's heartbeat still stops if the console or its multiplexer dies."""
+    if preset is not None and preset.on_console_detach is not None:
+        return preset.on_console_detach
+    return rig.on_console_detach

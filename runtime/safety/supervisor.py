@@ -42,6 +42,9 @@ class Trip:
         if self.interlock.startswith("drive_fault"):
             return (f"{self.interlock}: {error_code_words(int(self.value))} "
                     f"at t={self.time_s:.3f} s (cycle {self.cycle})")
+        if self.interlock == "console_heartbeat":  # value: seconds since the last heartbeat
+            return (f"{self.interlock}: operator link silent for {self.value:.2f} s (limit {self.threshold:.2f} s) "
+                    f"at t={self.time_s:.3f} s (cycle {self.cycle})")
         return (f"{self.interlock}: {self.value:.4g} beyond {self.threshold:.4g} "
                 f"at t={self.time_s:.3f} s (cycle {self.cycle})")
 

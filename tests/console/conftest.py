@@ -14,7 +14,7 @@ import pytest
 from console.app import ConsoleApp
 from runtime.config.load import presets_dir
 from runtime.errors import CommandRefused
-from runtime.ipc.client import RuntimeClient
+from runtime.ipc.client import Probe, RuntimeClient, probe
 from runtime.presets import load_preset
 
 
@@ -23,6 +23,11 @@ TEST_HEARTBEAT_TIMEOUT_S = 2.0
 on a shared 2-core CI machine a loaded moment can stall a heartbeat that long, and a
 flow test must not trip on that. The heartbeat-loss policy itself is tested end to
 end (test_tmux.py) and in tests/runtime/test_serve.py."""
+
+
+STARTUP_TIMEOUT_S = 60.0
+"""How long a runtime server may take to listen: generous, it is a deadline on an
+event (the socket answers), not a sleep; a loaded 2-core machine needs it."""
 
 
 def make_test_rig(folder: Path) -> Path:
@@ -38,19 +43,30 @@ def make_test_rig(folder: Path) -> Path:
 class RuntimeProcess:
     """A `python -m runtime serve` child and a plain client to set it up and check it."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, rig: Path | None = None) -> None:
+        """Args: rig: the rig file to serve; `make_test_rig` when None."""
         self.folder = folder
         self.socket = folder / "rt.sock"
         self.log = folder / "runtime.log"
-        command = [sys.executable, "-m", "runtime", "serve", "--rig", str(make_test_rig(folder)), "--socket", str(self.socket)]
+        rig = rig if rig is not None else make_test_rig(folder)
+        command = [sys.executable, "-m", "runtime", "serve", "--rig", str(rig), "--socket", str(self.socket)]
         with open(self.log, "wb") as log:
             self.proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 30
-        while not self.socket.exists():
-            assert self.proc.poll() is None, self.log.read_text()
-            assert time.monotonic() < deadline, "the runtime server did not come up"
+        try:
+            self._wait_listening(STARTUP_TIMEOUT_S)
+            self.client = RuntimeClient(self.socket, timeout_s=10.0)
+        except BaseException:  # a server that did not come up (or a ^C meanwhile) must not be left behind
+            self._kill()
+            raise
+
+    def _wait_listening(self, timeout_s: float) -> None:
+        """Until the server answers on its socket (not merely created it), or it died."""
+        deadline = time.monotonic() + timeout_s
+        while probe(self.socket) is not Probe.LIVE:
+            assert self.proc.poll() is None, f"the runtime server exited: {self.log.read_text()}"
+            assert time.monotonic() < deadline, f"the runtime server did not come up in {timeout_s:g} s: " \
+                                                f"{self.log.read_text()}"
             time.sleep(0.05)
-        self.client = RuntimeClient(self.socket, timeout_s=10.0)
 
     def status(self) -> dict:
         return self.client.call("status")
@@ -80,6 +96,10 @@ class RuntimeProcess:
 
     def close(self) -> None:
         self.client.close()
+        self._kill()
+
+    def _kill(self) -> None:
+        """SIGTERM, then SIGKILL if it has not gone in 15 s; reaped either way."""
         self.proc.terminate()
         try:
             self.proc.wait(15)

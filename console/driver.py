@@ -1,0 +1,36 @@
+"""Textual's Linux driver, with the terminal round trip of `console.presence` taken
+out of its input stream: the cursor position answers go to the presence monitor in
+the driver's input thread, and never reach the app as events."""
+
+from __future__ import annotations
+
+from textual import events
+from textual.drivers.linux_driver import LinuxDriver
+from textual.message import Message
+
+from console.presence import TerminalRoundTrip, raise_thread_priority
+
+
+class PresenceDriver(LinuxDriver):
+    """A LinuxDriver that hands each cursor position report to `round_trip`."""
+
+    round_trip: TerminalRoundTrip | None = None
+
+    def run_input_thread(self) -> None:
+        raise_thread_priority()  # the answers are parsed here: a busy machine must not hold them
+        super().run_input_thread()
+
+    def process_message(self, message: Message) -> None:
+        if isinstance(message, events.CursorPosition) and self.round_trip is not None:
+            self.round_trip.answered()
+            return
+        super().process_message(message)
+
+    def attach_round_trip(self) -> TerminalRoundTrip:
+        """The round trip whose answers this driver takes (started by the caller, in
+        application mode: its queries go through the writer thread)."""
+        self.round_trip = TerminalRoundTrip(self.write)
+        writer = getattr(self, "_writer_thread", None)  # carries the queries: raise it with the rest
+        if writer is not None and writer.native_id is not None:
+            raise_thread_priority(writer.native_id)
+        return self.round_trip
