@@ -25,6 +25,7 @@ The console's presence threads ask for a raised priority where the machine allow
 from __future__ import annotations
 
 import os
+import pwd
 import stat
 import subprocess
 import threading
@@ -136,7 +137,7 @@ def screen_socket(environ: Mapping[str, str]) -> Path | None:
         return None
     if "SCREENDIR" in environ:
         return Path(environ["SCREENDIR"]) / session
-    user = environ.get("USER") or environ.get("LOGNAME") or ""
+    user = pwd.getpwuid(os.getuid()).pw_name  # screen names the folder by the real user, whatever $USER says
     for folder in (Path("/run/screen"), Path("/var/run/screen"), Path("/tmp/screens")):
         if (folder / f"S-{user}" / session).exists():
             return folder / f"S-{user}" / session

@@ -40,7 +40,24 @@ def make_test_rig(folder: Path) -> Path:
     return path
 
 
-class RuntimeProcess:
+class StatusWatch:
+    """Status checks on a runtime through a plain client (whoever started the runtime)."""
+
+    def __init__(self, client: RuntimeClient) -> None:
+        self.client = client
+
+    def status(self) -> dict:
+        return self.client.call("status")
+
+    def wait_status(self, predicate: Callable[[dict], bool], timeout_s: float = 15.0) -> dict:
+        deadline = time.monotonic() + timeout_s
+        while not predicate(status := self.status()):
+            assert time.monotonic() < deadline, f"runtime status never matched: {status}"
+            time.sleep(0.05)
+        return status
+
+
+class RuntimeProcess(StatusWatch):
     """A `python -m runtime serve` child and a plain client to set it up and check it."""
 
     def __init__(self, folder: Path, rig: Path | None = None) -> None:
@@ -54,7 +71,7 @@ class RuntimeProcess:
             self.proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
         try:
             self._wait_listening(STARTUP_TIMEOUT_S)
-            self.client = RuntimeClient(self.socket, timeout_s=10.0)
+            super().__init__(RuntimeClient(self.socket, timeout_s=10.0))
         except BaseException:  # a server that did not come up (or a ^C meanwhile) must not be left behind
             self._kill()
             raise
@@ -67,16 +84,6 @@ class RuntimeProcess:
             assert time.monotonic() < deadline, f"the runtime server did not come up in {timeout_s:g} s: " \
                                                 f"{self.log.read_text()}"
             time.sleep(0.05)
-
-    def status(self) -> dict:
-        return self.client.call("status")
-
-    def wait_status(self, predicate: Callable[[dict], bool], timeout_s: float = 15.0) -> dict:
-        deadline = time.monotonic() + timeout_s
-        while not predicate(status := self.status()):
-            assert time.monotonic() < deadline, f"runtime status never matched: {status}"
-            time.sleep(0.05)
-        return status
 
     def settle(self) -> None:
         """Back to idle after a test: heartbeat (a console may have gone), abort, reset."""

@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 from runtime.config.load import presets_dir
 from runtime.ipc.client import RuntimeClient
+from tests.console.pty_terminal import FakeTerminal
 
 TEST_PRESETS = ("position-cascade", "velocity-pi")
 """The browser lists presets by name; a folder of these two core presets keeps the keys
@@ -79,11 +80,26 @@ def wait_for_screen(read: Callable[[], str], predicate: Callable[[str], bool], w
     return text
 
 
+def client_env(term: str = "xterm-256color") -> dict[str, str]:
+    """The environment of an operator's terminal outside any multiplexer."""
+    return {key: value for key, value in os.environ.items() if key not in ("TMUX", "TMUX_PANE", "STY", "WINDOW")} \
+        | {"TERM": term}
+
+
 class Tmux:
     """A private tmux server (its own socket name) with 80x24 windows."""
 
     def __init__(self, name: str, env: dict[str, str]) -> None:
         self.name, self.env = name, env
+        self.clients: list[FakeTerminal] = []
+
+    def attach(self, cwd: Path) -> FakeTerminal:
+        """An operator's terminal attached to the session (a session without one is an
+        absent operator: the console withholds its heartbeat). 80x25, so that the pane
+        keeps 80x24 under tmux's status line. Closed by `kill`."""
+        client = FakeTerminal(["tmux", "-L", self.name, "attach", "-t", "e2e"], client_env(), cwd, rows=25)
+        self.clients.append(client)
+        return client
 
     def run(self, *args: str) -> str:
         return subprocess.run(["tmux", "-L", self.name, *args], capture_output=True, text=True, check=True,
@@ -111,7 +127,11 @@ class Tmux:
         return wait_for_screen(lambda: self.screen(window), predicate, what, timeout_s)
 
     def kill(self) -> None:
-        subprocess.run(["tmux", "-L", self.name, "kill-server"], capture_output=True, timeout=10)
+        try:
+            subprocess.run(["tmux", "-L", self.name, "kill-server"], capture_output=True, timeout=10)
+        finally:
+            for client in self.clients:
+                client.close()
 
 
 def run_estop_kill_and_reattach(term: Any, press: Callable[..., None], keys: dict[str, str], console_pid: int,

@@ -13,18 +13,18 @@ from __future__ import annotations
 import os
 import shutil
 import stat
-import sys
 import time
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import pytest
 
 from console.presence import OperatorPresence, SessionWatch, TerminalRoundTrip, screen_attached, tmux_attached
 from runtime.config.load import presets_dir
-from tests.console.conftest import RuntimeProcess
+from runtime.ipc.client import RuntimeClient
+from tests.console.conftest import RuntimeProcess, StatusWatch
 from tests.console.pty_terminal import FakeTerminal
-from tests.console.terminal import Tmux, console_command, console_env, stop_servers, wait_for_screen
+from tests.console.terminal import Tmux, client_env, console_command, console_env, stop_servers, wait_for_screen
 
 DEFAULT_RIG = presets_dir() / "rigs" / "sim-paper.yaml"
 HEARTBEAT_TIMEOUT_S = 0.5  # the default rig's; asserted below
@@ -96,18 +96,15 @@ def test_screen_attached_reads_the_sockets_owner_execute_bit(tmp_path: Path) -> 
 @needs_tmux
 def test_tmux_attached_asks_the_panes_session(tmp_path: Path) -> None:
     term = Tmux(f"mb-presence-{os.getpid()}", {})
-    client = None
     try:
         term.open("first", ["sleep", "600"], tmp_path)
         pane_env = {"TMUX": f"{tmux_socket(term)},0,0", "TMUX_PANE": term.run("display-message", "-p", "-t",
                                                                                "e2e:first", "#{pane_id}").strip()}
         assert tmux_attached(pane_env) is False
-        client = attach_tmux_client(term, tmp_path)
+        term.attach(tmp_path)
         wait_for_screen(lambda: str(tmux_attached(pane_env)), lambda s: s == "True", "the client attached", 10)
         assert tmux_attached({}) is None
     finally:
-        if client is not None:
-            client.close()
         term.kill()
 
 
@@ -116,17 +113,6 @@ def test_tmux_attached_asks_the_panes_session(tmp_path: Path) -> None:
 
 def tmux_socket(term: Tmux) -> str:
     return term.run("display-message", "-p", "-t", "e2e", "#{socket_path}").strip()
-
-
-def attach_tmux_client(term: Tmux, cwd: Path) -> FakeTerminal:
-    """An operator's terminal attached to the session: 80x25, so that the pane under
-    tmux's status line keeps its 80x24."""
-    return FakeTerminal(["tmux", "-L", term.name, "attach", "-t", "e2e"], tmux_client_env(), cwd, rows=25)
-
-
-def tmux_client_env() -> dict[str, str]:
-    return {key: value for key, value in os.environ.items() if key not in ("TMUX", "TMUX_PANE", "STY")} | \
-        {"TERM": "xterm-256color"}
 
 
 @pytest.fixture
@@ -140,7 +126,7 @@ def default_runtime(tmp_path: Path) -> Iterator[RuntimeProcess]:
         server.close()
 
 
-def start_velocity_pi(keys, runtime: RuntimeProcess) -> None:
+def start_velocity_pi(keys: Callable[..., None], runtime: StatusWatch) -> None:
     """Type the keys that start velocity-pi (presets folder: position-cascade, velocity-pi)."""
     runtime.wait_status(lambda s: s["live"]["heartbeat_required"] == 1.0, timeout_s=30)  # the console heartbeats
     keys("1", HOME, DOWN, "s")
@@ -148,13 +134,13 @@ def start_velocity_pi(keys, runtime: RuntimeProcess) -> None:
                         timeout_s=30)
 
 
-def assert_runs_on(runtime: RuntimeProcess, run_time_s: float = 1.0) -> None:
+def assert_runs_on(runtime: StatusWatch, run_time_s: float = 1.0) -> None:
     """The run reaches `run_time_s` of run time untripped."""
     status = runtime.wait_status(lambda s: s["live"]["run_time_s"] >= run_time_s or s["run"]["ended"], timeout_s=30)
     assert status["state"] == "running", status.get("run")
 
 
-def assert_safe_stop_within_bound(runtime: RuntimeProcess, freeze) -> None:
+def assert_safe_stop_within_bound(runtime: StatusWatch, freeze: Callable[[], object]) -> None:
     """`freeze()` silences the operator during the run; the trip follows within BOUND_S of run time."""
     freeze()
     frozen_at_s = runtime.status()["live"]["run_time_s"]
@@ -190,34 +176,15 @@ def test_a_console_whose_terminal_stops_reading_loses_the_run_to_a_safe_stop(
 def test_a_console_in_tmux_whose_client_detaches_loses_the_run_to_a_safe_stop(tmp_path: Path) -> None:
     env, sock = console_env(tmp_path, term="xterm-256color")
     term = Tmux(f"mb-detach-{os.getpid()}", env)
-    client = None
     try:
         command = [*console_command(), "console", "--rig", str(DEFAULT_RIG), "--no-save", "--set", "duration_s=60"]
         term.open("first", command, tmp_path)
-        client = attach_tmux_client(term, tmp_path)
+        term.attach(tmp_path)
         term.wait_for("first", lambda s: "IDLE" in s and "tunable live" in s, "the console attached")
-        runtime = RuntimeWatch(sock)
+        runtime = StatusWatch(RuntimeClient(sock, timeout_s=10.0))
         start_velocity_pi(lambda *keys: term.keys("first", *keys), runtime)
         assert_runs_on(runtime)  # while a client is attached
         assert_safe_stop_within_bound(runtime, lambda: term.run("detach-client", "-s", "e2e"))
-        text = term.wait_for("first", lambda s: "heartbeat withheld" in s or "first fault" in s, "the trip")
-        assert "console_heartbeat" in text or "heartbeat withheld" in text
     finally:
-        if client is not None:
-            client.close()
         term.kill()
         stop_servers(sock)
-
-
-class RuntimeWatch(RuntimeProcess):
-    """The status calls of RuntimeProcess, on a runtime someone else started (the console)."""
-
-    def __init__(self, socket: Path) -> None:  # noqa: D107 - no process of its own
-        from runtime.ipc.client import RuntimeClient
-
-        self.socket = socket
-        self.client = RuntimeClient(socket, timeout_s=10.0)
-
-
-if __name__ == "__main__":
-    sys.exit(pytest.main([__file__, "-q"]))

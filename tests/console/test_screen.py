@@ -23,6 +23,7 @@ import pytest
 
 from runtime.ipc.client import runtime_running
 from tests.console.conftest import make_test_rig
+from tests.console.pty_terminal import FakeTerminal
 from tests.console.terminal import (Tmux, console_command, console_env, run_estop_kill_and_reattach, serve_pids,
                                     stop_servers, wait_for_screen)
 
@@ -53,6 +54,7 @@ class Screen:
         self.rc.write_text(SCREENRC)
         outer = {key: value for key, value in os.environ.items() if key not in ("STY", "TMUX", "WINDOW")}
         self.env = {**outer, **env}
+        self.displays: list[FakeTerminal] = []
 
     def run(self, *args: str) -> None:
         subprocess.run(["screen", "-S", self.name, *args], capture_output=True, check=True, timeout=10,
@@ -89,8 +91,17 @@ class Screen:
     def wait_for(self, window: str, predicate: Callable[[str], bool], what: str, timeout_s: float = 30.0) -> str:
         return wait_for_screen(lambda: self.screen(window), predicate, what, timeout_s)
 
+    def attach(self, cwd: Path) -> None:
+        """An operator's display on the session (`screen -x`, on a pty of its own): a
+        session without one is an absent operator, whose console withholds its heartbeat."""
+        self.displays.append(FakeTerminal(["screen", "-x", self.name], {**self.env, "TERM": "xterm-256color"}, cwd))
+
     def kill(self) -> None:
-        subprocess.run(["screen", "-S", self.name, "-X", "quit"], capture_output=True, timeout=10, env=self.env)
+        try:
+            subprocess.run(["screen", "-S", self.name, "-X", "quit"], capture_output=True, timeout=10, env=self.env)
+        finally:
+            for display in self.displays:
+                display.close()
 
 
 @pytest.fixture
@@ -110,6 +121,7 @@ def test_console_in_screen_run_estop_reset_kill_and_reattach(screen: tuple[Scree
                "--save-dir", str(tmp_path / "rec"), "--set", "duration_s=60"]
     assert not runtime_running(sock)
     console_pid = term.open("first", command, tmp_path)
+    term.attach(tmp_path)
     first = term.wait_for("first", lambda s: "IDLE" in s and "tunable live" in s and "E-STOP  s Start" in s,
                           "the console attached to a new runtime, drawn down to its footer")
     assert runtime_running(sock) and len(serve_pids(sock)) == 1  # it started the runtime

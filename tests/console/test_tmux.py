@@ -41,6 +41,7 @@ def test_console_in_tmux_run_estop_kill_and_reattach(tmux: tuple[Tmux, Path], tm
                "--set", "duration_s=60"]
     assert not runtime_running(sock)
     console_pid = term.open("first", command, tmp_path)
+    term.attach(tmp_path)  # the operator's terminal: a session without a client is an absent operator
     term.wait_for("first", lambda s: "IDLE" in s and "E-STOP" in s and "tunable live" in s,
                   "the console attached to a new runtime")
     time.sleep(0.5)  # let the first layout settle before typing
