@@ -164,8 +164,8 @@ def test_a_console_whose_terminal_stops_reading_loses_the_run_to_a_safe_stop(
     try:
         start_velocity_pi(lambda *keys: [terminal.type(k) for k in keys], default_runtime)
         assert_runs_on(default_runtime)  # while the terminal answers
-        assert terminal.answers > 0
         assert_safe_stop_within_bound(default_runtime, terminal.stop_reading)
+        assert terminal.answers > 0  # it was the round trip that kept the run going
     finally:
         terminal.close()
 
