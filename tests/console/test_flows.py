@@ -67,7 +67,7 @@ async def test_tune_within_bounds_is_applied_and_recorded(make_app, runtime: Run
         await until(pilot, lambda: logged(app, "controller.velocity.kp = 0.06 applied at cycle"), what="applied")
         await until(pilot, lambda: tunable(app, "controller.velocity.kp") == 0.06, what="new value in the table")
         save = Path(app.view.save)
-        await pilot.press("x")
+        await pilot.press("escape", "x")  # the input keeps the focus after Enter: Escape leaves it
         await until(pilot, lambda: app.view.state == "idle")
     runtime.wait_status(lambda s: s["run"]["ended"])
     texts = [text for _, _, text in read_recording(save).events]

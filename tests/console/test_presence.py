@@ -147,7 +147,8 @@ def assert_safe_stop_within_bound(runtime: StatusWatch, freeze: Callable[[], obj
     status = runtime.wait_status(lambda s: s["run"]["ended"], timeout_s=30)
     trip = status["run"]["trips"][0]
     assert trip["interlock"] == "console_heartbeat", status["run"]
-    assert status["state"] == "tripped" and status["live"]["torque_on"] == 0.0
+    status = runtime.wait_status(lambda s: not s["live"]["torque_on"], timeout_s=30)  # braked, then torque off
+    assert status["state"] == "tripped"
     assert trip["time_s"] - frozen_at_s <= BOUND_S, (trip, frozen_at_s)
     assert "operator link silent for" in "\n".join(status["log"])
 
