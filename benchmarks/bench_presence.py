@@ -1,0 +1,97 @@
+"""Operator presence under load (issue 10, point 2), printed as a table; never asserted.
+
+Consecutive console-started runs, each in a real pty whose fake terminal answers the
+console's round trips (tests/console/pty_terminal.py), attached to a runtime on the
+default rig (heartbeat_timeout_s 0.5): none may trip. Then one run whose terminal
+stops reading: it must trip within heartbeat_timeout_s + 0.5 s of run time.
+
+Run it under the load the suite is checked with:
+
+    python benchmarks/load.py &  python benchmarks/bench_presence.py --runs 10 --seconds 30;  kill %1
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' helpers, run from anywhere
+
+from runtime.config.load import presets_dir  # noqa: E402
+from tests.console.conftest import RuntimeProcess  # noqa: E402
+from tests.console.pty_terminal import FakeTerminal  # noqa: E402
+from tests.console.terminal import client_env, console_command, make_test_presets  # noqa: E402
+
+RIG = presets_dir() / "rigs" / "sim-paper.yaml"
+TIMEOUT_S = 0.5
+HOME, DOWN = "\x1b[H", "\x1b[B"
+
+
+def console(runtime: RuntimeProcess, folder: Path, seconds: float) -> FakeTerminal:
+    env = client_env() | {"MOTIONBENCH_PRESETS": str(make_test_presets(folder))}
+    command = [*console_command(), "console", "--attach", str(runtime.socket), "--no-save",
+               "--set", f"duration_s={seconds:g}"]
+    terminal = FakeTerminal(command, env, folder)
+    runtime.wait_status(lambda s: s["live"]["heartbeat_required"] == 1.0, timeout_s=60)
+    return terminal
+
+
+def one_run(runtime: RuntimeProcess, terminal: FakeTerminal, seconds: float, freeze_at_s: float | None) -> dict:
+    """Start velocity-pi from the console's keys; the run's end (and the freeze's run time)."""
+    terminal.type("1" + HOME + DOWN + "s")
+    runtime.wait_status(lambda s: s["state"] == "running", timeout_s=60)
+    frozen_at_s = None
+    if freeze_at_s is not None:
+        runtime.wait_status(lambda s: s["live"]["run_time_s"] >= freeze_at_s or s["run"]["ended"], timeout_s=60)
+        terminal.stop_reading()
+        frozen_at_s = runtime.status()["live"]["run_time_s"]
+    status = runtime.wait_status(lambda s: s["run"]["ended"], timeout_s=seconds + 60)
+    trips = status["run"]["trips"]
+    return {"tripped": bool(trips), "trip": trips[0] if trips else None, "frozen_at_s": frozen_at_s,
+            "run_s": status["run"].get("duration_s", 0.0)}
+
+
+def settle(runtime: RuntimeProcess) -> None:
+    runtime.wait_status(lambda s: not s["live"]["torque_on"], timeout_s=30)
+    if runtime.status()["state"] == "tripped":
+        runtime.wait_status(lambda s: abs(s["live"]["motor_velocity_rad_s"]) < 0.5
+                            and abs(s["live"]["load_velocity_rad_s"]) < 0.5, timeout_s=30)
+        runtime.client.call("heartbeat", client="bench")
+        runtime.client.call("reset")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=10)
+    parser.add_argument("--seconds", type=float, default=30.0)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as folder:
+        runtime = RuntimeProcess(Path(folder), rig=RIG)
+        terminal = None
+        try:
+            terminal = console(runtime, Path(folder), args.seconds)
+            print(f"{'run':>4} {'length s':>9} {'tripped':>8}  trip   (floor: no trip)")
+            spurious = 0
+            for index in range(args.runs):
+                result = one_run(runtime, terminal, args.seconds, None)
+                spurious += result["tripped"]
+                text = f"{result['trip']['interlock']} {result['trip']['value']:.2f} s" if result["trip"] else "-"
+                print(f"{index + 1:>4} {result['run_s']:>9.2f} {str(result['tripped']):>8}  {text}", flush=True)
+                settle(runtime)
+            result = one_run(runtime, terminal, args.seconds, freeze_at_s=2.0)
+            delay_s = result["trip"]["time_s"] - result["frozen_at_s"] if result["trip"] else float("nan")
+            print(f"\nspurious trips: {spurious} of {args.runs} runs (floor 0)")
+            print(f"terminal stops reading: trip {result['trip'] and result['trip']['interlock']} "
+                  f"{delay_s:.2f} s of run time after the freeze (floor <= {TIMEOUT_S + 0.5:.2f} s); "
+                  f"load average {os.getloadavg()[0]:.1f}")
+        finally:
+            if terminal is not None:
+                terminal.close()
+            runtime.close()
+
+
+if __name__ == "__main__":
+    main()
