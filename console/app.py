@@ -162,6 +162,9 @@ class ConsoleApp(App[None]):
 
     def _note_withheld(self) -> None:
         """Log when the heartbeat is held back for an absent operator, and when it resumes."""
+        if self.link is not None and self.link.starved:
+            self.say(self.link.starved, error=True)
+            self.link.starved = None
         withheld = self.link.withheld if self.link is not None else None
         if withheld != self._withheld:
             self._withheld = withheld

@@ -40,6 +40,9 @@ from runtime.ipc.protocol import default_socket_path
 HEARTBEAT_PERIOD_S = 0.1
 """Between heartbeats; the default rig times the console out after 0.5 s."""
 
+STARVED_LATE_S = 0.2
+"""A heartbeat thread waking this late (s) was starved of CPU, whatever the operator did."""
+
 REFRESH_PERIOD_S = 0.1
 """Between status polls (10 Hz): the plots' sample period."""
 
@@ -162,6 +165,7 @@ class Link:
         self.heartbeat_error: str | None = None
         self.presence = presence
         self.withheld: str | None = None  # why heartbeats are held back now, in words
+        self.starved: str | None = None  # the last time the heartbeat thread itself was held up, in words
 
     def start(self) -> None:
         """Start the heartbeat and status threads (daemons: they die with the console)."""
@@ -214,7 +218,12 @@ class Link:
             self.withheld = self.presence() if self.presence is not None else None
             if self.withheld is None:
                 self._send_heartbeat()
+            asleep_s = time.monotonic()
             self._stop.wait(self.heartbeat_period_s)
+            late_s = time.monotonic() - asleep_s - self.heartbeat_period_s
+            if late_s > STARVED_LATE_S:  # the thread itself got no CPU in time: say so, a trip may follow
+                self.starved = (f"the console's heartbeat woke {late_s:.2f} s late (a busy machine): "
+                                "a heartbeat trip now would be starvation, not an absent operator")
 
     def _send_heartbeat(self) -> None:
         try:
