@@ -97,7 +97,9 @@ class ConsoleApp(App[None]):
     def get_driver_class(self) -> type[Driver]:
         """Textual's driver; on Linux the one that takes the terminal's presence answers."""
         driver = super().get_driver_class()
-        from textual.drivers.linux_driver import LinuxDriver  # not importable on Windows: here only
+        if os.name != "posix":  # Textual's Windows driver: no presence round trip there
+            return driver
+        from textual.drivers.linux_driver import LinuxDriver  # needs termios: imported here only
 
         if driver is LinuxDriver:
             from console.driver import PresenceDriver
@@ -166,10 +168,15 @@ class ConsoleApp(App[None]):
             self.say(self.link.starved, error=True)
             self.link.starved = None
         withheld = self.link.withheld if self.link is not None else None
-        if withheld != self._withheld:
+        if withheld != self._withheld and not self._presence_starting():
             self._withheld = withheld
             self.say(f"heartbeat withheld: {withheld}" if withheld else "operator present: heartbeat resumed",
                      error=withheld is not None)
+
+    def _presence_starting(self) -> bool:
+        """The terminal's first answer is on its way (up to 2 s): no withheld heartbeat to report yet."""
+        trip = self.presence.round_trip if self.presence is not None else None
+        return trip is not None and trip.answered_at is None and trip.silent_s() < 2.0
 
     def _draw_tab(self, tab: str, switched: bool = False) -> None:
         """Redraw only what is on screen (the console stays light); the plots' history

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from console.link import ConsoleError, attach_or_spawn
+from console.presence import raise_thread_priority
 from console.terminal import prepare_colors
 from runtime.config.load import parse_assignment
 from runtime.errors import ConfigError
@@ -42,5 +43,9 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
     save_dir = None if args.no_save else (args.save_dir or DEFAULT_SAVE_DIR)
     if save_dir is not None:
         save_dir.mkdir(parents=True, exist_ok=True)
+    # the whole console, not only its presence threads: they share one interpreter lock, and
+    # a UI thread left at a lower priority would hold it, and them, up on a busy machine.
+    # After the spawn (a runtime it started keeps its own priority), before any thread starts.
+    raise_thread_priority()
     ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides, load_preset=load_preset).run()
     return 0

@@ -64,6 +64,11 @@ class FakeTerminal:
             return self.output.decode("utf-8", "replace")
 
     def _read(self) -> None:
+        # the operator's terminal runs on another machine, which the test's load does not slow
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), -10)
+        except OSError:
+            pass
         tail = b""
         while not self._closed.is_set():
             if not self._reading.is_set():
