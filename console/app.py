@@ -174,9 +174,9 @@ class ConsoleApp(App[None]):
                      error=withheld is not None)
 
     def _presence_starting(self) -> bool:
-        """The terminal's first answer is on its way (up to 2 s): no withheld heartbeat to report yet."""
+        """The terminal's first answer is on its way: no withheld heartbeat to report yet."""
         trip = self.presence.round_trip if self.presence is not None else None
-        return trip is not None and trip.answered_at is None and trip.silent_s() < 2.0
+        return trip is not None and trip.answered_at is None
 
     def _draw_tab(self, tab: str, switched: bool = False) -> None:
         """Redraw only what is on screen (the console stays light); the plots' history

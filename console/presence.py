@@ -36,13 +36,16 @@ from typing import Callable, Mapping
 QUERY = "\x1b[6n"
 """DSR 6, the cursor position report: its answer `ESC[r;cR` is parsed by Textual."""
 
-QUERY_PERIOD_S = 0.1
-"""Between round-trip queries (10 Hz; the issue asks for at least 5 Hz)."""
+QUERY_PERIOD_S = 0.05
+"""Between round-trip queries (20 Hz; the issue asks for at least 5 Hz): 6 bytes each way."""
 
 ANSWER_WINDOW_S = 0.3
-"""How old the last answer may be for a heartbeat to go out. With the 0.1 s query and
-heartbeat periods and the runtime's 0.5 s timeout, a terminal that stops reading trips
-the run within 0.3 + 0.1 + 0.5 = 0.9 s, inside heartbeat_timeout_s + 0.5 s."""
+"""How long a query may go unanswered before the terminal counts as unreachable. The
+silence is counted from the first query sent after the last answer, not from the
+answer itself: a console that was starved (no CPU, so neither sending nor reading)
+finds the answer waiting when it runs again, and that is not absence. A terminal that
+stops reading is noticed within 0.05 + 0.3 s; with the 0.1 s heartbeat period and the
+runtime's 0.5 s timeout the run trips within 0.95 s, inside heartbeat_timeout_s + 0.5 s."""
 
 SESSION_CHECK_PERIOD_S = 0.25
 """Between asks of the multiplexer whether the session has a client (a `tmux display`
@@ -73,7 +76,7 @@ class TerminalRoundTrip:
     Args:
         write: writes text to the operator's terminal (Textual's driver.write).
         period_s: between queries.
-        window_s: how old the last answer may be for the terminal to count as reachable.
+        window_s: how long a query may wait for its answer.
         clock: monotonic seconds.
     """
 
@@ -84,7 +87,7 @@ class TerminalRoundTrip:
         self.window_s = window_s
         self.clock = clock
         self.answered_at: float | None = None  # none yet: not proven reachable
-        self.started_at = clock()
+        self.waiting_since: float | None = None  # the first query sent after the last answer
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._query, name="console-presence-query", daemon=True)
 
@@ -94,24 +97,32 @@ class TerminalRoundTrip:
     def stop(self) -> None:
         self._stop.set()
 
-    def answered(self) -> None:
-        """An answer arrived (called in Textual's input thread)."""
-        self.answered_at = self.clock()
+    def sent(self) -> None:
+        """A query is on its way (the query thread)."""
+        if self.waiting_since is None:
+            self.waiting_since = self.clock()
 
-    def silent_s(self) -> float:
-        """Seconds since the last answer (since the start if none came yet)."""
-        return self.clock() - (self.answered_at if self.answered_at is not None else self.started_at)
+    def answered(self) -> None:
+        """An answer arrived (Textual's input thread)."""
+        self.answered_at = self.clock()
+        self.waiting_since = None
 
     def absence(self) -> str | None:
         """Why the terminal does not count as reachable now, or None if it does."""
-        silent_s = self.silent_s()
-        if silent_s <= self.window_s:
+        if self.answered_at is None:
+            return "the terminal has not answered yet"
+        waiting_since = self.waiting_since
+        if waiting_since is None:
             return None
-        return f"the terminal has not answered for {silent_s:.2f} s (limit {self.window_s:.2f} s)"
+        waited_s = self.clock() - waiting_since
+        if waited_s <= self.window_s:
+            return None
+        return f"the terminal has not answered for {waited_s:.2f} s (limit {self.window_s:.2f} s)"
 
     def _query(self) -> None:
         raise_thread_priority()
         while not self._stop.is_set():
+            self.sent()
             self.write(QUERY)  # blocks while the terminal does not read: no answers, no heartbeat
             self._stop.wait(self.period_s)
 

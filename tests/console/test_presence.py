@@ -47,15 +47,20 @@ class Clock:
 def test_the_terminal_counts_as_reachable_only_while_answers_come_in_time() -> None:
     clock = Clock()
     trip = TerminalRoundTrip(lambda text: None, window_s=0.3, clock=clock)
-    assert trip.absence() is None  # just started: allowed the window to get the first answer
-    clock.now += 0.31
+    assert trip.absence() == "the terminal has not answered yet"  # no heartbeat before the first proof
+    trip.sent()
+    clock.now += 0.1
+    trip.answered()
+    assert trip.absence() is None
+    clock.now += 1.0  # no query sent meanwhile (the console itself starved): not the terminal's silence
+    assert trip.absence() is None
+    trip.sent()
+    clock.now += 0.05
+    trip.sent()  # a second query does not restart the wait
+    clock.now += 0.26
     assert "has not answered for 0.31 s (limit 0.30 s)" in trip.absence()
     trip.answered()
     assert trip.absence() is None
-    clock.now += 0.29
-    assert trip.absence() is None
-    clock.now += 0.02
-    assert trip.absence() is not None
 
 
 class Detached(SessionWatch):
@@ -77,6 +82,7 @@ def test_a_detached_session_is_an_absent_operator_unless_the_policy_continues(
     presence = OperatorPresence(round_trip, Detached(detached))
     presence.detach_policy = policy
     assert (presence.absence() is not None) == absent
+    round_trip.sent()
     clock.now += 1.0  # a silent terminal is absence whatever the policy
     assert presence.absence() is not None
 
