@@ -13,34 +13,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import BaseModel, ValidationError
 
 from runtime.config.safety_rules import safety_problems
 from runtime.config.sampling_rules import sampling_problems
 from runtime.config.schema import Preset, Rig
+from runtime.config.yamlread import parse_yaml, read_config_file, shorten
 from runtime.errors import ConfigError
 
 _PACKAGE_PRESETS = Path(__file__).resolve().parents[2] / "presets"
-
-
-class _Yaml12Loader(yaml.SafeLoader):
-    """SafeLoader that also reads YAML 1.2 floats such as `1e-3` (PyYAML reads
-    them as strings, which a strict schema would then refuse confusingly)."""
-
-
-_Yaml12Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(
-        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-        |[-+]?\.(?:inf|Inf|INF)
-        |\.(?:nan|NaN|NAN))$""",
-        re.X,
-    ),
-    list("-+0123456789."),
-)
 
 
 @dataclass(frozen=True)
@@ -61,24 +42,8 @@ def presets_dir() -> Path:
     return Path(os.environ.get("MOTIONBENCH_PRESETS", _PACKAGE_PRESETS))
 
 
-def parse_yaml(text: str, source: str) -> Any:
-    """Parse YAML text with the safe loader; a syntax error names the file and line."""
-    try:
-        return yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f":{mark.line + 1}:{mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError([f"{source}{where}: not valid YAML: {problem}"]) from None
-
-
 def _read(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError([f"{path}: no such file"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError([f"{path}: cannot be read: {exc}"]) from None
+    return read_config_file(path)
 
 
 # a section's validator names the field inside the section it refuses: `bending_modes.0.x: ...`
@@ -96,7 +61,7 @@ def format_errors(exc: ValidationError, source: str) -> list[str]:
             loc, msg = f"{loc}.{inner.group(1)}", msg[inner.end():]
         loc = loc or "(top level)"
         got = err.get("input")
-        shown = "" if isinstance(got, (dict, list)) or err["type"] == "missing" else f" (got {got!r})"
+        shown = "" if isinstance(got, (dict, list)) or err["type"] == "missing" else f" (got {shorten(got)})"
         lines.append(f"{source}: {loc}: {msg}{shown}")
     return lines
 
@@ -134,12 +99,13 @@ def load_rig(name_or_path: str | Path, named_by: str | None = None) -> tuple[Rig
     """Read and validate a rig file or a name under presets/rigs/; `named_by` (e.g. the
     preset's `rig` field) leads the message when there is no such file."""
     path = resolve_path(str(name_or_path), presets_dir() / "rigs")
-    if not path.is_file():
+    if path.exists() and not path.is_dir():  # a FIFO or a device: refused by its kind, never opened
+        text = _read(path)
+    elif not path.is_file():
         known = ", ".join(sorted(p.stem for p in (presets_dir() / "rigs").glob("*.yaml")))
         what = "a folder, not a rig file" if path.is_dir() else "no such rig file"
         lead = f"{named_by}: " if named_by else ""
         raise ConfigError([f"{lead}{path}: {what} (rigs in {presets_dir() / 'rigs'}: {known})"])
-    text = _read(path)
     return validate(Rig, parse_yaml(text, str(path)), str(path)), path, text
 
 
@@ -162,11 +128,33 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     """`path=value` from the command line; the value is read as a YAML scalar."""
     path, sep, raw = text.partition("=")
     if not sep or not path.strip():
-        raise ConfigError([f"--set {text!r}: expected PATH=VALUE, e.g. controller.velocity.kp=0.05"])
-    value = parse_yaml(raw, f"--set {path}")
+        raise ConfigError([f"--set {shorten(text)}: expected PATH=VALUE, e.g. controller.velocity.kp=0.05"])
+    problem = _assignment_problem(path.strip(), raw)
+    if problem:
+        raise ConfigError([f"--set {shorten(path.strip())}: {problem}"])
+    value = parse_yaml(raw, f"--set {path.strip()}", lines=False, hex_ints=False)
     if isinstance(value, (dict, list)):
         raise ConfigError([f"--set {path}: give a single value, not a {type(value).__name__}"])
     return path.strip(), value
+
+
+MAX_SET_VALUE_CHARS = 1024  # the longest value a field takes is a 256-character name
+MAX_SET_PATH_PARTS = 12  # the schema nests 6 levels deep
+_PATH_PART = re.compile(r"^[A-Za-z0-9_]+$")
+
+
+def _assignment_problem(path: str, raw: str) -> str | None:
+    """Why `--set PATH=VALUE` is refused before its value is parsed, or None."""
+    if len(raw) > MAX_SET_VALUE_CHARS:
+        return f"the value is {len(raw)} characters long; allowed: at most {MAX_SET_VALUE_CHARS}"
+    parts = path.split(".")
+    if len(parts) > MAX_SET_PATH_PARTS:
+        return f"{len(parts)} parts in the path; allowed: at most {MAX_SET_PATH_PARTS}"
+    bad = next((p for p in parts if not _PATH_PART.match(p)), None)
+    if bad is not None:
+        return (f"{shorten(bad)} is not a field name or a list index; allowed: letters, digits and _, "
+                "parts joined by '.', e.g. reference.items.0.at_s")
+    return None
 
 
 def apply_assignment(data: dict[str, Any], path: str, value: Any) -> None:
@@ -197,8 +185,13 @@ def _child(node: Any, part: str, path: str, create: bool) -> Any:
     return node[part]
 
 
+def _is_index(part: str) -> bool:
+    # ASCII digits only: str.isdigit() also takes '²', which int() then refuses
+    return part.isascii() and part.isdigit() and len(part) <= 9
+
+
 def _index(node: list[Any], part: str, path: str) -> int:
-    if not part.isdigit() or int(part) >= len(node):
+    if not _is_index(part) or int(part) >= len(node):
         raise ConfigError([f"--set {path}: {part!r} is not an index of a list of {len(node)} items"])
     return int(part)
 
@@ -213,7 +206,7 @@ def get_path(data: Any, path: str) -> Any:
             node = getattr(node, part)
         elif isinstance(node, dict) and part in node:
             node = node[part]
-        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+        elif isinstance(node, list) and _is_index(part) and int(part) < len(node):
             node = node[int(part)]
         else:
             raise KeyError(path)

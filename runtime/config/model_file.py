@@ -15,6 +15,7 @@ import yaml
 from pydantic import Field
 
 from runtime.config.load import parse_yaml, presets_dir, resolve_path, validate
+from runtime.config.yamlread import read_config_file
 from runtime.config.schema import PlantParams, Strict
 from runtime.errors import ConfigError
 
@@ -64,7 +65,7 @@ def load_model(name_or_path: str | Path) -> ModelFile:
     if not path.exists():
         known = ", ".join(sorted(p.stem for p in models_dir().glob("*.yaml")))
         raise ConfigError([f"{path}: no such model file (models in {models_dir()}: {known})"])
-    text = path.read_text(encoding="utf-8")
+    text = read_config_file(path)  # a regular file of bounded size: never a FIFO that blocks
     return validate(ModelFile, parse_yaml(text, str(path)), str(path))
 
 
