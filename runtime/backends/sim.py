@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from runtime.backends.base import BackendStatus, Sensors
-from runtime.backends.sim_plant import TwoMassPlant, compile_function
+from runtime.backends.sim_plant import TwoMassPlant, compile_function, literal
 from runtime.config.schema import Harmonic, Rig, SimOptions
 from runtime.errors import BackendError
 
@@ -83,7 +83,7 @@ def _read_source(sim: SimOptions) -> tuple[str, list[float]]:
         value = f"p.{attribute}"
         if sim.encoder_quantization and field.endswith("position_rad"):
             counts_per_rad = sim.encoder_counts_per_rev / (2.0 * math.pi)
-            value = f"floor({value} * {counts_per_rad!r}) * {1.0 / counts_per_rad!r}"
+            value = f"floor({value} * {literal(counts_per_rad)}) * {literal(1.0 / counts_per_rad)}"
         sigma = getattr(sim.noise, noise_field) if sim.noise else 0.0
         if sigma > 0.0:
             value += f" + nv[i + {len(sigmas)}]" if sigmas else " + nv[i]"
@@ -106,9 +106,9 @@ def _harmonics(harmonics: list[Harmonic], angle: str) -> list[str]:
     for h in harmonics:
         if h.amplitude_nm == 0.0:
             continue
-        argument = angle if h.order == 1 else f"{float(h.order)!r}*{angle}"
-        argument += f" + {h.phase_rad!r}" if h.phase_rad else ""
-        terms.append(f"{h.amplitude_nm!r}*sin({argument})")
+        argument = angle if h.order == 1 else f"{literal(h.order)}*{angle}"
+        argument += f" + {literal(h.phase_rad)}" if h.phase_rad else ""
+        terms.append(f"{literal(h.amplitude_nm)}*sin({argument})")
     return terms
 
 
@@ -118,9 +118,9 @@ def _coulomb_lines(torque: str, velocity: str, friction_nm: float, smoothing_rad
         return []
     slope = friction_nm / smoothing_rad_s
     return [f"w = p.{velocity}",
-            f"if w >= {smoothing_rad_s!r}: {torque} -= {friction_nm!r}",
-            f"elif w <= {-smoothing_rad_s!r}: {torque} += {friction_nm!r}",
-            f"else: {torque} -= {slope!r}*w"]
+            f"if w >= {literal(smoothing_rad_s)}: {torque} -= {literal(friction_nm)}",
+            f"elif w <= {literal(-smoothing_rad_s)}: {torque} += {literal(friction_nm)}",
+            f"else: {torque} -= {literal(slope)}*w"]
 
 
 def _nonlinear_lines(sim: SimOptions, drive_on: bool) -> list[str]:
@@ -146,7 +146,7 @@ def _command_lines(rig: Rig) -> list[str]:
     if rig.sim.torque_saturation:
         limit = rig.limits.torque_limit_nm
         for u in ("um", "ul"):
-            lines += [f"if {u} > {limit!r}: {u} = {limit!r}", f"elif {u} < {-limit!r}: {u} = {-limit!r}"]
+            lines += [f"if {u} > {literal(limit)}: {u} = {literal(limit)}", f"elif {u} < {literal(-limit)}: {u} = {literal(-limit)}"]
     return lines
 
 
@@ -158,7 +158,7 @@ def _write_source(rig: Rig, drive_on: bool, external_nm: tuple[float, float] = (
     lines = _command_lines(rig) if drive_on else ["um = ul = 0.0"]
     nonlinear = _nonlinear_lines(rig.sim, drive_on)
     if external_nm != (0.0, 0.0):
-        nonlinear = (nonlinear or ["em = 0.0", "el = 0.0"]) + [f"em += {external_nm[0]!r}", f"el += {external_nm[1]!r}"]
+        nonlinear = (nonlinear or ["em = 0.0", "el = 0.0"]) + [f"em += {literal(external_nm[0])}", f"el += {literal(external_nm[1])}"]
     lines += nonlinear + [f"step(um, ul{', em, el' if nonlinear else ''})"]
     return "def write(motor_torque_nm, load_torque_nm):\n" + "".join(f"    {line}\n" for line in lines)
 

@@ -201,12 +201,28 @@ def compile_function(source: str, name: str, namespace: dict[str, Any]) -> Calla
     return namespace[name]
 
 
+def literal(value: float) -> str:
+    """An exact Python literal of a finite float for generated code.
+
+    repr of a finite float reads back bit for bit; repr of inf or nan would compile into
+    a name (`inf`, `nan`) the generated code does not have, so they are refused here.
+
+    Raises:
+        BackendError: the value is not finite (a plant the schema should have refused).
+    """
+    number = float(value)
+    if not math.isfinite(number):
+        raise BackendError(f"simulator: a coefficient of the generated model is {number!r}; the rig's plant "
+                           "parameters give no finite discretisation at this period")
+    return repr(number)
+
+
 def linear_sum(terms: list[tuple[float, str]], first: str = "") -> str:
     """Source of first + c1*v1 + c2*v2 + ... with the coefficients as exact literals."""
     text = first
     for coefficient, variable in terms:
         sign = "-" if coefficient < 0.0 else "+"
-        text += f" {sign} {abs(coefficient)!r}*{variable}" if text else f"{coefficient!r}*{variable}"
+        text += f" {sign} {literal(abs(coefficient))}*{variable}" if text else f"{literal(coefficient)}*{variable}"
     return text or "0.0"
 
 

@@ -10,9 +10,27 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from runtime.config.bending import branch_shafts, lowest_mode_rad_s
+
+def _in_range(low: float, high: float, unit: str, zero_allowed: bool = False) -> AfterValidator:
+    """A physical bound: the simulator's exact discretisation divides by these values and
+    compiles the result into code, so a denormal inertia or lag (5e-324) must never pass."""
+    allowed = f"0 (off) or [{low:g}, {high:g}] {unit}" if zero_allowed else f"[{low:g}, {high:g}] {unit}"
+
+    def check(value: float) -> float:
+        if not (low <= value <= high or (zero_allowed and value == 0.0)):
+            raise ValueError(f"{value!r} is outside the physical range; allowed: {allowed}")
+        return value
+
+    return AfterValidator(check)
+
+
+def Physical(low: float, high: float, unit: str, zero_allowed: bool = False) -> object:  # noqa: N802 - a type
+    """A float field within [low, high] (or 0 when `zero_allowed`), the range in its message."""
+    return Annotated[float, _in_range(low, high, unit, zero_allowed)]
+
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -31,15 +49,18 @@ class Strict(BaseModel):
 class PlantParams(Strict):
     """Physical two-mass model, equations (1) of the paper plus viscous friction."""
 
-    motor_inertia_kg_m2: Annotated[float, Field(gt=0, le=1.0)]
-    load_inertia_kg_m2: Annotated[float, Field(gt=0, le=1.0)]
-    shaft_stiffness_nm_per_rad: Annotated[float, Field(gt=0, le=1e6)]
-    shaft_damping_nm_s_per_rad: Annotated[float, Field(ge=0, le=1e3)]
-    motor_viscous_friction_nm_s_per_rad: Annotated[float, Field(ge=0, le=1e3)] = 0.0
-    load_viscous_friction_nm_s_per_rad: Annotated[float, Field(ge=0, le=1e3)] = 0.0
-    current_loop_lag_s: Annotated[float, Field(ge=0, le=0.1)] = 0.0  # first-order torque lag tau2
-    network_delay_s: Annotated[float, Field(ge=0, le=0.1)] = 0.0  # command-to-torque dead time
-    flywheels_kg_m2: dict[str, NonNegative] = Field(default_factory=dict)  # extra load inertia
+    # from a 1e-7 kg*m^2 micro motor to a 1 kg*m^2 flywheel bench
+    motor_inertia_kg_m2: Physical(1e-7, 1.0, "kg*m^2")
+    load_inertia_kg_m2: Physical(1e-7, 1.0, "kg*m^2")
+    shaft_stiffness_nm_per_rad: Physical(1e-3, 1e6, "N*m/rad")
+    shaft_damping_nm_s_per_rad: Physical(0.0, 1e3, "N*m*s/rad")
+    motor_viscous_friction_nm_s_per_rad: Physical(0.0, 1e3, "N*m*s/rad") = 0.0
+    load_viscous_friction_nm_s_per_rad: Physical(0.0, 1e3, "N*m*s/rad") = 0.0
+    # first-order torque lag tau2; 1/tau2 enters the model, so off or at least 1 us
+    current_loop_lag_s: Physical(1e-6, 0.1, "s", zero_allowed=True) = 0.0
+    network_delay_s: Physical(1e-7, 0.1, "s", zero_allowed=True) = 0.0  # command-to-torque dead time
+    flywheels_kg_m2: dict[Annotated[str, Field(min_length=1, max_length=64)],
+                          Physical(0.0, 1.0, "kg*m^2")] = Field(default_factory=dict)  # extra load inertia
     flywheel: str | None = None  # which of `flywheels_kg_m2` is mounted, None for none
 
     @model_validator(mode="after")
@@ -64,31 +85,31 @@ class Harmonic(Strict):
     """One periodic torque term: amplitude * sin(order * angle + phase)."""
 
     order: Annotated[int, Field(ge=1, le=1000)]  # periods per revolution
-    amplitude_nm: Annotated[float, Field(ge=0, le=10)]
-    phase_rad: float = 0.0
+    amplitude_nm: Physical(0.0, 10.0, "N*m")
+    phase_rad: Physical(-2 * math.pi, 2 * math.pi, "rad") = 0.0
 
 
 class CoulombFriction(Strict):
-    motor_nm: Annotated[float, Field(ge=0, le=10)] = 0.0
-    load_nm: Annotated[float, Field(ge=0, le=10)] = 0.0
+    motor_nm: Physical(0.0, 10.0, "N*m") = 0.0
+    load_nm: Physical(0.0, 10.0, "N*m") = 0.0
     # below this speed the friction torque is scaled linearly, so that the stepped
-    # model does not chatter around zero speed
-    smoothing_rad_s: Annotated[float, Field(gt=0, le=100)] = 0.5
+    # model does not chatter around zero speed; friction/smoothing is a slope in the code
+    smoothing_rad_s: Physical(1e-3, 100.0, "rad/s") = 0.5
 
 
 class Imbalance(Strict):
     """Gravity torque of an off-centre mass on the load: amplitude * sin(load angle + phase)."""
 
-    amplitude_nm: Annotated[float, Field(ge=0, le=10)]
-    phase_rad: float = 0.0
+    amplitude_nm: Physical(0.0, 10.0, "N*m")
+    phase_rad: Physical(-2 * math.pi, 2 * math.pi, "rad") = 0.0
 
 
 class Noise(Strict):
     """White Gaussian measurement noise (standard deviations)."""
 
-    position_rad: Annotated[float, Field(ge=0, le=1)] = 0.0
-    velocity_rad_s: Annotated[float, Field(ge=0, le=100)] = 0.0
-    torque_nm: Annotated[float, Field(ge=0, le=10)] = 0.0
+    position_rad: Physical(0.0, 1.0, "rad") = 0.0
+    velocity_rad_s: Physical(0.0, 100.0, "rad/s") = 0.0
+    torque_nm: Physical(0.0, 10.0, "N*m") = 0.0
 
 
 class BendingMode(Strict):
@@ -98,9 +119,9 @@ class BendingMode(Strict):
     encoder's response, load-side ones hide behind the torsion bar and show on the load's."""
 
     side: Literal["motor", "load"]
-    frequency_rad_s: Annotated[float, Field(gt=0, le=1e6)]  # above the two-mass resonance, below pi/period_s
-    damping_ratio: Annotated[float, Field(gt=0, le=0.5)]
-    inertia_share: Annotated[float, Field(gt=0, le=0.5)]  # of Im, or of Il with the flywheel
+    frequency_rad_s: Physical(1e-3, 1e6, "rad/s")  # above the two-mass resonance, below pi/period_s
+    damping_ratio: Physical(1e-4, 0.5, "(ratio)")
+    inertia_share: Physical(1e-3, 0.5, "(share)")  # of Im, or of Il with the flywheel
 
 
 class SimOptions(Strict):
