@@ -68,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except MotionbenchError as exc:
         print(f"motionbench: {exc}", file=sys.stderr)
-        return 1
+        # a run that could not start (a refused --inject, an output it cannot write, a rig that
+        # does not come up) exits 2 like any other error of a run, as the README says
+        return 2 if args.command == "run" else 1
 
 
 def _dispatch(args: argparse.Namespace) -> int:

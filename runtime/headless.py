@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -11,7 +12,7 @@ from typing import Any, TextIO
 from runtime.backends.faults import parse_fault
 from runtime.config.load import Experiment
 from runtime.course.lessons import lesson_metrics
-from runtime.errors import MotionbenchError
+from runtime.errors import CommandRefused, MotionbenchError
 from runtime.metrics import experiment_metrics, timing_stats
 from runtime.presets import load_preset
 from runtime.server import Runtime, RunRecord
@@ -27,9 +28,11 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
     Exit code 0 on success, 2 when an interlock tripped, 130 when interrupted.
     Raises:
         ConfigError: the preset, rig or overrides are not valid (nothing started).
+        CommandRefused: an --inject, an output file or the viewer URL is refused (nothing started).
     """
     experiment = load_preset(preset, rig, overrides)
     faults = [parse_fault(text) for text in injections]  # refused before anything starts
+    check_outputs(save=save, summary=summary_path, model=model_path, connect_url=connect_url)
     runtime = Runtime(experiment.rig, as_fast_as_possible=as_fast_as_possible,
                       exit_when_idle=True, seed=experiment.preset.seed)
     interrupted = False
@@ -56,6 +59,33 @@ def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, .
         print(format_identification(summary["identification"]), file=out)
     failed = "error" in summary.get("identification", {})
     return (130 if interrupted else 2 if summary["tripped"] else 1 if failed else 0), summary
+
+
+_VIEWER_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")  # what rerun's connect_grpc takes
+
+
+def check_outputs(*, save: Path | None, summary: Path | None, model: Path | None, connect_url: str | None) -> None:
+    """Refuse, before the bench moves, an output the run could not write at its end.
+
+    Raises:
+        CommandRefused: a folder given as a file, a missing or read-only folder, a bad viewer URL.
+    """
+    for flag, path in (("--save", save), ("--summary", summary), ("--model", model)):
+        if path is None:
+            continue
+        folder = path.parent if str(path.parent) else Path(".")
+        if path.is_dir():
+            raise CommandRefused(f"{flag} {path}: is a folder; give a file name, e.g. {path / 'run.rrd'}")
+        if path.exists() and not path.is_file():
+            raise CommandRefused(f"{flag} {path}: not a regular file; give a file name in a folder")
+        if flag != "--save" and not folder.is_dir():  # the recording's folder is created; these are not
+            raise CommandRefused(f"{flag} {path}: no such folder {folder}")
+        existing = next((p for p in (folder, *folder.parents) if p.exists()), Path("/"))
+        if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+            raise CommandRefused(f"{flag} {path}: cannot write in {existing}")
+    if connect_url and not connect_url.startswith(_VIEWER_SCHEMES):
+        raise CommandRefused(f"--connect {connect_url!r}: not a rerun viewer URL; allowed: one starting with "
+                             f"{', '.join(_VIEWER_SCHEMES)} (or --connect alone for the default)")
 
 
 def _identification(experiment: Experiment, run: RunRecord, save: Path | None, summary_path: Path | None,

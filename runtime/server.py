@@ -252,7 +252,7 @@ class Runtime:
         from runtime.backends.faults import make_fault
 
         spec = make_fault(kind, axis, value, at_s, duration_s)
-        if spec.kind != "heartbeat_loss":
+        if spec.kind != "heartbeat_loss" or spec.at_s is not None:  # a loss at at_s: the loop's clock
             return self.call("inject", spec.kind, spec.axis, value, at_s, duration_s)
         self.heartbeats_blocked = True
         self.control["heartbeat_required"] = 1.0  # watched from now on, console or not

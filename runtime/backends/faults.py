@@ -33,7 +33,8 @@ from runtime.errors import CommandRefused
 BACKEND_FAULTS = ("encoder_freeze", "encoder_jump", "encoder_sign_flip", "external_torque",
                   "added_delay", "loop_stall", "drive_fault", "bus_loss")
 LOOP_FAULTS = ("unstable_gains",)  # applied by the loop to the running chain
-SERVER_FAULTS = ("heartbeat_loss",)  # applied by the runtime server (it stops relaying heartbeats)
+# the server stops relaying heartbeats now; with at_s the loop ignores them from that run time on
+SERVER_FAULTS = ("heartbeat_loss",)
 FAULT_KINDS = BACKEND_FAULTS + LOOP_FAULTS + SERVER_FAULTS
 AXES = ("motor", "load")
 NEEDS_VALUE = {"encoder_jump": (-100.0, 100.0), "external_torque": (-10.0, 10.0), "added_delay": (1e-6, 1.0),

@@ -119,9 +119,10 @@ class BendingMode(Strict):
     encoder's response, load-side ones hide behind the torsion bar and show on the load's."""
 
     side: Literal["motor", "load"]
-    frequency_rad_s: Physical(1e-3, 1e6, "rad/s")  # above the two-mass resonance, below pi/period_s
-    damping_ratio: Physical(1e-4, 0.5, "(ratio)")
-    inertia_share: Physical(1e-3, 0.5, "(share)")  # of Im, or of Il with the flywheel
+    # bounded further, against the plant and the period, by runtime.config.bending (via `Rig`)
+    frequency_rad_s: Annotated[float, Field(gt=0, le=1e6)]  # above the two-mass resonance, below pi/period_s
+    damping_ratio: Annotated[float, Field(gt=0, le=0.5)]
+    inertia_share: Annotated[float, Field(gt=0, le=0.5)]  # of Im, or of Il with the flywheel
 
 
 class SimOptions(Strict):

@@ -106,7 +106,10 @@ def parse_yaml(text: str, source: str, lines: bool = True, hex_ints: bool = True
     Raises:
         ConfigError: the text is not valid YAML or holds something refused above.
     """
-    loader = Yaml12Loader(text)
+    try:  # the reader checks the characters as the loader is made: inside the try
+        loader = Yaml12Loader(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError([_yaml_error_line(exc, source)]) from None
     try:
         node = loader.get_single_node()
         if node is None:
@@ -125,7 +128,7 @@ def parse_yaml(text: str, source: str, lines: bool = True, hex_ints: bool = True
 def _yaml_error_line(exc: yaml.YAMLError, source: str) -> str:
     mark = getattr(exc, "problem_mark", None)
     where = f":{mark.line + 1}:{mark.column + 1}" if mark else ""
-    problem = getattr(exc, "problem", None) or str(exc)
+    problem = (getattr(exc, "problem", None) or str(exc)).splitlines()[0]  # the reader's has a 2nd line
     return f"{source}{where}: not valid YAML: {problem}"
 
 

@@ -59,7 +59,8 @@ class Loop(SafetyCommands):
         self.run_info: dict[str, Any] = {}
         self.previous_wake_ns: int | None = None  # for the loop-timing interlock (wall clock only)
         self.injector = backend if isinstance(backend, FaultInjector) else None
-        self.loop_faults: list[FaultSpec] = []  # unstable gains waiting for their at_s
+        self.loop_faults: list[FaultSpec] = []  # unstable gains and heartbeat losses waiting for their at_s
+        self.heartbeat_lost_since: float | None = None  # monotonic time an injected heartbeat loss began
         self.faults_pending = False  # something to tick at the top of the cycle
         self.orphaned = False  # the server's end of the pipe is gone: safe stop, then exit
         self.commands_handled = 0  # numbers the replies (handle)
@@ -281,7 +282,9 @@ class Loop(SafetyCommands):
         return self.run_cycle * self.period_s
 
     def _heartbeat_age(self) -> float:
-        return time.monotonic() - self.control.slots[0]
+        # an injected heartbeat loss (at_s): the console's last heartbeat counts as given then
+        last_s = self.control.slots[0] if self.heartbeat_lost_since is None else self.heartbeat_lost_since
+        return time.monotonic() - last_s
 
     def _heartbeat_lost(self, t: float) -> None:
         if self.supervisor.state == IDLE or self.supervisor.state == TRIPPED:

@@ -6,6 +6,7 @@ cycles (commands) or at the top of a cycle (`_tick_faults`, only while faults wa
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
@@ -25,11 +26,16 @@ class SafetyCommands:
                     at_s: float | None = None, duration_s: float | None = None) -> dict[str, Any]:
         """Inject a fault (runtime/backends/faults.py) now or at run time `at_s`."""
         spec = make_fault(kind, axis, value, at_s, duration_s)
-        if spec.kind == "heartbeat_loss":
-            raise CommandRefused("heartbeat_loss is injected by the runtime server, not the loop")
+        if spec.kind == "heartbeat_loss" and spec.at_s is None:
+            raise CommandRefused("heartbeat_loss without at_s is injected by the runtime server, not the loop")
         # between runs a fault with at_s is scheduled for the next run (run time starts at 0)
         now_s = self.run_time() if self.recording else -1.0
-        if spec.kind == "unstable_gains":
+        if spec.kind == "heartbeat_loss":  # at run time at_s: the loop's clock, exact to the cycle
+            if spec.at_s > now_s:
+                self.loop_faults.append(spec)
+            else:
+                self._lose_heartbeat(spec)
+        elif spec.kind == "unstable_gains":
             if spec.at_s is not None and spec.at_s > now_s:
                 self.loop_faults.append(spec)
             elif self.chain is None or self.supervisor.state != RUNNING:
@@ -49,6 +55,7 @@ class SafetyCommands:
         if self.injector is not None:
             self.injector.clear()
         self.loop_faults.clear()
+        self.heartbeat_lost_since = None
         self._event("inject", "every injected fault cleared", {})
         return {}
 
@@ -57,10 +64,19 @@ class SafetyCommands:
         self.chain.pid.set_gain("kp", spec.value)
         self._event("inject", spec.describe(), {"kind": spec.kind, "kp": spec.value})
 
+    def _lose_heartbeat(self: Loop, spec: FaultSpec) -> None:
+        """The console falls silent now: its heartbeats are ignored from here on, and its
+        session is watched even where none was attached (headless); trips after the timeout."""
+        self.heartbeat_lost_since = time.monotonic()
+        self.control["heartbeat_required"] = 1.0
+        self._event("inject", spec.describe(), {"kind": spec.kind})
+
     def _tick_faults(self: Loop, t: float) -> None:
         for spec in [f for f in self.loop_faults if f.at_s is not None and f.at_s <= t]:
             self.loop_faults.remove(spec)
-            if self.chain is not None and self.supervisor.state == RUNNING:
+            if spec.kind == "heartbeat_loss":
+                self._lose_heartbeat(spec)
+            elif self.chain is not None and self.supervisor.state == RUNNING:
                 self._unstable_gains(spec)
         injector = self.injector
         if injector is not None and injector.busy:

@@ -36,6 +36,8 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 import rerun as rr
 
+from runtime.errors import TelemetryError
+
 from .entities import CYCLE_TIMELINE, EVENTS_ENTITY, INDEX_CHANNELS, TELEMETRY_PROPERTY, TIME_TIMELINE, entity_path
 from .events import WARN_KINDS, Event, EventRing
 from .ring import SignalRing
@@ -117,9 +119,16 @@ class Forwarder:
         self._file: rr.RecordingStream | None = None
         if config.save_path is not None:
             path = Path(config.save_path)
-            path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise TelemetryError(f"{path}: cannot write the recording: {exc.strerror} ({path.parent})") from None
             rec = self._new_stream(rr.ChunkBatcherConfig(flush_tick=config.flush_tick_s))
-            rec.set_sinks(rr.FileSink(str(path)), default_blueprint=self.blueprint)
+            try:
+                rec.set_sinks(rr.FileSink(str(path)), default_blueprint=self.blueprint)
+            except RuntimeError as exc:  # rerun's own error type for a file it cannot create
+                rec.disconnect()
+                raise TelemetryError(f"{path}: cannot write the recording: {exc}") from None
             self._send_properties(rec)
             self._file = rec
         if config.connect_url is not None:

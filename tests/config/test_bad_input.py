@@ -122,6 +122,11 @@ def test_a_set_index_of_a_unicode_digit_is_refused() -> None:
     assert line.startswith("--set") and "'\u00b2' is not a field name or a list index" in line
 
 
+def test_a_control_character_in_a_set_value_is_refused_in_one_line() -> None:
+    (line,) = refusal(lambda: parse_assignment("description=\x08"))  # a traceback in the fuzzer
+    assert line.startswith("--set description: not valid YAML: unacceptable character #x0008") and "\n" not in line
+
+
 def test_a_duplicate_key_is_refused_with_both_lines(tmp_path: Path) -> None:
     path = preset_file(tmp_path, "duration_s: 99\n")
     (line,) = refusal(lambda: read_experiment(path))

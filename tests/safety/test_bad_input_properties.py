@@ -5,7 +5,8 @@ replaced by NaN, an infinity, a huge or negative number, a value of the wrong ty
 unknown key added; a required key removed. Tuning commands go to a running loop with
 any path and any value. Every case ends in a clean refusal (ConfigError naming the
 file, or CommandRefused) or, where the mutation happens to be valid, in a valid
-object; never a traceback, never a start or a change with a bad value.
+object; never a traceback, never a start or a change with a bad value; a valid rig also
+simulates its first cycles.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import yaml
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from runtime.backends.base import Sensors
+from runtime.backends.sim import SimBackend
 from runtime.config.load import LIVE_TUNABLE, load_rig, presets_dir
 from runtime.errors import CommandRefused, ConfigError
 from runtime.presets import load_preset
@@ -116,6 +119,9 @@ def test_mutated_presets_are_refused_cleanly_or_valid(case: tuple[str, tuple[dic
 
 @CASES
 @given(mutated(RIG))
+@example(({**RIG, "plant": {**RIG["plant"], "motor_inertia_kg_m2": 5e-324}}, False))
+@example(({**RIG, "plant": {**RIG["plant"], "current_loop_lag_s": 5e-324}}, False))
+@example(({**RIG, "sim": {"coulomb_friction": {"motor_nm": 0.01, "smoothing_rad_s": 5e-324}}}, False))
 def test_mutated_rigs_are_refused_cleanly_or_valid(case: tuple[dict, bool]) -> None:
     data, never_valid = case
     path = WORK / "rig.yaml"
@@ -127,6 +133,21 @@ def test_mutated_rigs_are_refused_cleanly_or_valid(case: tuple[dict, bool]) -> N
         return
     assert not never_valid, f"accepted an impossible rig: {data}"
     assert finite_everywhere(rig)
+    assert_simulates(rig)
+
+
+def assert_simulates(rig: Any) -> None:
+    """A rig that passes check also runs: its simulator compiles and its first cycles are
+    finite (a denormal inertia once passed check and crashed cycle 0 with NameError 'nan')."""
+    backend = SimBackend(rig)
+    backend.open()
+    backend.enable()
+    sensors = Sensors()
+    for _ in range(3):
+        backend.write(0.01, 0.0)
+        backend.read(sensors)
+    backend.close()
+    assert math.isfinite(sensors.motor_velocity_rad_s) and math.isfinite(sensors.load_velocity_rad_s)
 
 
 SET_PATHS = st.sampled_from(sorted({".".join(map(str, p)) for p in leaves(PRESETS["position-cascade"])}
