@@ -5,8 +5,9 @@ Every preset, rig, model file and `--set` value goes through `parse_yaml`, which
 on or read differently from what the author meant:
 
 * nesting deeper than MAX_DEPTH (PyYAML's composer recurses: RecursionError);
-* anchors and aliases (`&a`, `*a`): a few lines of them expand to a tree that validation
-  walks for hours, and no preset needs them;
+* aliases (`*a`) that expand to more than MAX_VALUES values: a few lines of nested aliases
+  expand to a tree that validation walks for hours (yaml.safe_dump writes aliases for a
+  repeated object, so a few are allowed);
 * a key given twice (PyYAML keeps the last silently);
 * numbers that YAML 1.1 (PyYAML) and YAML 1.2 read differently: `010` (1.1: octal 8,
   1.2: 10), `0o10`, `0b11`, `1:30` (1.1: 90), `1_000`; refused, not guessed. Hexadecimal
@@ -30,7 +31,6 @@ from typing import Any
 
 import yaml
 from yaml.composer import ComposerError
-from yaml.events import AliasEvent
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from runtime.errors import ConfigError
@@ -38,6 +38,7 @@ from runtime.errors import ConfigError
 MAX_FILE_BYTES = 256 * 1024  # the largest preset is ~3 kB; a generated ILC table fits too
 MAX_DEPTH = 32  # the schema nests 6 levels deep
 MAX_INT_DIGITS = 30  # the largest integer field (sim.seed) has 19 digits
+MAX_VALUES = 100_000  # values of the document with every alias expanded
 MAX_SHOWN_CHARS = 60  # of a refused value in a message
 
 _INT_TAG, _FLOAT_TAG, _BOOL_TAG = "tag:yaml.org,2002:int", "tag:yaml.org,2002:float", "tag:yaml.org,2002:bool"
@@ -77,9 +78,6 @@ class Yaml12Loader(yaml.SafeLoader):
 
     def compose_node(self, parent: Node | None, index: Any) -> Node:
         event = self.peek_event()
-        if isinstance(event, AliasEvent):  # refused rather than shared (see the module docstring)
-            raise ComposerError(None, None, f"alias *{event.anchor} refused: anchors and aliases (&name, *name) "
-                                "are not allowed; write the value out", event.start_mark)
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:
@@ -114,6 +112,10 @@ def parse_yaml(text: str, source: str, lines: bool = True, hex_ints: bool = True
         node = loader.get_single_node()
         if node is None:
             return None
+        values = _expanded_size(node, {})
+        if values > MAX_VALUES:
+            raise ConfigError([f"{source}: its aliases (*name) expand to {values} values; allowed: at most "
+                               f"{MAX_VALUES}"])
         problems: list[str] = []
         _check_node(node, "", _Where(source, lines, hex_ints), problems)
         if problems:
@@ -132,11 +134,22 @@ def _yaml_error_line(exc: yaml.YAMLError, source: str) -> str:
     return f"{source}{where}: not valid YAML: {problem}"
 
 
+def _expanded_size(node: Node, memo: dict[int, int]) -> int:
+    """Values in the document once every alias is expanded; each shared node counted once
+    per use but computed once (the composed document is a DAG, depth <= MAX_DEPTH)."""
+    if id(node) not in memo:
+        children = [n for pair in node.value for n in pair] if isinstance(node, MappingNode) else (
+            node.value if isinstance(node, SequenceNode) else [])
+        memo[id(node)] = min(1 + sum(_expanded_size(child, memo) for child in children), 10 * MAX_VALUES)
+    return memo[id(node)]
+
+
 class _Where:
     """How a refusal names its place: `file:line: field.path`, or `--set PATH` alone."""
 
     def __init__(self, source: str, lines: bool, hex_ints: bool) -> None:
         self.source, self.lines, self.hex_ints = source, lines, hex_ints
+        self.checked: set[int] = set()  # nodes shared through aliases are checked once
 
     def __call__(self, node: Node, path: str) -> str:
         at = f"{self.source}:{node.start_mark.line + 1}" if self.lines else self.source
@@ -145,6 +158,9 @@ class _Where:
 
 def _check_node(node: Node, path: str, where: _Where, problems: list[str]) -> None:
     """Refusals that need the field's path: duplicate keys, 1.1 numbers, long integers."""
+    if id(node) in where.checked:
+        return
+    where.checked.add(id(node))
     if node.tag not in _ALLOWED_TAGS and node.tag != _YAML11_TAG:
         problems.append(f"{where(node, path or '(top level)')}: not valid YAML here: tag {node.tag} refused "
                         "(allowed: plain values, mappings and lists)")

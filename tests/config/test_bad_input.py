@@ -159,10 +159,23 @@ def test_yaml_1_1_booleans_stay_text_and_a_boolean_field_refuses_them(tmp_path: 
     assert "sim.torque_saturation" in line and "'yes'" in line
 
 
-def test_anchors_and_aliases_are_refused(tmp_path: Path) -> None:
-    path = preset_file(tmp_path, "a: &x [1, 2]\nb: *x\n")
+def test_aliases_that_expand_to_millions_of_values_are_refused(tmp_path: Path) -> None:
+    lines = ["a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+    lines += [f"a{n}: &a{n} [{', '.join([f'*a{n - 1}'] * 10)}]" for n in range(1, 9)]  # 10**9 values
+    path = preset_file(tmp_path, "\n".join(lines) + "\n")
     (line,) = refusal(lambda: read_experiment(path))
-    assert line.startswith(str(path)) and "alias *x refused" in line
+    assert line.startswith(str(path)) and "aliases (*name) expand to" in line and "at most 100000" in line
+
+
+def test_a_few_aliases_as_yaml_safe_dump_writes_them_are_read(tmp_path: Path) -> None:
+    item = {"at_s": 1.0, "value": 2.0}
+    assert parse_yaml_text(yaml.safe_dump({"items": [item, item]})) == {"items": [item, item]}
+
+
+def parse_yaml_text(text: str) -> Any:
+    from runtime.config.load import parse_yaml
+
+    return parse_yaml(text, "x.yaml")
 
 
 def test_a_10_mb_field_is_refused_by_size_without_repeating_it(tmp_path: Path) -> None:
