@@ -17,9 +17,14 @@ depends on the viewer:
 * a `GrpcSink` whose viewer is not there blocks `connect_grpc`/`disconnect` for about
   5 s and makes `flush` fail; on its own stream that never touches the recording.
 
-Data reaches the file through rerun's chunk batcher, whose flush tick is set to
-`ForwarderConfig.flush_tick_s` (0.1 s): with the drain period (<= 50 ms) a killed
-process loses at most ~150 ms of data.
+Data reaches the file through rerun's chunk batcher (tick `ForwarderConfig.flush_tick_s`)
+and its file-writer thread. On a busy machine both wait for a core behind every other
+process: at load 12 a killed process lost up to 600 ms waiting for the tick alone. So each
+drain ends with a blocking `flush` of the file stream (at most every
+`file_flush_every_s`, bounded by `flush_timeout_s`): when it returns the rows are in the
+file (rerun's FileSink encodes eagerly; `flush_blocking` answers after the write), and
+a SIGKILL loses at most the drain interval (<= 50 ms) plus one flush
+(tests/telemetry/test_crash_loss.py: under 200 ms at load ~12).
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from runtime.errors import TelemetryError
 
 from .entities import CYCLE_TIMELINE, EVENTS_ENTITY, INDEX_CHANNELS, TELEMETRY_PROPERTY, TIME_TIMELINE, entity_path
 from .events import WARN_KINDS, Event, EventRing
+from .priority import raise_this_thread, raised_priority
 from .ring import SignalRing
 
 if TYPE_CHECKING:
@@ -72,6 +78,10 @@ class ForwarderConfig:
     # "code": {"version": ...}, "parameters": {...}}; values are sent as strings
     properties: dict[str, dict[str, str]] = field(default_factory=dict)
     flush_tick_s: float = 0.1  # rerun chunk batcher tick: how old data may get before the file has it
+    # crash loss: the file stream is flushed (batcher -> file writer -> the file) at the end
+    # of a drain at least this often, waiting at most flush_timeout_s; see the module docstring
+    file_flush_every_s: float = 0.05
+    flush_timeout_s: float = 0.5
     drain_interval_s: float | None = None  # None: from the ring size and the period, 2..50 ms
 
 
@@ -106,6 +116,8 @@ class Forwarder:
         self.rows_sent = 0
         self.events_sent = 0
         self.error: BaseException | None = None  # first exception of a drain, if any
+        self.flush_timeouts = 0  # file flushes that did not complete in flush_timeout_s
+        self._last_file_flush_s = 0.0
         self._cpu_s = 0.0
         self._lock = threading.Lock()  # one drain at a time; guards the stream list
         self._stop_evt = threading.Event()
@@ -123,12 +135,13 @@ class Forwarder:
                 path.parent.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise TelemetryError(f"{path}: cannot write the recording: {exc.strerror} ({path.parent})") from None
-            rec = self._new_stream(rr.ChunkBatcherConfig(flush_tick=config.flush_tick_s))
-            try:
-                rec.set_sinks(rr.FileSink(str(path)), default_blueprint=self.blueprint)
-            except RuntimeError as exc:  # rerun's own error type for a file it cannot create
-                rec.disconnect()
-                raise TelemetryError(f"{path}: cannot write the recording: {exc}") from None
+            with raised_priority():  # rerun's batcher and file-writer threads keep it (crash loss)
+                rec = self._new_stream(rr.ChunkBatcherConfig(flush_tick=config.flush_tick_s))
+                try:
+                    rec.set_sinks(rr.FileSink(str(path)), default_blueprint=self.blueprint)
+                except RuntimeError as exc:  # rerun's own error type for a file it cannot create
+                    rec.disconnect()
+                    raise TelemetryError(f"{path}: cannot write the recording: {exc}") from None
             self._send_properties(rec)
             self._file = rec
         if config.connect_url is not None:
@@ -195,6 +208,8 @@ class Forwarder:
                     self._send_rows(rows, streams)
                 if events and streams:
                     self._send_events(events, streams)
+                if len(rows) or events:
+                    self._flush_file_if_due()
                 for on_rows in self._row_listeners if len(rows) else ():
                     on_rows(rows)
                 for on_events in self._event_listeners if events else ():
@@ -204,6 +219,20 @@ class Forwarder:
                 return len(rows)
             finally:
                 self._cpu_s += time.thread_time() - t0
+
+    def _flush_file_if_due(self) -> None:
+        """Push what this drain sent into the file now, not at the batcher's next tick: a
+        killed process then loses at most a drain interval plus this flush, under load too
+        (the tick and rerun's threads wait behind every busy process; a flush waits for them)."""
+        now_s = time.monotonic()
+        if self._file is None or now_s - self._last_file_flush_s < self.config.file_flush_every_s:
+            return
+        self._last_file_flush_s = now_s
+        try:
+            self._file.flush(timeout_sec=self.config.flush_timeout_s)
+        except Exception as exc:  # noqa: BLE001 - a slow disk: the data follows with the next flush
+            self.flush_timeouts += 1
+            log.warning("recording flush did not complete within %.2f s: %s", self.config.flush_timeout_s, exc)
 
     def _send_rows(self, rows: np.ndarray, streams: list[rr.RecordingStream]) -> None:
         cycles = rows[:, self._cycle_i].astype(np.int64)
@@ -258,6 +287,7 @@ class Forwarder:
         self._thread.start()
 
     def _run(self) -> None:
+        raise_this_thread()  # drains on time on a busy machine (runtime.telemetry.priority)
         while not self._stop_evt.wait(self.drain_interval_s):
             try:
                 self.drain_once()

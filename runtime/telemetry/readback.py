@@ -7,6 +7,7 @@ the scalar channels, the cycle index, the events and the recording properties.
 from __future__ import annotations
 
 import json
+import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +49,7 @@ class Recording:
     blueprint_count: int = 0  # blueprint stores found in the file
     has_footer: bool = True
     chunk_count: int = 0
+    truncated_bytes: int = 0  # of a killed writer's last, partly written message: not read
 
 
 def _first_strings(col: pa.ChunkedArray | pa.Array) -> list[str | None]:
@@ -76,16 +78,72 @@ def _times(batch: pa.RecordBatch) -> tuple[np.ndarray, np.ndarray | None]:
     return cycles, t
 
 
+# rerun's framing (re_log_encoding, rrd/headers.rs): a 12-byte stream header ("RRF2",
+# version, options), then messages of a 16-byte header (kind u64 LE, payload length u64 LE)
+# and the payload; kinds 0 (end) to 3
+_RRD_FOURCC, _STREAM_HEADER_BYTES, _MESSAGE_HEADER_BYTES, _MESSAGE_KINDS = b"RRF2", 12, 16, range(4)
+
+
 def read_recording(path: str | Path) -> Recording:
-    """Read the first recording of a .rrd written by the forwarder."""
+    """Read the first recording of a .rrd written by the forwarder.
+
+    A file whose writer was killed has no footer (read all the same, `has_footer` False)
+    and may end inside a message: rerun's reader refuses the whole file then, so it is read
+    up to its last whole message (`truncated_bytes` says how much was dropped).
+
+    Raises:
+        ValueError: not a recording, or not readable even up to its last whole message.
+    """
     path = Path(path)
+    try:
+        return _read_rrd(path, path)
+    except RuntimeError as exc:  # rerun's reader: e.g. "Message payload ... exceeds file size"
+        size = path.stat().st_size
+        whole = whole_messages_bytes(path)
+        if whole is None or whole >= size:
+            raise ValueError(f"{path}: not a readable recording: {exc}") from None
+    with tempfile.TemporaryDirectory(prefix="motionbench-readback-") as folder:
+        cut = Path(folder) / path.name
+        with path.open("rb") as source, cut.open("wb") as target:
+            target.write(source.read(whole))
+        try:
+            rec = _read_rrd(cut, path)
+        except RuntimeError as exc:
+            raise ValueError(f"{path}: not readable even up to its last whole message: {exc}") from None
+    rec.truncated_bytes = size - whole
+    return rec
+
+
+def whole_messages_bytes(path: Path) -> int | None:
+    """Length of the file's first stream up to its last complete message, by rerun's
+    framing; None if it does not start as an .rrd."""
+    size = path.stat().st_size
+    with path.open("rb") as file:
+        if file.read(4) != _RRD_FOURCC or size < _STREAM_HEADER_BYTES:
+            return None
+        offset = _STREAM_HEADER_BYTES
+        while offset + _MESSAGE_HEADER_BYTES <= size:
+            file.seek(offset)
+            header = file.read(_MESSAGE_HEADER_BYTES)
+            kind, length = int.from_bytes(header[:8], "little"), int.from_bytes(header[8:], "little")
+            end = offset + _MESSAGE_HEADER_BYTES + length
+            if kind not in _MESSAGE_KINDS or end > size:
+                break
+            offset = end
+            if kind == 0:  # end of stream: a footer or another stream follows, whole
+                return size
+    return offset
+
+
+def _read_rrd(path: Path, shown: Path) -> Recording:
+    """read_recording of a file rerun's reader accepts; `shown` is the path it reports."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         reader = RrdReader(path)
     has_footer = not any("footer" in str(w.message) for w in caught)
     stores = reader.recordings()
     if not stores:
-        raise ValueError(f"{path}: no recording in the file")
+        raise ValueError(f"{shown}: no recording in the file")
     store = stores[0]
 
     per_path: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]] = {}
@@ -173,7 +231,7 @@ def read_recording(path: str | Path) -> Recording:
         records.append(Event(c, t_ns / 1e9, kind, body, parsed if isinstance(parsed, dict) else {"value": parsed}))
 
     return Recording(
-        path=path,
+        path=shown,
         application_id=store.application_id,
         recording_id=store.recording_id,
         cycles=cycles.astype(np.int64),
