@@ -46,7 +46,8 @@ class Loop(SafetyCommands):
         self.period_s = rig.period_s
         self.period_ns = round(rig.period_s * 1e9)
         self.sensors = Sensors()
-        self.row = ring.new_row()
+        # the cycle's row, written through a memoryview: a store costs two thirds of an array's
+        self.row = memoryview(ring.new_row())
         self.supervisor = Supervisor(EffectiveLimits.of(rig.limits), rig.period_s)
         self.chain: ExperimentChain | None = None
         self.run_cycle = 0  # cycles since the current run started
@@ -212,26 +213,37 @@ class Loop(SafetyCommands):
                 deadline = now_ns() + self.period_ns
 
     def cycle(self, wake_ns: int, lateness_us: float) -> None:
-        """One cycle of the bench."""
-        s, row, sup = self.sensors, self.row, self.supervisor
+        """One cycle of the bench: read -> chain -> watch -> apply -> write -> publish.
+
+        Written flat on purpose (as `Pid.update`): it runs every period, and each call,
+        attribute lookup and allocation shows in the cycle's cost, which
+        benchmarks/bench_runtime.py measures beside a single-function floor."""
+        s, sup, chain = self.sensors, self.supervisor, self.chain
+        run_cycle = self.run_cycle
         if self.faults_pending:
-            self._tick_faults(self.run_cycle * self.period_s)
+            self._tick_faults(run_cycle * self.period_s)
         self.backend.read(s)
         twist = s.motor_position_rad - s.load_position_rad
-        t = self.run_cycle * self.period_s
+        t = run_cycle * self.period_s
         if sup.state == RUNNING:
-            tau_m, tau_l = self.chain.step(t, s, row)
-            if t >= self.chain.duration_s:
+            tau_m, tau_l = chain.step(t, s, self.row)
+            if t >= chain.duration_s:
                 self._stop("duration reached")
         else:
             tau_m = tau_l = 0.0
-        if not self.afap and self.control.slots[1] and self._heartbeat_age() > self.heartbeat_timeout_s:
-            self._heartbeat_lost(t)
-        gap_s = None if self.afap or self.previous_wake_ns is None else (wake_ns - self.previous_wake_ns) * 1e-9
+        if self.afap:
+            gap_s = None  # no wall clock to judge: heartbeat and loop timing are off
+        else:
+            slots = self.control.slots  # [0] the last heartbeat (monotonic s), [1] required
+            if slots[1] and time.monotonic() - slots[0] > self.heartbeat_timeout_s:
+                self._heartbeat_lost(t)
+            previous_ns = self.previous_wake_ns
+            gap_s = None if previous_ns is None else (wake_ns - previous_ns) * 1e-9
         self.previous_wake_ns = wake_ns
-        sup.watch(self.run_cycle, t, s, twist, gap_s, self.chain is not None and self.chain.is_position, row)
+        if sup.state != IDLE:
+            sup.watch(run_cycle, t, s, twist, gap_s, chain is not None and chain.is_position, self.row)
         first = sup.first_trip
-        tau_m, tau_l = sup.apply(self.run_cycle, t, s.motor_velocity_rad_s, s.load_velocity_rad_s,
+        tau_m, tau_l = sup.apply(run_cycle, t, s.motor_velocity_rad_s, s.load_velocity_rad_s,
                                  twist, tau_m, tau_l)
         if sup.first_trip is not first:
             self._event("trip", sup.first_trip.describe(), self._trip_data(sup.first_trip))
@@ -239,13 +251,14 @@ class Loop(SafetyCommands):
             self._set_enabled(sup.torque_on)
         self.backend.write(tau_m, tau_l)
         if self.recording:
-            self._publish(row, s, twist, tau_m, tau_l, t, lateness_us, wake_ns)
-        self.loop_cycle += 1
-        if self.loop_cycle % SNAPSHOT_EVERY == 0:
+            self._publish(s, twist, tau_m, tau_l, t, lateness_us, wake_ns)
+        self.loop_cycle = loop_cycle = self.loop_cycle + 1
+        if loop_cycle % SNAPSHOT_EVERY == 0:
             self._snapshot(s, twist, t)
 
-    def _publish(self, row, s: Sensors, twist: float, tau_m: float, tau_l: float, t: float,
+    def _publish(self, s: Sensors, twist: float, tau_m: float, tau_l: float, t: float,
                  lateness_us: float, wake_ns: int) -> None:
+        row, sup = self.row, self.supervisor
         row[ch.CYCLE] = self.run_cycle
         row[ch.TIME] = t
         row[ch.MOTOR_POS] = s.motor_position_rad
@@ -257,7 +270,7 @@ class Loop(SafetyCommands):
         row[ch.LOAD_CMD] = tau_l
         row[ch.LOAD_TQ] = s.load_torque_nm
         row[ch.TWIST] = twist
-        row[ch.SAFETY_STATE] = self.supervisor.state
+        row[ch.SAFETY_STATE] = state = sup.state
         row[ch.LATENESS] = lateness_us
         row[ch.OVERRUNS] = self.overruns
         row[ch.BUS_OK] = 1.0 if s.bus_ok else 0.0
@@ -265,7 +278,7 @@ class Loop(SafetyCommands):
         if not self.ring.push(row):
             self._ring_full()
         self.run_cycle += 1
-        if self.supervisor.state == IDLE or (self.supervisor.state == TRIPPED and not self.supervisor.torque_on):
+        if state == IDLE or (state == TRIPPED and not sup.torque_on):
             self._run_ended()
 
     def _ring_full(self) -> None:

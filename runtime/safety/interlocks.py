@@ -1,17 +1,18 @@
 """The second layer of interlocks: the rows of DESIGN section 7 beyond clamp, overspeed
-and twist (those stay in `supervisor.Supervisor._check`).
+and twist (those stay in `supervisor.Supervisor.apply`).
 
 Each interlock is a small object with explicit state and an explicit period `dt_s`,
 checked once per cycle. A check returns None, or a `Finding` (interlock name, value,
 threshold) that the supervisor turns into a latched `Trip`; nothing here allocates on
 a cycle without a finding.
 
-Two groups, because they mean different things while the bench brakes:
+Two groups, checked by one `Interlocks.check` per cycle, because they mean different
+things while the bench brakes:
 
-- `check_always` (every state but idle): encoder plausibility, loop timing, EtherCAT
-  working counter, drive fault bit. These are faults of the equipment; during a safe
-  stop they become consequential faults.
-- `check_running` (only while an experiment writes the torques): following error,
+- the equipment's (every state but idle): encoder plausibility, loop timing, EtherCAT
+  working counter, drive fault bit, a non-finite torque actual. These are faults of
+  the equipment; during a safe stop they become consequential faults.
+- the experiment's (only while an experiment writes the torques): following error,
   position soft limits (predicted stopping point), oscillation. These judge the
   experiment; once it stopped writing they have nothing to judge.
 """
@@ -252,20 +253,24 @@ class Interlocks:
         self.oscillation.restart()
         self.judge_following, self.judge_oscillation = judge_following, judge_oscillation
 
-    def check_always(self, s: Any, gap_s: float | None) -> Finding | None:
-        # once per cycle: the healthy path is a few comparisons and two calls
+    def check(self, s: Any, twist_rad: float, gap_s: float | None, running: bool, is_position: bool,
+              row: Any) -> Finding | None:
+        """Both groups on this cycle (the module docstring): the equipment's always, the
+        experiment's only while `running`. Once per cycle: the healthy path is a few
+        comparisons and the three calls of the checks that keep a history."""
         if s.drive_fault_code or s.load_drive_fault_code:
             return drive_fault(s.drive_fault_code, s.load_drive_fault_code)
         if not s.bus_ok:  # a lost frame carries no new positions to judge
             return self.bus.check(False)
         self.bus.misses = 0
+        actual = s.motor_torque_nm + s.load_torque_nm  # x - x: NaN for NaN or an infinity
+        if actual - actual:  # positions and speeds: Supervisor.apply (through the twist)
+            return "non_finite_sensor", actual, 0.0
         found = self.encoder.check(s.motor_position_rad, s.load_position_rad)
         if found is None and gap_s is not None:
             found = self.timing.check(gap_s)
-        return found
-
-    def check_running(self, s: Any, twist_rad: float, is_position: bool, row: Any) -> Finding | None:
-        found = None
+        if found is not None or not running:
+            return found
         if self.judge_following:
             found = self.following.check(is_position, row)
         if found is None and self.judge_oscillation:

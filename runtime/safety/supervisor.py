@@ -25,7 +25,8 @@ STOPPING = 2  # a normal stop: braking, not latched
 TRIPPED = 3  # latched: braking, then torque off until reset
 STATE_NAMES = {IDLE: "idle", RUNNING: "running", STOPPING: "stopping", TRIPPED: "tripped"}
 # trips whose reaction is torque off at once: braking needs the data exchange that failed
-TORQUE_OFF_TRIPS = frozenset({"bus_frame_loss"})
+TORQUE_OFF_TRIPS = frozenset({"bus_frame_loss", "non_finite_sensor"})
+_NO_TORQUE = (0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,6 +43,8 @@ class Trip:
         if self.interlock.startswith("drive_fault"):
             return (f"{self.interlock}: {error_code_words(int(self.value))} "
                     f"at t={self.time_s:.3f} s (cycle {self.cycle})")
+        if self.interlock.startswith("non_finite"):
+            return f"{self.interlock}: a value is {self.value} at t={self.time_s:.3f} s (cycle {self.cycle})"
         return (f"{self.interlock}: {self.value:.4g} beyond {self.threshold:.4g} "
                 f"at t={self.time_s:.3f} s (cycle {self.cycle})")
 
@@ -221,12 +224,11 @@ class Supervisor:
         """The second layer of interlocks on this cycle's measurements (call before
         `apply`); `gap_s` is the wall-clock time since the previous cycle, None when the
         loop runs as fast as possible; `row` holds the chain's signals of this cycle."""
-        if self.state == IDLE:
+        state = self.state
+        if state == IDLE:
             return
-        found = self.interlocks.check_always(sensors, gap_s)
+        found = self.interlocks.check(sensors, twist_rad, gap_s, state == RUNNING, is_position, row)
         self.hold = not sensors.bus_ok
-        if found is None and self.state == RUNNING:
-            found = self.interlocks.check_running(sensors, twist_rad, is_position, row)
         if found is not None:
             name, value, threshold = found
             if name.startswith("drive_fault") and not self.dead_axis:
@@ -276,45 +278,77 @@ class Supervisor:
     def apply(self, cycle: int, time_s: float, motor_velocity_rad_s: float, load_velocity_rad_s: float,
               twist_rad: float, motor_torque_nm: float, load_torque_nm: float) -> tuple[float, float]:
         """Check the interlocks on this cycle's measurements and return the torques
-        to write. Returns (0, 0) whenever torque is off."""
-        if self.state == IDLE:
-            return 0.0, 0.0
-        trip = self.pending_trip or self._check(cycle, time_s, motor_velocity_rad_s, load_velocity_rad_s,
-                                                twist_rad, motor_torque_nm, load_torque_nm)
-        if trip is not None:
-            self._latch(trip, motor_velocity_rad_s, load_velocity_rad_s)
-        if self.state != RUNNING and self.torque_on and self._stop.speeding_up(
-                motor_velocity_rad_s, load_velocity_rad_s, self.dead_axis):
-            # the brake drives the bench instead of stopping it: latch, and torque off now
-            speed = max(abs(motor_velocity_rad_s), abs(load_velocity_rad_s))
-            self._latch(Trip("safe_stop_ramp", speed, self._stop.ramp_limit_rad_s(), time_s, cycle),
-                        motor_velocity_rad_s, load_velocity_rad_s)
-            self.torque_on = False
-        if self.state == RUNNING:
-            if not self.hold:
-                self._held = (self._clamp(motor_torque_nm), self._clamp(load_torque_nm))
-            return self._held
-        return self._brake(motor_velocity_rad_s, load_velocity_rad_s)
+        to write. Returns (0, 0) whenever torque is off.
 
-    def _check(self, cycle: int, time_s: float, w_m: float, w_l: float, twist: float,
-               tau_m: float, tau_l: float) -> Trip | None:
+        Written flat on purpose (as `Pid.update`): it runs every cycle, and the running
+        path with nothing wrong is comparisons only, no call and no allocation beyond
+        the returned pair (what happens once something is wrong are methods). `x - x`
+        is 0.0 for every finite x and NaN for NaN or an infinity, so one subtraction
+        tests a sum of values for finiteness."""
+        state = self.state
+        if state == IDLE:
+            return _NO_TORQUE
+        w_m, w_l = motor_velocity_rad_s, load_velocity_rad_s
+        measured = w_m + w_l + twist_rad
+        if measured - measured:  # a non-finite measurement: nothing to brake on, torque off
+            return self._non_finite(cycle, time_s, "non_finite_sensor", (w_m, w_l, twist_rad))
         lim = self.limits
-        if abs(w_m) > lim.overspeed_rad_s:
-            return Trip("overspeed_motor", w_m, lim.overspeed_rad_s, time_s, cycle)
-        if abs(w_l) > lim.overspeed_rad_s:
-            return Trip("overspeed_load", w_l, lim.overspeed_rad_s, time_s, cycle)
-        if abs(twist) > lim.twist_limit_rad:
-            return Trip("shaft_twist", twist, lim.twist_limit_rad, time_s, cycle)
-        if self.state != RUNNING:
-            return None
-        if abs(tau_m) >= lim.torque_limit_nm or abs(tau_l) >= lim.torque_limit_nm:
-            self.saturated_cycles += 1
-            if self.saturated_cycles > round(lim.torque_saturation_trip_s / self.dt_s):
-                return Trip("torque_saturation", self.saturated_cycles * self.dt_s,
-                            lim.torque_saturation_trip_s, time_s, cycle)
-        else:
-            self.saturated_cycles = 0
+        trip = self.pending_trip
+        if trip is None:
+            over, twist_limit = lim.overspeed_rad_s, lim.twist_limit_rad
+            if w_m > over or w_m < -over:
+                trip = Trip("overspeed_motor", w_m, over, time_s, cycle)
+            elif w_l > over or w_l < -over:
+                trip = Trip("overspeed_load", w_l, over, time_s, cycle)
+            elif twist_rad > twist_limit or twist_rad < -twist_limit:
+                trip = Trip("shaft_twist", twist_rad, twist_limit, time_s, cycle)
+            elif state == RUNNING:  # the requests of the experiment: finite, not saturated too long
+                requested, limit = motor_torque_nm + load_torque_nm, lim.torque_limit_nm
+                if requested - requested:  # NaN or infinity from the chain: brake on the measurements
+                    trip = self._non_finite_command(cycle, time_s, motor_torque_nm, load_torque_nm)
+                elif (motor_torque_nm >= limit or motor_torque_nm <= -limit
+                      or load_torque_nm >= limit or load_torque_nm <= -limit):
+                    trip = self._saturating(cycle, time_s)
+                else:
+                    self.saturated_cycles = 0
+        if trip is not None:
+            self._latch(trip, w_m, w_l)
+            state = self.state
+        if state == RUNNING:
+            if not self.hold:
+                limit = lim.torque_limit_nm
+                tau_m = limit if motor_torque_nm > limit else -limit if motor_torque_nm < -limit else motor_torque_nm
+                tau_l = limit if load_torque_nm > limit else -limit if load_torque_nm < -limit else load_torque_nm
+                self._held = (tau_m, tau_l)
+            return self._held
+        if self.torque_on and self._stop.speeding_up(w_m, w_l, self.dead_axis):
+            # the brake drives the bench instead of stopping it: latch, and torque off now
+            speed = max(abs(w_m), abs(w_l))
+            self._latch(Trip("safe_stop_ramp", speed, self._stop.ramp_limit_rad_s(), time_s, cycle), w_m, w_l)
+            self.torque_on = False
+        return self._brake(w_m, w_l)
+
+    def _saturating(self, cycle: int, time_s: float) -> Trip | None:
+        """A command sits at the torque limit this cycle: trip once that lasted too long."""
+        self.saturated_cycles += 1
+        if self.saturated_cycles > round(self.limits.torque_saturation_trip_s / self.dt_s):
+            return Trip("torque_saturation", self.saturated_cycles * self.dt_s,
+                        self.limits.torque_saturation_trip_s, time_s, cycle)
         return None
+
+    @staticmethod
+    def _non_finite_command(cycle: int, time_s: float, tau_m: float, tau_l: float) -> Trip:
+        return Trip("non_finite_command", tau_m if tau_m - tau_m else tau_l, 0.0, time_s, cycle)
+
+    def _non_finite(self, cycle: int, time_s: float, interlock: str, values: tuple[float, ...]) -> tuple[float, float]:
+        """Latch `interlock` on the first non-finite of `values` and cut the torque at once,
+        in any state: a brake would act on NaN (safe stop needs finite speeds)."""
+        value = next(v for v in values if v - v)
+        if self.pending_trip is not None:  # found earlier this cycle: it stays the first fault
+            self._latch(self.pending_trip, 0.0, 0.0)
+        self._latch(Trip(interlock, value, 0.0, time_s, cycle), 0.0, 0.0)
+        self.torque_on = False
+        return _NO_TORQUE
 
     def _latch(self, trip: Trip, w_m: float, w_l: float) -> None:
         self.pending_trip = None
