@@ -2,25 +2,38 @@
 
 1. the simulated full cycle (plant, cascade PID, filters, safety, publish) in-process:
    microseconds per cycle and the real-time factor at 1 kHz; also on sim-paper-bending,
-   whose bending mode adds two states to the plant's generated step;
+   whose bending mode adds two states to the plant's generated step; beside it the floor,
+   a single-function cycle of the same arithmetic (benchmarks/reference_cycle.py), measured
+   in alternating short windows with the project's, and the ratio;
 2. a headless as-fast-as-possible run end to end (loop process + forwarder + .rrd);
 3. the forwarder's CPU per second of a 1 kHz run (1000 rows of every channel into an .rrd);
-4. loop lateness at 1 kHz in real-time mode for `--rt-seconds` (default 30 s).
+4. loop lateness at 1 kHz in real-time mode: a bare loop (the same real-time set-up and
+   the same sleep, nothing else) and the project's headless run in alternating windows,
+   without and with a spin before the deadline (rig `realtime.spin_us`), and the ratios.
 
-Run: python benchmarks/bench_runtime.py [--rt-seconds 30] [--cycles 200000]
+On a loaded machine the cycle costs are the least of many short windows (the windows
+nobody else's process interrupted) and the lateness the median of the windows' p99.
+
+Run: python benchmarks/bench_runtime.py [--rt-seconds 30] [--spin-us 150]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import math
+import multiprocessing as mp
 import os
 import platform
 import statistics
+import sys
 import tempfile
 import time
+from array import array
 from multiprocessing import Pipe
 from pathlib import Path
+
+import yaml
 
 from runtime.backends import make_backend
 from runtime.channels import CHANNELS
@@ -32,31 +45,62 @@ from runtime.telemetry.events import EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.ring import SignalRing
 
+sys.path.insert(0, str(Path(__file__).parent))
+from reference_cycle import make_reference_cycle  # noqa: E402
 
-def cycle_cost(preset: str, cycles: int, repeats: int = 5, rig: str | None = None) -> list[float]:
-    """µs per call of Loop.cycle with a running experiment; the ring is drained between repeats."""
+WINDOW_CYCLES = 50  # short windows: on a loaded machine most are never interrupted
+
+
+def _project_cycle(preset: str, rig: str | None) -> tuple[object, SignalRing, list]:
+    """Loop.cycle of a running experiment, as the loop process runs it (with the injector)."""
+    from runtime.backends.faults import FaultInjector
+
     exp = load_preset(preset, rig, overrides=("duration_s=3600",))
-    ring = SignalRing.create(CHANNELS, 1 << 18)
+    ring = SignalRing.create(CHANNELS, 1 << 12)
     events, control = EventRing.create(256), ControlBlock.create()
-    parent, child = Pipe()
-    loop = Loop(make_backend(exp.rig), exp.rig, ring, events, control, child, True, False)
+    loop = Loop(FaultInjector(make_backend(exp.rig)), exp.rig, ring, events, control, Pipe()[1], True, False)
     loop.backend.open()
     loop._cmd_start(exp)  # noqa: SLF001 - the benchmark drives the cycle directly
-    results = []
+    return loop.cycle, ring, [events, control]
+
+
+def cycle_costs(cases: list[tuple[str, str | None]], windows: int) -> dict[str, float]:
+    """µs per cycle, the least of `windows` alternating windows of WINDOW_CYCLES cycles,
+    for the reference cycle ("reference") and each (preset, rig); GC frozen and off as in
+    the loop process."""
+    rings, others = [], []
+    reference_ring = SignalRing.create(CHANNELS, 1 << 12)
+    rings.append(reference_ring)
+    reference = make_reference_cycle(load_preset("velocity-pi"), reference_ring)
+    runs = {"reference": (lambda: reference(), None)}
+    for preset, rig in cases:
+        step, ring, extra = _project_cycle(preset, rig)
+        rings.append(ring)
+        others += extra
+        runs[preset + (f", {rig}" if rig else "")] = (lambda step=step: step(0, 0.0), ring)
+    best = dict.fromkeys(runs, math.inf)
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    clock = time.perf_counter_ns
     try:
-        for _ in range(repeats):
-            ring.read_available(ring.capacity)
-            n = min(cycles, ring.capacity - 1)
-            t0 = time.perf_counter_ns()
-            for _ in range(n):
-                loop.cycle(0, 0.0)
-            results.append((time.perf_counter_ns() - t0) / n / 1000.0)
+        for window in range(windows):
+            for name, (one, ring) in runs.items():
+                if ring is not None and window % 40 == 0:
+                    ring.read_available(ring.capacity)  # the forwarder's part, outside the timing
+                t0 = clock()
+                for _ in range(WINDOW_CYCLES):
+                    one()
+                best[name] = min(best[name], (clock() - t0) / WINDOW_CYCLES / 1000.0)
     finally:
-        for shm in (ring, events):
+        gc.enable()
+        for shm in rings + [o for o in others if isinstance(o, EventRing)]:
             shm.close()
             shm.unlink()
-        control.close()
-    return results
+        for o in others:
+            if isinstance(o, ControlBlock):
+                o.close()
+    return best
 
 
 def headless_factor(preset: str, seconds: float) -> tuple[float, float]:
@@ -101,40 +145,114 @@ def forwarder_cost(laps: int = 12, rows_per_lap: int = 1000) -> tuple[float, flo
     return statistics.median(walls), cpu / laps
 
 
-def realtime_lateness(preset: str, seconds: float) -> dict:
-    _, summary = run_headless(preset, overrides=(f"duration_s={seconds}",), out=open(os.devnull, "w"))
-    return summary["timing"] | {"dropped": summary["dropped_rows"]}
+def _bare_loop(period_ns: int, spin_ns: int, cycles: int, conn) -> None:  # noqa: ANN001
+    """In a spawned process: the loop process's real-time set-up and sleep, and nothing else."""
+    from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
+
+    report = enter_realtime()
+    lateness = array("d", bytes(8 * cycles))
+    deadline = now_ns() + period_ns
+    for k in range(cycles):
+        sleep_until(deadline, spin_ns)
+        lateness[k] = (now_ns() - deadline) / 1000.0
+        deadline += period_ns
+        if now_ns() > deadline:  # more than a period behind: skip, as the loop does
+            deadline = now_ns() + period_ns
+    conn.send((report.mode, lateness.tobytes()))
+
+
+def bare_lateness(period_s: float, spin_us: float, seconds: float) -> dict:
+    import numpy as np
+
+    parent, child = mp.get_context("spawn").Pipe()
+    cycles = round(seconds / period_s)
+    process = mp.get_context("spawn").Process(target=_bare_loop, args=(round(period_s * 1e9),
+                                                                        round(spin_us * 1000), cycles, child))
+    process.start()
+    try:
+        mode, raw = parent.recv()
+    finally:
+        process.join(10)
+        if process.is_alive():
+            process.kill()
+    lateness = np.frombuffer(raw, dtype=np.float64)
+    p50, p99 = np.percentile(lateness, [50, 99])
+    return {"p50": p50, "p99": p99, "max": lateness.max(), "mode": mode}
+
+
+def project_lateness(preset: str, rig_path: Path, seconds: float) -> dict:
+    _, summary = run_headless(preset, rig=str(rig_path), overrides=(f"duration_s={seconds}",),
+                              out=open(os.devnull, "w"))
+    t = summary["timing"]
+    return {"p50": t["lateness_p50_us"], "p99": t["lateness_p99_us"], "max": t["lateness_max_us"],
+            "mode": t["realtime_mode"], "compute_p99": t["compute_p99_us"], "overruns": t["overruns"],
+            "dropped": summary["dropped_rows"]}
+
+
+def rig_with_spin(folder: Path, spin_us: float) -> Path:
+    from runtime.config.load import presets_dir
+
+    data = yaml.safe_load((presets_dir() / "rigs" / "sim-paper.yaml").read_text())
+    data["realtime"] = {"spin_us": float(spin_us)}
+    path = folder / f"sim-paper-spin{spin_us:g}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def lateness_table(seconds: float, spin_us: float, windows: int = 3) -> None:
+    """Bare and project loops in alternating windows, for spin 0 and `spin_us`."""
+    window_s = max(1.0, seconds / windows)
+    print(f"{'1 kHz real-time loop, lateness (median of windows)':42s} {'bare p50/p99/max':>22s}"
+          f" {'project p50/p99/max':>22s}  p99 ratio (target <= 1.5)")
+    with tempfile.TemporaryDirectory() as tmp:
+        for spin in (0.0, spin_us):
+            rig = rig_with_spin(Path(tmp), spin)
+            bare, project = [], []
+            for _ in range(windows):
+                bare.append(bare_lateness(1e-3, spin, window_s))
+                project.append(project_lateness("velocity-pi", rig, window_s))
+            b = {k: statistics.median(w[k] for w in bare) for k in ("p50", "p99", "max")}
+            p = {k: statistics.median(w[k] for w in project) for k in ("p50", "p99", "max")}
+            label = f"  spin_us {spin:g} ({spin / 10:.0f} % of a core), {windows} x {window_s:g} s"
+            print(f"{label:42s} {b['p50']:6.1f} /{b['p99']:6.1f} /{b['max']:6.0f} us"
+                  f" {p['p50']:6.1f} /{p['p99']:6.1f} /{p['max']:6.0f} us  {p['p99'] / b['p99']:5.2f}x")
+            print(f"{'    project compute p99, overruns, dropped':42s} "
+                  f"{statistics.median(w['compute_p99'] for w in project):6.1f} us, "
+                  f"{sum(w['overruns'] for w in project)}, {sum(w['dropped'] for w in project)}")
+        print(f"{'  real-time mode (bare / project)':42s} {bare[0]['mode']} / {project[0]['mode']}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--rt-seconds", type=float, default=30.0)
-    parser.add_argument("--cycles", type=int, default=100_000)
+    parser.add_argument("--rt-seconds", type=float, default=30.0, help="per spin setting and loop, in windows")
+    parser.add_argument("--spin-us", type=float, default=150.0, help="the spin shown beside no spin")
+    parser.add_argument("--windows", type=int, default=3000, help="cycle-cost windows of 50 cycles")
     parser.add_argument("--afap-seconds", type=float, default=60.0)
+    parser.add_argument("--only", choices=("cycle", "lateness"), help="one part of the table")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
-          f"{platform.python_version()}, {platform.platform()}")
+          f"{platform.python_version()}, {platform.platform()}, load average {os.getloadavg()[0]:.1f}")
     print()
+    if args.only == "lateness":
+        lateness_table(args.rt_seconds, args.spin_us)
+        return
     print(f"{'measure':58s} {'value':>14s}  budget")
-    for preset, rig in (("velocity-pi", None), ("position-cascade", None), ("velocity-pi", "sim-paper-bending")):
-        costs = cycle_cost(preset, args.cycles, rig=rig)
-        best, med = min(costs), statistics.median(costs)
-        name = preset + (f", {rig}" if rig else "")
-        print(f"{'full cycle, in process, ' + name + ' (best / median)':58s} {best:6.2f} / {med:5.2f} us  <= 5 us")
-        print(f"{'  real-time factor at 1 kHz (best)':58s} {1000.0 / best:13.0f}x  >= 200x")
+    cases = [("velocity-pi", None), ("position-cascade", None), ("velocity-pi", "sim-paper-bending")]
+    costs = cycle_costs(cases, args.windows)
+    floor = costs.pop("reference")
+    print(f"{'reference cycle (one function, velocity-pi arithmetic)':58s} {floor:10.2f} us   the floor")
+    for name, cost in costs.items():
+        print(f"{'full cycle, in process, ' + name:58s} {cost:10.2f} us   <= 3 us, {cost / floor:4.2f}x the floor")
+        print(f"{'  real-time factor at 1 kHz':58s} {1000.0 / cost:13.0f}x  >= 300x")
+    if args.only == "cycle":
+        return
     factor, wall = headless_factor("velocity-pi", args.afap_seconds)
     print(f"{'headless run as fast as possible, end to end (+ .rrd)':58s} {factor:13.0f}x  ({args.afap_seconds:g} s simulated in {wall:.1f} s)")
     wall_s, cpu_s = forwarder_cost()
     print(f"{f'forwarder, 1 s of 1 kHz ({len(CHANNELS)} channels) into an .rrd: CPU':58s} {cpu_s * 100:11.1f} %   <= 5 % of a core")
     print(f"{'  wall time per drain of those 1000 rows':58s} {wall_s * 1e3:11.1f} ms")
-    timing = realtime_lateness("velocity-pi", args.rt_seconds)
-    print(f"{f'1 kHz real-time loop, {args.rt_seconds:g} s: lateness p50':58s} {timing['lateness_p50_us']:11.1f} us")
-    print(f"{'  lateness p99':58s} {timing['lateness_p99_us']:11.1f} us  <= 50 us")
-    print(f"{'  lateness max':58s} {timing['lateness_max_us']:11.1f} us")
-    print(f"{'  compute p50 / p99':58s} {timing['compute_p50_us']:5.1f} / {timing['compute_p99_us']:4.1f} us")
-    print(f"{'  overruns (period > 1.5 T) / dropped rows':58s} {timing['overruns']:>8d} / {timing['dropped']}  0")
-    print(f"{'  real-time mode':58s} {timing['realtime_mode']}")
-
+    print()
+    lateness_table(args.rt_seconds, args.spin_us)
 
 if __name__ == "__main__":
     main()

@@ -225,6 +225,16 @@ class EthercatOptions(Strict):
         return self
 
 
+class RealtimeOptions(Strict):
+    """How the loop process waits for its deadlines."""
+
+    # sleep (clock_nanosleep) until spin_us before each deadline, then spin on the clock:
+    # the wake-up latency of the kernel's timer leaves the lateness, for spin_us of CPU
+    # per cycle (spin_us / period of one core). 0 on a PREEMPT_RT kernel, whose timer
+    # wakes in tens of microseconds; a VM or a desktop kernel may wake hundreds late
+    spin_us: Annotated[float, Field(ge=0.0, le=1000.0)] = 0.0
+
+
 class Rig(Strict):
     """A bench: which backend, its physics, its limits and its loop period."""
 
@@ -237,6 +247,16 @@ class Rig(Strict):
     limits: Limits
     on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
     ethercat: EthercatOptions | None = None  # required by backend "ethercat"
+    realtime: RealtimeOptions = Field(default_factory=RealtimeOptions)
+
+    @field_validator("realtime")
+    @classmethod
+    def _spin_within_period(cls, realtime: RealtimeOptions, info: ValidationInfo) -> RealtimeOptions:
+        period_s = info.data.get("period_s")
+        if period_s is not None and realtime.spin_us * 1e-6 >= 0.5 * period_s:
+            raise ValueError(f"realtime.spin_us: {realtime.spin_us} us would spin half the loop period or more; "
+                             f"allowed: below {0.5 * period_s * 1e6:g} us (half of period_s)")
+        return realtime
 
     @field_validator("sim")
     @classmethod

@@ -186,6 +186,7 @@ class Loop(SafetyCommands):
 
     def _cycles(self) -> None:
         poll_every = 64 if self.afap else 1
+        spin_ns = round(self.rig.realtime.spin_us * 1000)  # rig realtime.spin_us, see sleep_until
         deadline = now_ns() + self.period_ns
         previous_wake = deadline - self.period_ns
         lateness_us = 0.0
@@ -197,7 +198,7 @@ class Loop(SafetyCommands):
                     self._receive()
                 continue
             if not self.afap:
-                sleep_until(deadline)
+                sleep_until(deadline, spin_ns)
             wake = now_ns()
             if not self.afap:
                 lateness_us = (wake - deadline) / 1000.0

@@ -85,12 +85,19 @@ def _try(notes: list[str], what: str, action) -> bool:
         return False
 
 
-def sleep_until(deadline_ns: int, _ts: _Timespec = _Timespec()) -> None:
+def sleep_until(deadline_ns: int, spin_ns: int = 0, _ts: _Timespec = _Timespec()) -> None:
     """Sleep until an absolute CLOCK_MONOTONIC deadline (clock_nanosleep, TIMER_ABSTIME),
-    so that lateness never accumulates from one cycle to the next."""
-    _ts.tv_sec, _ts.tv_nsec = divmod(deadline_ns, 1_000_000_000)
+    so that lateness never accumulates from one cycle to the next.
+
+    With `spin_ns` the sleep ends that much before the deadline and the rest is spent
+    reading the clock (rig `realtime.spin_us`): the kernel's timer wake-up latency, large
+    on a VM or a desktop kernel, then falls inside the spin instead of after the deadline."""
+    _ts.tv_sec, _ts.tv_nsec = divmod(deadline_ns - spin_ns, 1_000_000_000)
     while _libc.clock_nanosleep(_CLOCK_MONOTONIC, _TIMER_ABSTIME, ctypes.byref(_ts), None) == 4:  # EINTR
         pass
+    if spin_ns:
+        while now_ns() < deadline_ns:
+            pass
 
 
 now_ns = time.monotonic_ns  # CLOCK_MONOTONIC, the same clock as sleep_until
