@@ -49,6 +49,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from reference_cycle import make_reference_cycle  # noqa: E402
 
 WINDOW_CYCLES = 50  # short windows: on a loaded machine most are never interrupted
+WARM_UP_CYCLES = 500  # of the bare loop, not measured
 
 
 def _project_cycle(preset: str, rig: str | None) -> tuple[object, SignalRing, list]:
@@ -152,6 +153,9 @@ def _bare_loop(period_ns: int, spin_ns: int, cycles: int, conn) -> None:  # noqa
     report = enter_realtime()
     lateness = array("d", bytes(8 * cycles))
     deadline = now_ns() + period_ns
+    for _ in range(WARM_UP_CYCLES):  # the project's loop, too, cycles idle before a run starts
+        sleep_until(deadline, spin_ns)
+        deadline += period_ns
     for k in range(cycles):
         sleep_until(deadline, spin_ns)
         lateness[k] = (now_ns() - deadline) / 1000.0

@@ -153,6 +153,9 @@ def _first_fault(status: dict[str, Any], run: dict[str, Any]) -> str | None:
 
 
 def _describe_trip(trip: dict[str, Any]) -> str:
+    text = trip.get("text")  # the runtime's words (Trip.record), a drive fault's code included
+    if isinstance(text, str) and text:
+        return text
     name = trip.get("interlock") or trip.get("name") or "?"
     value, threshold = trip.get("value"), trip.get("threshold")
     where = f"at t={_num(trip.get('time_s')):.3f} s (cycle {trip.get('cycle', '?')})"

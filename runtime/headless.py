@@ -14,6 +14,7 @@ from runtime.course.lessons import lesson_metrics
 from runtime.errors import MotionbenchError
 from runtime.metrics import experiment_metrics, timing_stats
 from runtime.presets import load_preset
+from runtime.safety.supervisor import describe_trip
 from runtime.server import Runtime, RunRecord
 
 
@@ -120,7 +121,8 @@ def build_summary(experiment: Experiment, run: RunRecord, realtime: dict[str, An
                    "realtime": realtime})
     lesson = lesson_metrics(experiment, signals) if cycles and preset.lesson else {}
     trips = [{"interlock": t["interlock"], "time_s": t["time_s"], "value": t["value"],
-              "threshold": t["threshold"], "cycle": t["cycle"]} for t in info.get("trips", [])]
+              "threshold": t["threshold"], "cycle": t["cycle"], "text": describe_trip(t)}
+             for t in info.get("trips", [])]
     return {"preset": preset.name, "rig": experiment.rig.name, "kind": preset.kind,
             "cycles": cycles, "duration_s": cycles * experiment.rig.period_s,
             "tripped": bool(info.get("tripped", False)), "trips": trips,
@@ -135,8 +137,7 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines = [f"{summary['preset']} on {summary['rig']}: {summary['cycles']} cycles, "
              f"{summary['duration_s']:.3f} s, " + ("TRIPPED" if summary["tripped"] else "ok")]
     for trip in summary["trips"]:
-        lines.append(f"  trip {trip['interlock']}: {trip['value']:.4g} (limit {trip['threshold']:.4g}) "
-                     f"at t={trip['time_s']:.3f} s")
+        lines.append(f"  trip {trip.get('text') or describe_trip(trip)}")  # a drive fault's code in words
     if summary.get("fault"):
         lines.append(f"  fault: {summary['fault']}")
     for axis, m in summary["metrics"].items():

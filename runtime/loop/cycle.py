@@ -313,7 +313,7 @@ class Loop(SafetyCommands):
     def _run_ended(self) -> None:
         sup = self.supervisor
         self.recording = False
-        trips = [asdict(t) for t in ([sup.first_trip] if sup.first_trip else []) + sup.consequential]
+        trips = [t.record() for t in ([sup.first_trip] if sup.first_trip else []) + sup.consequential]
         info = {**self.run_info, "cycles": self.run_cycle, "duration_s": self.run_time(),
                 "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
                 "dropped": self.ring.dropped()}

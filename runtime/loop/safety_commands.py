@@ -6,7 +6,6 @@ cycles (commands) or at the top of a cycle (`_tick_faults`, only while faults wa
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
 from runtime.backends.faults import FaultSpec, make_fault
@@ -88,7 +87,7 @@ class SafetyCommands:
             self.supervisor.trip("server_lost", 1.0, 0.0, self.run_time(), self.run_cycle)
 
     def _trip_data(self: Loop, trip: Any) -> dict[str, Any]:
-        data = asdict(trip)
+        data = trip.record()  # with the words of a drive fault's code
         if trip.interlock.startswith("oscillation") and self.chain is not None:
             pid = self.chain.pid  # the gains that oscillated, flagged for the operator
             data["gains_flagged"] = {name: getattr(pid, name, None) for name in ("kp", "ki", "kd")}

@@ -12,7 +12,7 @@ speed or after a time limit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from runtime.config.schema import Limits, SafetySettings
@@ -47,6 +47,18 @@ class Trip:
             return f"{self.interlock}: a value is {self.value} at t={self.time_s:.3f} s (cycle {self.cycle})"
         return (f"{self.interlock}: {self.value:.4g} beyond {self.threshold:.4g} "
                 f"at t={self.time_s:.3f} s (cycle {self.cycle})")
+
+    def record(self) -> dict[str, Any]:
+        """The trip as the run's info, the summary and the recording's trip event carry it:
+        its fields and `text`, its description in words (a drive fault's code as
+        "0x8250 RPDO timeout"), so that no reader needs this module to show it."""
+        return {**asdict(self), "text": self.describe()}
+
+
+def describe_trip(record: dict[str, Any]) -> str:
+    """`Trip.describe` of a trip's record (`Trip.record`, or the fields alone)."""
+    fields = ("interlock", "value", "threshold", "time_s", "cycle")
+    return Trip(**{name: record[name] for name in fields}).describe()
 
 
 @dataclass(frozen=True, slots=True)
