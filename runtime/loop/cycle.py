@@ -251,36 +251,32 @@ class Loop(SafetyCommands):
         if sup.torque_on != self.enabled:
             self._set_enabled(sup.torque_on)
         self.backend.write(tau_m, tau_l)
-        if self.recording:
-            self._publish(s, twist, tau_m, tau_l, t, lateness_us, wake_ns)
+        if self.recording:  # publish: one row of every signal into the ring
+            row = self.row
+            row[ch.CYCLE] = run_cycle
+            row[ch.TIME] = t
+            row[ch.MOTOR_POS] = s.motor_position_rad
+            row[ch.MOTOR_VEL] = s.motor_velocity_rad_s
+            row[ch.MOTOR_CMD] = tau_m
+            row[ch.MOTOR_TQ] = s.motor_torque_nm
+            row[ch.LOAD_POS] = s.load_position_rad
+            row[ch.LOAD_VEL] = s.load_velocity_rad_s
+            row[ch.LOAD_CMD] = tau_l
+            row[ch.LOAD_TQ] = s.load_torque_nm
+            row[ch.TWIST] = twist
+            row[ch.SAFETY_STATE] = state = sup.state
+            row[ch.LATENESS] = lateness_us
+            row[ch.OVERRUNS] = self.overruns
+            row[ch.BUS_OK] = 1.0 if s.bus_ok else 0.0
+            row[ch.COMPUTE] = (now_ns() - wake_ns) / 1000.0
+            if not self.ring.push(row):
+                self._ring_full()
+            self.run_cycle = run_cycle + 1
+            if state == IDLE or (state == TRIPPED and not sup.torque_on):
+                self._run_ended()
         self.loop_cycle = loop_cycle = self.loop_cycle + 1
         if loop_cycle % SNAPSHOT_EVERY == 0:
             self._snapshot(s, twist, t)
-
-    def _publish(self, s: Sensors, twist: float, tau_m: float, tau_l: float, t: float,
-                 lateness_us: float, wake_ns: int) -> None:
-        row, sup = self.row, self.supervisor
-        row[ch.CYCLE] = self.run_cycle
-        row[ch.TIME] = t
-        row[ch.MOTOR_POS] = s.motor_position_rad
-        row[ch.MOTOR_VEL] = s.motor_velocity_rad_s
-        row[ch.MOTOR_CMD] = tau_m
-        row[ch.MOTOR_TQ] = s.motor_torque_nm
-        row[ch.LOAD_POS] = s.load_position_rad
-        row[ch.LOAD_VEL] = s.load_velocity_rad_s
-        row[ch.LOAD_CMD] = tau_l
-        row[ch.LOAD_TQ] = s.load_torque_nm
-        row[ch.TWIST] = twist
-        row[ch.SAFETY_STATE] = state = sup.state
-        row[ch.LATENESS] = lateness_us
-        row[ch.OVERRUNS] = self.overruns
-        row[ch.BUS_OK] = 1.0 if s.bus_ok else 0.0
-        row[ch.COMPUTE] = (now_ns() - wake_ns) / 1000.0
-        if not self.ring.push(row):
-            self._ring_full()
-        self.run_cycle += 1
-        if state == IDLE or (state == TRIPPED and not sup.torque_on):
-            self._run_ended()
 
     def _ring_full(self) -> None:
         if self.afap:  # no deadline to keep: wait for the forwarder, drop nothing
