@@ -232,13 +232,14 @@ def main() -> None:
     parser.add_argument("--spin-us", type=float, default=150.0, help="the spin shown beside no spin")
     parser.add_argument("--windows", type=int, default=3000, help="cycle-cost windows of 50 cycles")
     parser.add_argument("--afap-seconds", type=float, default=60.0)
+    parser.add_argument("--rt-windows", type=int, default=3, help="windows per loop and spin setting")
     parser.add_argument("--only", choices=("cycle", "lateness"), help="one part of the table")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} "
           f"{platform.python_version()}, {platform.platform()}, load average {os.getloadavg()[0]:.1f}")
     print()
     if args.only == "lateness":
-        lateness_table(args.rt_seconds, args.spin_us)
+        lateness_table(args.rt_seconds, args.spin_us, args.rt_windows)
         return
     print(f"{'measure':58s} {'value':>14s}  budget")
     cases = [("velocity-pi", None), ("position-cascade", None), ("velocity-pi", "sim-paper-bending")]
@@ -256,7 +257,7 @@ def main() -> None:
     print(f"{f'forwarder, 1 s of 1 kHz ({len(CHANNELS)} channels) into an .rrd: CPU':58s} {cpu_s * 100:11.1f} %   <= 5 % of a core")
     print(f"{'  wall time per drain of those 1000 rows':58s} {wall_s * 1e3:11.1f} ms")
     print()
-    lateness_table(args.rt_seconds, args.spin_us)
+    lateness_table(args.rt_seconds, args.spin_us, args.rt_windows)
 
 if __name__ == "__main__":
     main()
