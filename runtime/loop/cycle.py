@@ -46,7 +46,8 @@ class Loop(SafetyCommands):
         self.period_s = rig.period_s
         self.period_ns = round(rig.period_s * 1e9)
         self.sensors = Sensors()
-        self.row = ring.new_row()
+        # the cycle's row, written through a memoryview: a store costs two thirds of an array's
+        self.row = memoryview(ring.new_row())
         self.supervisor = Supervisor(EffectiveLimits.of(rig.limits), rig.period_s)
         self.chain: ExperimentChain | None = None
         self.run_cycle = 0  # cycles since the current run started
@@ -192,6 +193,7 @@ class Loop(SafetyCommands):
 
     def _cycles(self) -> None:
         poll_every = 64 if self.afap else 1
+        spin_ns = round(self.rig.realtime.spin_us * 1000)  # rig realtime.spin_us, see sleep_until
         deadline = now_ns() + self.period_ns
         previous_wake = deadline - self.period_ns
         lateness_us = 0.0
@@ -203,7 +205,7 @@ class Loop(SafetyCommands):
                     self._receive()
                 continue
             if not self.afap:
-                sleep_until(deadline)
+                sleep_until(deadline, spin_ns)
             wake = now_ns()
             if not self.afap:
                 lateness_us = (wake - deadline) / 1000.0
@@ -219,61 +221,69 @@ class Loop(SafetyCommands):
                 deadline = now_ns() + self.period_ns
 
     def cycle(self, wake_ns: int, lateness_us: float) -> None:
-        """One cycle of the bench."""
-        s, row, sup = self.sensors, self.row, self.supervisor
+        """One cycle of the bench: read -> chain -> watch -> apply -> write -> publish.
+
+        Written flat on purpose (as `Pid.update`): it runs every period, and each call,
+        attribute lookup and allocation shows in the cycle's cost, which
+        benchmarks/bench_runtime.py measures beside a single-function floor."""
+        s, sup, chain = self.sensors, self.supervisor, self.chain
+        run_cycle = self.run_cycle
         if self.faults_pending:
-            self._tick_faults(self.run_cycle * self.period_s)
+            self._tick_faults(run_cycle * self.period_s)
         self.backend.read(s)
         twist = s.motor_position_rad - s.load_position_rad
-        t = self.run_cycle * self.period_s
+        t = run_cycle * self.period_s
         if sup.state == RUNNING:
-            tau_m, tau_l = self.chain.step(t, s, row)
-            if t >= self.chain.duration_s:
+            tau_m, tau_l = chain.step(t, s, self.row)
+            if t >= chain.duration_s:
                 self._stop("duration reached")
         else:
             tau_m = tau_l = 0.0
-        if not self.afap and self.control.slots[1] and self._heartbeat_age() > self.heartbeat_timeout_s:
-            self._heartbeat_lost(t)
-        gap_s = None if self.afap or self.previous_wake_ns is None else (wake_ns - self.previous_wake_ns) * 1e-9
+        if self.afap:
+            gap_s = None  # no wall clock to judge: heartbeat and loop timing are off
+        else:
+            slots = self.control.slots  # [0] the last heartbeat (monotonic s), [1] required
+            if slots[1] and time.monotonic() - slots[0] > self.heartbeat_timeout_s:
+                self._heartbeat_lost(t)
+            previous_ns = self.previous_wake_ns
+            gap_s = None if previous_ns is None else (wake_ns - previous_ns) * 1e-9
         self.previous_wake_ns = wake_ns
-        sup.watch(self.run_cycle, t, s, twist, gap_s, self.chain is not None and self.chain.is_position, row)
+        if sup.state != IDLE:
+            sup.watch(run_cycle, t, s, twist, gap_s, chain is not None and chain.is_position, self.row)
         first = sup.first_trip
-        tau_m, tau_l = sup.apply(self.run_cycle, t, s.motor_velocity_rad_s, s.load_velocity_rad_s,
+        tau_m, tau_l = sup.apply(run_cycle, t, s.motor_velocity_rad_s, s.load_velocity_rad_s,
                                  twist, tau_m, tau_l)
         if sup.first_trip is not first:
             self._event("trip", sup.first_trip.describe(), self._trip_data(sup.first_trip))
         if sup.torque_on != self.enabled:
             self._set_enabled(sup.torque_on)
         self.backend.write(tau_m, tau_l)
-        if self.recording:
-            self._publish(row, s, twist, tau_m, tau_l, t, lateness_us, wake_ns)
-        self.loop_cycle += 1
-        if self.loop_cycle % SNAPSHOT_EVERY == 0:
+        if self.recording:  # publish: one row of every signal into the ring
+            row = self.row
+            row[ch.CYCLE] = run_cycle
+            row[ch.TIME] = t
+            row[ch.MOTOR_POS] = s.motor_position_rad
+            row[ch.MOTOR_VEL] = s.motor_velocity_rad_s
+            row[ch.MOTOR_CMD] = tau_m
+            row[ch.MOTOR_TQ] = s.motor_torque_nm
+            row[ch.LOAD_POS] = s.load_position_rad
+            row[ch.LOAD_VEL] = s.load_velocity_rad_s
+            row[ch.LOAD_CMD] = tau_l
+            row[ch.LOAD_TQ] = s.load_torque_nm
+            row[ch.TWIST] = twist
+            row[ch.SAFETY_STATE] = state = sup.state
+            row[ch.LATENESS] = lateness_us
+            row[ch.OVERRUNS] = self.overruns
+            row[ch.BUS_OK] = 1.0 if s.bus_ok else 0.0
+            row[ch.COMPUTE] = (now_ns() - wake_ns) / 1000.0
+            if not self.ring.push(row):
+                self._ring_full()
+            self.run_cycle = run_cycle + 1
+            if state == IDLE or (state == TRIPPED and not sup.torque_on):
+                self._run_ended()
+        self.loop_cycle = loop_cycle = self.loop_cycle + 1
+        if loop_cycle % SNAPSHOT_EVERY == 0:
             self._snapshot(s, twist, t)
-
-    def _publish(self, row, s: Sensors, twist: float, tau_m: float, tau_l: float, t: float,
-                 lateness_us: float, wake_ns: int) -> None:
-        row[ch.CYCLE] = self.run_cycle
-        row[ch.TIME] = t
-        row[ch.MOTOR_POS] = s.motor_position_rad
-        row[ch.MOTOR_VEL] = s.motor_velocity_rad_s
-        row[ch.MOTOR_CMD] = tau_m
-        row[ch.MOTOR_TQ] = s.motor_torque_nm
-        row[ch.LOAD_POS] = s.load_position_rad
-        row[ch.LOAD_VEL] = s.load_velocity_rad_s
-        row[ch.LOAD_CMD] = tau_l
-        row[ch.LOAD_TQ] = s.load_torque_nm
-        row[ch.TWIST] = twist
-        row[ch.SAFETY_STATE] = self.supervisor.state
-        row[ch.LATENESS] = lateness_us
-        row[ch.OVERRUNS] = self.overruns
-        row[ch.BUS_OK] = 1.0 if s.bus_ok else 0.0
-        row[ch.COMPUTE] = (now_ns() - wake_ns) / 1000.0
-        if not self.ring.push(row):
-            self._ring_full()
-        self.run_cycle += 1
-        if self.supervisor.state == IDLE or (self.supervisor.state == TRIPPED and not self.supervisor.torque_on):
-            self._run_ended()
 
     def _ring_full(self) -> None:
         if self.afap:  # no deadline to keep: wait for the forwarder, drop nothing
@@ -308,7 +318,7 @@ class Loop(SafetyCommands):
     def _run_ended(self) -> None:
         sup = self.supervisor
         self.recording = False
-        trips = [asdict(t) for t in ([sup.first_trip] if sup.first_trip else []) + sup.consequential]
+        trips = [t.record() for t in ([sup.first_trip] if sup.first_trip else []) + sup.consequential]
         info = {**self.run_info, "cycles": self.run_cycle, "duration_s": self.run_time(),
                 "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
                 "dropped": self.ring.dropped(),
