@@ -25,6 +25,7 @@ from runtime.experiment import ExperimentChain, build_chain
 from runtime.loop.control import ControlBlock
 from runtime.loop.realtime import now_ns, sleep_until
 from runtime.loop.safety_commands import SafetyCommands
+from runtime.safety.coast import Coast
 from runtime.safety.supervisor import IDLE, RUNNING, TRIPPED, EffectiveLimits, Supervisor
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.ring import SignalRing
@@ -48,6 +49,8 @@ class Loop(SafetyCommands):
         self.sensors = Sensors()
         self.row = ring.new_row()
         self.supervisor = Supervisor(EffectiveLimits.of(rig.limits), rig.period_s)
+        # after torque off the run goes on until the bench is at rest (runtime/safety/coast.py)
+        self.coast = Coast(rig.limits.standstill_rad_s, rig.period_s, rig.limits.safe_stop_timeout_s)
         self.chain: ExperimentChain | None = None
         self.run_cycle = 0  # cycles since the current run started
         self.loop_cycle = 0
@@ -81,6 +84,9 @@ class Loop(SafetyCommands):
         """Start `experiment` with its chain as the server built it (`build_chain`), or
         built here when none is given; either way before anything moves."""
         self.previous_wake_ns = None  # receiving or building a chain takes its time: not a stall
+        if self.recording:  # a run that ended its braking but still coasts to rest
+            raise CommandRefused("the previous run is still recording while the bench coasts to rest; "
+                                 "start again when it has ended")
         if chain is None:
             chain = build_chain(experiment)
         self.supervisor.limits = EffectiveLimits.of(experiment.rig.limits, experiment.preset.safety)
@@ -98,6 +104,7 @@ class Loop(SafetyCommands):
                                 judge_oscillation=excitation is None)
         chain.start(self.sensors)
         self.chain, self.run_cycle, self.overruns, self.recording = chain, 0, 0, True
+        self.coast.begin(already_at_rest=False)
         self.heartbeat_timeout_s = self.supervisor.limits.heartbeat_timeout_s
         self.run_info = {"preset": experiment.preset.name, "started_cycle": self.loop_cycle}
         self._event("start", f"{experiment.preset.name} on {experiment.rig.name}",
@@ -265,8 +272,10 @@ class Loop(SafetyCommands):
         if not self.ring.push(row):
             self._ring_full()
         self.run_cycle += 1
-        if self.supervisor.state == IDLE or (self.supervisor.state == TRIPPED and not self.supervisor.torque_on):
-            self._run_ended()
+        if not self.supervisor.torque_on and self.supervisor.state in (IDLE, TRIPPED):
+            ended_by = self.coast.over(s)  # torque off: the run ends once the bench is at rest
+            if ended_by is not None:
+                self._run_ended(ended_by)
 
     def _ring_full(self) -> None:
         if self.afap:  # no deadline to keep: wait for the forwarder, drop nothing
@@ -296,13 +305,13 @@ class Loop(SafetyCommands):
         self.supervisor.request_stop(s.motor_velocity_rad_s, s.load_velocity_rad_s)
         self._event("stop", why, {})
 
-    def _run_ended(self) -> None:
+    def _run_ended(self, ended_by: str) -> None:
         sup = self.supervisor
         self.recording = False
         trips = [asdict(t) for t in ([sup.first_trip] if sup.first_trip else []) + sup.consequential]
         info = {**self.run_info, "cycles": self.run_cycle, "duration_s": self.run_time(),
                 "tripped": sup.state == TRIPPED, "trips": trips, "overruns": self.overruns,
-                "dropped": self.ring.dropped()}
+                "dropped": self.ring.dropped(), "end": self._end_state(ended_by)}
         self._event("end", "run ended" + (" (tripped)" if info["tripped"] else ""), {"tripped": info["tripped"]})
         self.loop_faults.clear()  # scheduled faults belong to the run; active ones stay until cleared
         if self.injector is not None:
@@ -312,12 +321,27 @@ class Loop(SafetyCommands):
         if self.exit_when_idle or self.orphaned:
             self.quit = True
 
+    def _end_state(self, ended_by: str) -> dict[str, Any]:
+        """How the run ended: at rest or by the coasting time limit, torque off, the speeds
+        measured, and on the simulator the plant's own (a sensor fault falsifies the measured)."""
+        s = self.sensors
+        end: dict[str, Any] = {"by": ended_by, "coast_s": self.coast.coast_s, "torque_on": self.supervisor.torque_on,
+                               "motor_velocity_rad_s": s.motor_velocity_rad_s,
+                               "load_velocity_rad_s": s.load_velocity_rad_s}
+        plant = getattr(self.backend, "plant", None)  # SimBackend.plant (through a FaultInjector too)
+        if plant is not None:
+            end["plant"] = {"motor_velocity_rad_s": plant.motor_velocity_rad_s,
+                            "load_velocity_rad_s": plant.load_velocity_rad_s}
+        return end
+
     def _event(self, kind: str, text: str, data: dict[str, Any]) -> None:
         self.events.push(Event(self.run_cycle, self.run_time(), kind, text, data))
 
     def _set_enabled(self, on: bool) -> None:
         (self.backend.enable if on else self.backend.disable)()
         self.enabled = on
+        if not on:
+            self.coast.begin(already_at_rest=self.supervisor.stopped_at_rest)
 
     def _torque_off(self) -> None:
         try:

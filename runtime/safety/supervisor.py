@@ -182,6 +182,7 @@ class Supervisor:
     pending_trip: Trip | None = None  # set by trip(), consumed by the next apply()
     dead_axis: int = 0  # 1 motor, 2 load: a faulted drive whose torque stays zero while braking
     hold: bool = False  # a lost bus frame: write the previous cycle's torques again
+    stopped_at_rest: bool = False  # the last safe stop ended at standstill (not by its time limit)
     _stop: SafeStop = field(init=False)
     interlocks: Interlocks = field(init=False)
     _held: tuple[float, float] = (0.0, 0.0)
@@ -200,6 +201,7 @@ class Supervisor:
             return f"cannot start while {STATE_NAMES[self.state]}"
         self.state, self.torque_on, self.saturated_cycles = RUNNING, True, 0
         self.dead_axis, self.hold, self._held = 0, False, (0.0, 0.0)
+        self.stopped_at_rest = False
         return None
 
     def enable_refusal(self, motor_position_rad: float, load_position_rad: float) -> str | None:
@@ -341,6 +343,7 @@ class Supervisor:
             return 0.0, 0.0
         if self._stop.done(w_m, w_l):
             self.torque_on = False
+            self.stopped_at_rest = self._stop.still_s >= self._stop.dwell_s
             if self.state == STOPPING:
                 self.state = IDLE
             return 0.0, 0.0
