@@ -287,11 +287,7 @@ class Supervisor:
             self._latch(trip, motor_velocity_rad_s, load_velocity_rad_s)
         if self.state != RUNNING and self.torque_on and self._stop.speeding_up(
                 motor_velocity_rad_s, load_velocity_rad_s, self.dead_axis):
-            # the brake drives the bench instead of stopping it: latch, and torque off now
-            speed = max(abs(motor_velocity_rad_s), abs(load_velocity_rad_s))
-            self._latch(Trip("safe_stop_ramp", speed, self._stop.ramp_limit_rad_s(), time_s, cycle),
-                        motor_velocity_rad_s, load_velocity_rad_s)
-            self.torque_on = False
+            self._ramp_violated(cycle, time_s, motor_velocity_rad_s, load_velocity_rad_s, twist_rad)
         if self.state == RUNNING:
             if not self.hold:
                 self._held = (self._clamp(motor_torque_nm), self._clamp(load_torque_nm))
@@ -333,6 +329,20 @@ class Supervisor:
             self.torque_on = False
         if self.torque_on:
             self._stop.begin(w_m, w_l)
+
+    def _ramp_violated(self, cycle: int, time_s: float, w_m: float, w_l: float, twist_rad: float) -> None:
+        """An axis got faster than when braking began (SBR). Encoders that disagree (a
+        measured twist the shaft cannot hold: a wrong sign, a frozen axis), or a bench past
+        overspeed, mean the brake may be what drives it: torque off now (`safe_stop_ramp`).
+        Encoders that agree mean the bench moves as one body and speeds up against the
+        brake: a torque from outside the drives overpowers it, and torque off would set the
+        bench free to run away: braking goes on (`safe_stop_overpowered`) to its time limit."""
+        speed = max(abs(w_m), abs(w_l))
+        one_body = abs(twist_rad) <= 2.0 * self.limits.twist_limit_rad and speed <= self.limits.overspeed_rad_s
+        name = "safe_stop_overpowered" if one_body else "safe_stop_ramp"
+        self._latch(Trip(name, speed, self._stop.ramp_limit_rad_s(), time_s, cycle), w_m, w_l)
+        if not one_body:
+            self.torque_on = False
 
     def _clamp(self, torque_nm: float) -> float:
         limit = self.limits.torque_limit_nm

@@ -44,7 +44,7 @@ def experiment(tmp_path: Path, preset: str, rig_changes: dict[str, Any] | None =
 class Bench:
     """One loop, its simulator and its rings; `close()` frees the shared memory."""
 
-    def __init__(self, exp: Experiment) -> None:
+    def __init__(self, exp: Experiment, as_fast_as_possible: bool = False) -> None:
         self.exp = exp
         self.backend = FaultInjector(SimBackend(exp.rig, seed=exp.preset.seed))
         self.ring = SignalRing.create(CHANNELS, 1 << 15)
@@ -52,7 +52,7 @@ class Bench:
         self.control = ControlBlock.create()
         self.conn, child = mp.Pipe()
         self.loop = Loop(self.backend, exp.rig, self.ring, self.events_ring, self.control, child,
-                         as_fast_as_possible=False, exit_when_idle=False)
+                         as_fast_as_possible=as_fast_as_possible, exit_when_idle=False)
         self.period_ns = round(exp.rig.period_s * 1e9)
         self.clock_ns = 10**12
         self.rows: list[np.ndarray] = []
