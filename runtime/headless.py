@@ -124,7 +124,7 @@ def build_summary(experiment: Experiment, run: RunRecord, realtime: dict[str, An
     return {"preset": preset.name, "rig": experiment.rig.name, "kind": preset.kind,
             "cycles": cycles, "duration_s": cycles * experiment.rig.period_s,
             "tripped": bool(info.get("tripped", False)), "trips": trips,
-            "fault": info.get("fault"), "metrics": metrics, "lesson": lesson, "timing": timing,
+            "fault": info.get("fault"), "end": info.get("end"), "metrics": metrics, "lesson": lesson, "timing": timing,
             "dropped_rows": int(info.get("dropped", 0)),
             "recording": str(run.save_path) if run.save_path else None,
             "overrides": {k: v for k, v in experiment.overrides}, "finished_at": time.time()}
@@ -139,6 +139,8 @@ def format_summary(summary: dict[str, Any]) -> str:
                      f"at t={trip['time_s']:.3f} s")
     if summary.get("fault"):
         lines.append(f"  fault: {summary['fault']}")
+    if summary.get("end"):
+        lines.append(_end_line(summary["end"]))
     for axis, m in summary["metrics"].items():
         lines.append(f"  {axis:5s} rise {_fmt(m['rise_time_s'], 's')}  overshoot {_fmt(m['overshoot_pct'], '%')}"
                      f"  settling {_fmt(m['settling_time_s'], 's')}  rms error {m['rms_error']:.4g}")
@@ -154,6 +156,17 @@ def format_summary(summary: dict[str, Any]) -> str:
     if summary["recording"]:
         lines.append(f"  recording: {summary['recording']} (open with: rerun {summary['recording']})")
     return "\n".join(lines)
+
+
+def _end_line(end: dict[str, Any]) -> str:
+    """How the recording ended (runtime/safety/coast.py): at rest, or torque off at the
+    coasting time limit without readings that show rest."""
+    speeds = f"motor {end['motor_velocity_rad_s']:.2f} rad/s, load {end['load_velocity_rad_s']:.2f} rad/s"
+    if end["by"] == "at rest":
+        coasted = f" after coasting {end['coast_s']:.2f} s with torque off" if end["coast_s"] > 0 else ""
+        return f"  end: at rest{coasted} ({speeds})"
+    measured = "as measured" if end.get("readings_fresh", True) else "the last frame's: the bus is lost"
+    return f"  end: torque off at the coasting limit of {end['coast_s']:.2f} s, rest not shown ({speeds}, {measured})"
 
 
 def _fmt_item(value: Any) -> str:

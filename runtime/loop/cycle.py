@@ -327,7 +327,7 @@ class Loop(SafetyCommands):
         s = self.sensors
         end: dict[str, Any] = {"by": ended_by, "coast_s": self.coast.coast_s, "torque_on": self.supervisor.torque_on,
                                "motor_velocity_rad_s": s.motor_velocity_rad_s,
-                               "load_velocity_rad_s": s.load_velocity_rad_s}
+                               "load_velocity_rad_s": s.load_velocity_rad_s, "readings_fresh": s.bus_ok}
         plant = getattr(self.backend, "plant", None)  # SimBackend.plant (through a FaultInjector too)
         if plant is not None:
             end["plant"] = {"motor_velocity_rad_s": plant.motor_velocity_rad_s,

@@ -179,3 +179,26 @@ def test_a_trip_at_rest_latches_at_once_and_needs_a_reset() -> None:
     assert sup.reset_refusal(0.0, 0.0, 0.0, []) is None
     sup.reset()
     assert sup.state == IDLE and sup.arm() is None
+
+
+def test_brake_overpowered_by_an_outside_torque_keeps_braking() -> None:
+    """Both axes speed up together against the brake (encoders agree: the twist is within
+    the shaft's reach): something outside the drives pushes; torque off would free the bench."""
+    sup = running()
+    sup.trip("following_error", 2.0, 1.0, 0.0, 0)
+    sup.apply(0, 0.0, 40.0, 40.0, 0.0, 0.0, 0.0)
+    tau_m, tau_l = sup.apply(1, DT, 60.0, 60.0, 0.04, 0.0, 0.0)
+    assert sup.torque_on and tau_m < 0.0 and tau_l < 0.0
+    assert [t.interlock for t in sup.consequential] == ["safe_stop_overpowered"]
+
+
+@pytest.mark.parametrize("w_m, w_l, twist", [(-60.0, 60.0, 0.5), (350.0, 350.0, 0.0)])
+def test_brake_that_may_drive_the_bench_cuts_torque(w_m: float, w_l: float, twist: float) -> None:
+    """Encoders that disagree (a twist the shaft cannot hold: a wrong sign), or a bench
+    past overspeed: the brake may be what speeds it up, so torque off at once."""
+    sup = running()
+    sup.trip("shaft_twist", 0.06, 0.05, 0.0, 0)
+    sup.apply(0, 0.0, -40.0, 40.0, 0.06, 0.0, 0.0)
+    sup.apply(1, DT, w_m, w_l, twist, 0.0, 0.0)
+    assert not sup.torque_on
+    assert "safe_stop_ramp" in [t.interlock for t in sup.consequential]
