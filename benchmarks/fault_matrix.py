@@ -29,7 +29,7 @@ def main() -> None:
     paces = {"afap": [True], "wall": [False], "both": [True, False]}[args.pace]
     selected = [c for afap in paces for c in cases(afap) if not args.kind or c.kind in args.kind]
     outcomes = []
-    for case in sorted(selected, key=lambda c: (c.kind, c.preset, c.rig, not c.as_fast_as_possible)):
+    for case in selected:
         outcomes.append(run_case(case))
         print(f"{case.id}: done", file=sys.stderr, flush=True)
     print(table(outcomes))

@@ -192,24 +192,41 @@ def _judge(case: Case, exp: Any, info: dict[str, Any], sig: dict[str, np.ndarray
 
 # -- the table of docs/safety.md --------------------------------------------------------------
 
-HEADER = ("| fault | preset | rig | pace | first interlock | detection | peak after fault | "
-          "end of recording | speed at end (measured / plant) |")
+HEADER = ("| fault | preset | rig | as fast as possible: first interlock, detection | end | "
+          "wall clock: first interlock, detection | end |")
 
 
-def table_row(o: Outcome) -> str:
-    c = o.case
-    interlock = f"`{o.interlock}`" if o.interlock else "none"
-    detection = "-" if o.detection_s is None else f"{o.detection_s * 1000:.0f} ms"
+def _trip(o: Outcome | None) -> str:
+    if o is None:
+        return "not run"
+    if o.interlock is None:
+        return "none"
+    return f"`{o.interlock}` {o.detection_s * 1000:.0f} ms"
+
+
+def _end(o: Outcome | None) -> str:
+    """At rest (coasted how long with torque off), or the coasting limit; the plant's
+    larger speed at the end, and the measured one where the two differ."""
+    if o is None:
+        return ""
+    plant = f"{o.true_end_rad_s:.2f}"
+    if abs(o.measured_end_rad_s - o.true_end_rad_s) > 0.1:
+        plant += f" (measured {o.measured_end_rad_s:.2f})"
     if o.ended_by == "at rest":
-        ending = "at rest, torque off" + (f" (coasted {o.coast_s:.2f} s)" if o.coast_s > 0 else "")
+        how = f"at rest, coasted {o.coast_s:.2f} s" if o.coast_s > 0 else "at rest"
     else:
-        ending = f"torque off, coast limit {o.coast_s:.1f} s" + (", at rest" if o.at_rest else ", NOT at rest")
-    pace = "afap" if c.as_fast_as_possible else "wall clock"
-    return (f"| `{c.kind}` | {c.preset} | {c.rig} | {pace} | {interlock} | {detection} | "
-            f"{o.peak_after_fault_rad_s:.0f} rad/s | {ending} | "
-            f"{o.measured_end_rad_s:.2f} / {o.true_end_rad_s:.2f} rad/s |")
+        how = f"coast limit {o.coast_s:.1f} s, " + ("at rest" if o.at_rest else "NOT at rest")
+    return f"{how}; {plant} rad/s"
 
 
 def table(outcomes: list[Outcome]) -> str:
-    separator = "|" + "---|" * HEADER.count(" | ") + "---|"
-    return "\n".join([HEADER, separator, *map(table_row, outcomes)])
+    """One row per fault, preset and rig; the two paces side by side."""
+    by_case = {o.case: o for o in outcomes}
+    keys = sorted({(c.kind, c.preset, c.rig, c.fault) for c in by_case},
+                  key=lambda k: (FAULTS.index(k[3]), PRESETS.index(k[1]), RIGS.index(k[2])))
+    rows = [HEADER, "|" + "---|" * (HEADER.count(" | ") + 1)]
+    for kind, preset, rig, fault in keys:
+        afap = by_case.get(Case(preset, rig, fault, True))
+        wall = by_case.get(Case(preset, rig, fault, False))
+        rows.append(f"| `{kind}` | {preset} | {rig} | {_trip(afap)} | {_end(afap)} | {_trip(wall)} | {_end(wall)} |")
+    return "\n".join(rows)
