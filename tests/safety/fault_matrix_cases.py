@@ -138,7 +138,9 @@ def _run_on_bench(case: Case, exp: Any) -> tuple[dict[str, Any], dict[str, np.nd
 
 def _run_served(case: Case, exp: Any) -> Outcome:
     spec = parse_fault(case.inject)
-    runtime = Runtime(exp.rig, exit_when_idle=True, seed=exp.preset.seed)
+    # the loop process stays up after the run: with exit_when_idle, `wait_run` may see it
+    # gone before the pipe reader has taken its "ended" message, and finish the run with no trips
+    runtime = Runtime(exp.rig, seed=exp.preset.seed)
     runtime.start()
     try:
         if spec.kind == "heartbeat_loss":

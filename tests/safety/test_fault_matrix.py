@@ -100,7 +100,7 @@ VARIANTS = [
 
 def run_with_fault(preset: str, fault: str) -> tuple[dict, dict[str, np.ndarray]]:
     exp = load_preset(preset)
-    runtime = Runtime(exp.rig, as_fast_as_possible=True, exit_when_idle=True, seed=exp.preset.seed)
+    runtime = Runtime(exp.rig, as_fast_as_possible=True, seed=exp.preset.seed)  # exit_when_idle: see _run_served
     runtime.start()
     try:
         spec = parse_fault(fault)  # scheduled before the start: the same cycle every time
