@@ -209,6 +209,7 @@ class Supervisor:
     pending_trip: Trip | None = None  # set by trip(), consumed by the next apply()
     dead_axis: int = 0  # 1 motor, 2 load: a faulted drive whose torque stays zero while braking
     hold: bool = False  # a lost bus frame: write the previous cycle's torques again
+    stopped_at_rest: bool = False  # the last safe stop ended at standstill (not by its time limit)
     _stop: SafeStop = field(init=False)
     interlocks: Interlocks = field(init=False)
     _held: tuple[float, float] = (0.0, 0.0)
@@ -258,6 +259,7 @@ class Supervisor:
             return f"cannot start while {STATE_NAMES[self.state]}"
         self.state, self.torque_on, self.saturated_cycles = RUNNING, True, 0
         self.dead_axis, self.hold, self._held = 0, False, (0.0, 0.0)
+        self.stopped_at_rest = False
         return None
 
     def enable_refusal(self, motor_position_rad: float, load_position_rad: float) -> str | None:
@@ -372,10 +374,7 @@ class Supervisor:
                 self._held = (tau_m, tau_l)
             return self._held
         if self.torque_on and self._stop.speeding_up(w_m, w_l, self.dead_axis):
-            # the brake drives the bench instead of stopping it: latch, and torque off now
-            speed = max(abs(w_m), abs(w_l))
-            self._latch(Trip("safe_stop_ramp", speed, self._stop.ramp_limit_rad_s(), time_s, cycle), w_m, w_l)
-            self.torque_on = False
+            self._ramp_violated(cycle, time_s, w_m, w_l, twist_rad)  # the brake is not stopping the bench
         return self._brake(w_m, w_l)
 
     def _saturating(self, cycle: int, time_s: float) -> Trip | None:
@@ -416,6 +415,20 @@ class Supervisor:
         if self.torque_on:
             self._stop.begin(w_m, w_l)
 
+    def _ramp_violated(self, cycle: int, time_s: float, w_m: float, w_l: float, twist_rad: float) -> None:
+        """An axis got faster than when braking began (SBR). Encoders that disagree (a
+        measured twist the shaft cannot hold: a wrong sign, a frozen axis), or a bench past
+        overspeed, mean the brake may be what drives it: torque off now (`safe_stop_ramp`).
+        Encoders that agree mean the bench moves as one body and speeds up against the
+        brake: a torque from outside the drives overpowers it, and torque off would set the
+        bench free to run away: braking goes on (`safe_stop_overpowered`) to its time limit."""
+        speed = max(abs(w_m), abs(w_l))
+        one_body = abs(twist_rad) <= 2.0 * self.limits.twist_limit_rad and speed <= self.limits.overspeed_rad_s
+        name = "safe_stop_overpowered" if one_body else "safe_stop_ramp"
+        self._latch(Trip(name, speed, self._stop.ramp_limit_rad_s(), time_s, cycle), w_m, w_l)
+        if not one_body:
+            self.torque_on = False
+
     def _clamp(self, torque_nm: float) -> float:
         limit = self.limits.torque_limit_nm
         return limit if torque_nm > limit else -limit if torque_nm < -limit else torque_nm
@@ -425,6 +438,7 @@ class Supervisor:
             return 0.0, 0.0
         if self._stop.done(w_m, w_l):
             self.torque_on = False
+            self.stopped_at_rest = self._stop.still_s >= self._stop.dwell_s
             if self.state == STOPPING:
                 self.state = IDLE
             return 0.0, 0.0
