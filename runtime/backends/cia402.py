@@ -1,12 +1,15 @@
 """The CiA 402 drive state machine (IEC 61800-7-201), decoded and commanded in words.
 
-Pure functions of the statusword 0x6041 and the controlword 0x6040, shared by the
-EtherCAT backend (master side) and the virtual drives (device side).
+Pure functions of the statusword 0x6041 and the controlword 0x6040, the master's side
+only: the virtual drives implement the device side from the standard on their own
+(`runtime/virtual/statemachine.py`), so a misreading here shows up end to end.
 
 Master-side rules kept here (DESIGN 8): zero torque is written before enabling; the
-enable sequence is shutdown 0x06 -> switch on 0x07 -> enable operation 0x0F; a fault
-is reset only by a rising edge of controlword bit 7, sent on the operator's reset,
-never automatically.
+enable sequence is shutdown 0x06 -> switch on 0x07 -> enable operation 0x0F; out of
+quick stop active the way is disable voltage 0x00 (transition 12) and the same
+sequence again, never enable operation (transition 16, which only drives with a quick
+stop option code 5..8 offer); a fault is reset only by a rising edge of controlword
+bit 7, sent on the operator's reset, never automatically.
 """
 
 from __future__ import annotations
@@ -59,19 +62,6 @@ _DECODE = (
     (0x4F, 0x08, DriveState.FAULT),
 )
 
-# statusword bits 0..6 that each state shows (device side), with bit 4 voltage enabled
-STATUSWORD_OF = {
-    DriveState.NOT_READY_TO_SWITCH_ON: 0x0000,
-    DriveState.SWITCH_ON_DISABLED: 0x0040,
-    DriveState.READY_TO_SWITCH_ON: 0x0021,
-    DriveState.SWITCHED_ON: 0x0023 | SW_VOLTAGE_ENABLED,
-    DriveState.OPERATION_ENABLED: 0x0027 | SW_VOLTAGE_ENABLED,
-    DriveState.QUICK_STOP_ACTIVE: 0x0007 | SW_VOLTAGE_ENABLED,
-    DriveState.FAULT_REACTION_ACTIVE: 0x000F,
-    DriveState.FAULT: 0x0008,
-}
-
-
 def decode_state(statusword: int) -> DriveState:
     """The drive state a statusword shows."""
     for mask, value, state in _DECODE:
@@ -88,51 +78,29 @@ def is_fault(statusword: int) -> bool:
 def enable_step(statusword: int) -> int:
     """The controlword that takes a drive one step towards operation enabled.
 
-    Never resets a fault: a drive in fault gets "disable voltage" and stays there until
-    the operator asks for `CW_FAULT_RESET` (see `EtherCatBackend.reset_faults`).
+    CiA 402 transitions 2 (0x06), 3 (0x07), 4 (0x0F); from quick stop active 12 (0x00)
+    first, since shutdown is no transition there. Never resets a fault: a drive in fault
+    gets "disable voltage" and stays there until the operator asks for `CW_FAULT_RESET`
+    (see `EtherCatBackend.reset_faults`).
     """
     state = decode_state(statusword)
-    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE, DriveState.NOT_READY_TO_SWITCH_ON):
+    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE, DriveState.NOT_READY_TO_SWITCH_ON,
+                 DriveState.QUICK_STOP_ACTIVE):
         return CW_DISABLE_VOLTAGE
-    if state in (DriveState.SWITCH_ON_DISABLED, DriveState.QUICK_STOP_ACTIVE):
+    if state is DriveState.SWITCH_ON_DISABLED:
         return CW_SHUTDOWN
     if state is DriveState.READY_TO_SWITCH_ON:
         return CW_SWITCH_ON
     return CW_ENABLE_OPERATION  # switched on or already enabled
 
 
-def next_state(state: DriveState, controlword: int, previous_controlword: int) -> DriveState:
-    """Device side: the state after the drive reads `controlword` (transitions 2..12, 15).
-
-    A fault is left only on a rising edge of bit 7 (transition 15).
-    """
-    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
-        edge = controlword & CW_FAULT_RESET and not previous_controlword & CW_FAULT_RESET
-        return DriveState.SWITCH_ON_DISABLED if state is DriveState.FAULT and edge else state
-    if controlword & CW_FAULT_RESET:
-        return state  # bit 7 set outside fault: no transition until it is released
-    if not controlword & 0x02:  # disable voltage (transitions 7, 9, 10, 12)
-        return DriveState.SWITCH_ON_DISABLED
-    if not controlword & 0x04:  # quick stop (transitions 7, 10, 11)
-        if state is DriveState.OPERATION_ENABLED:
-            return DriveState.QUICK_STOP_ACTIVE
-        return DriveState.SWITCH_ON_DISABLED
-    command = controlword & 0x0F
-    if command in (0x06, 0x0E):  # shutdown (transitions 2, 6, 8)
-        if state is DriveState.QUICK_STOP_ACTIVE:
-            return state
-        return DriveState.READY_TO_SWITCH_ON
-    if command == 0x07:  # switch on (3) or disable operation (5)
-        if state in (DriveState.READY_TO_SWITCH_ON, DriveState.OPERATION_ENABLED, DriveState.SWITCHED_ON):
-            return DriveState.SWITCHED_ON
-        return state
-    if command == 0x0F:  # enable operation (4, 16), or switch on + enable (3 + 4)
-        if state in (DriveState.SWITCHED_ON, DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):
-            return DriveState.OPERATION_ENABLED
-        if state is DriveState.READY_TO_SWITCH_ON:
-            return DriveState.SWITCHED_ON
-        return state
-    return state
+def idle_step(statusword: int) -> int:
+    """The controlword while no torque is wanted: shutdown (0x06, transitions 2, 6, 8),
+    or disable voltage where shutdown is no transition (fault, quick stop active)."""
+    state = decode_state(statusword)
+    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE, DriveState.QUICK_STOP_ACTIVE):
+        return CW_DISABLE_VOLTAGE
+    return CW_SHUTDOWN
 
 
 # generic CiA 301 / CiA 402 error codes (0x603F); vendor codes fall back to their group

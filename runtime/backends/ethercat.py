@@ -8,9 +8,13 @@ The only module that imports pysoem (tests/test_borders.py). Bring-up, in SOEM's
    and refuse a mismatch, naming what was found;
 3. `config_map`: SOEM calls `config_func` per slave in PRE-OP, where the CST mapping
    is written (0x1C12/0x1C13 cleared, 0x1600/0x1A00 mapped, assigned again), with or
-   without CoE complete access; SOEM then reads the mapping back, programs SM2/SM3 and
-   the FMMUs, and requests SAFE-OP;
-4. SM watchdog (0x0420) set; optional distributed clocks (SYNC0 at the loop period);
+   without CoE complete access, and read back with plain SDO uploads; with
+   `complete_access: auto` a mapping that did not take by complete access is written
+   again entry by entry (`mapping_access` says which way each drive took); SOEM then
+   reads the mapping back, programs SM2/SM3 and the FMMUs, and requests SAFE-OP;
+4. SM watchdog (0x0420) set in ticks of the drive's own divider (0x0400), or of the
+   standard 100 µs divider written first when the wanted time does not fit the drive's;
+   optional distributed clocks (SYNC0 at the loop period);
 5. SAFE-OP checked; first process data with zero torque; OP requested and checked.
 
 Every cycle `write` sends the outputs and receives the inputs (LRW) and checks the
@@ -19,7 +23,9 @@ that cycle (`Sensors.bus_misses_in_row` counts); the supervisor holds the torque
 trips `bus_frame_loss` after `limits.bus_miss_trip_count` in a row. After
 `ethercat.wkc_trip_misses` in a row, or a drive found out of OP by the AL state read
 every `state_check_every` cycles, the backend declares the bus lost: `bus_ok` stays
-False until the bus is opened again. A drive fault (0x6041 bit 3) shows as
+False until the bus is opened again. The AL state read is no part of `write`: the loop
+calls `between_cycles` after the cycle, when the frame is done (a caller that never
+does gets the read inside `write` after twice the interval, so it is never skipped). A drive fault (0x6041 bit 3) shows as
 `Sensors.drive_fault_code` / `load_drive_fault_code` (0x603F, `cia402.error_text` gives
 the words) and trips `drive_fault_motor` / `drive_fault_load`. Nothing is reset or
 re-enabled automatically.
@@ -41,12 +47,15 @@ from runtime.backends import pdo
 from runtime.backends.base import BackendStatus, Sensors
 from runtime.backends.cia402 import error_text
 from runtime.backends.ethercat_axis import DriveAxis
+from runtime.backends.ethercat_setup import map_cst, set_sm_watchdog
 from runtime.config.schema import EthercatDrive, EthercatOptions, Rig
 from runtime.errors import BackendError
 
 SII_GENERAL, SII_END, SII_START_WORD, COE_SDO_CA = 30, 0xFFFF, 0x40, 0x20
 VIRTUAL_START_TIMEOUT_S = 10.0
 OP_ATTEMPTS = 200  # cycles of process data while waiting for OP
+# what a drive answers when it refuses an SDO transfer or a register access
+REFUSALS = (pysoem.SdoError, pysoem.WkcError, pysoem.MailboxError, pysoem.PacketError)
 
 
 def scaling_of(drive: EthercatDrive) -> pdo.Scaling:
@@ -78,6 +87,9 @@ class EtherCatBackend:
         self.misses_in_row = self.misses_total = self.cycles = 0
         self.bus_error = ""  # why the bus is considered lost, "" while it is fine
         self.expected_wkc = 0
+        self.mapping_access: dict[str, str] = {}  # per axis: how its PDO mapping was written
+        self.watchdog_setting: dict[str, str] = {}  # per axis: the SM watchdog as set
+        self._state_checked_at = 0  # cycle of the last AL state read
 
     # -- lifecycle -------------------------------------------------------------------
 
@@ -108,11 +120,14 @@ class EtherCatBackend:
             complete = self._complete_access(slave)
             if not complete:
                 slave._disable_complete_access()  # SOEM reads the mapping back without CA too
-            slave.config_func = self._mapper(slave, complete)
+            slave.config_func = self._mapper(axis.name, slave, complete)
         master.config_map()
         self._check_sizes(master)
-        for _, drive in self._drives():
-            master.slaves[drive.position - 1].set_watchdog("processdata", self.bus.sm_watchdog_ms)
+        for axis, drive in self._drives():
+            slave = master.slaves[drive.position - 1]
+            self.watchdog_setting[axis.name] = set_sm_watchdog(
+                slave, f"{axis.name} drive at position {drive.position} ({slave.name})", self.bus.sm_watchdog_ms,
+                REFUSALS)
         if self.bus.distributed_clocks:
             if not master.config_dc():  # ESC feature 0x0008 bit 2 on no slave
                 raise BackendError(f"rig {self.rig.name}: distributed_clocks is on, but no drive on "
@@ -160,11 +175,13 @@ class EtherCatBackend:
             word += 2 + length
         return False
 
-    def _mapper(self, slave: pysoem.CdefSlave, complete: bool):  # noqa: ANN202 - pysoem callback
+    def _mapper(self, axis: str, slave: pysoem.CdefSlave, complete: bool):  # noqa: ANN202 - pysoem callback
         rx, tx = self.bus.pdo.rx_pdo, self.bus.pdo.tx_pdo
+        fallback = self.bus.complete_access == "auto"
+        who = f"{axis} drive ({slave.name})"
 
         def config_func(position: int) -> None:
-            write_cst_mapping(slave, rx, tx, complete)
+            self.mapping_access[axis] = map_cst(slave, who, rx, tx, complete, fallback, REFUSALS)
 
         return config_func
 
@@ -242,7 +259,14 @@ class EtherCatBackend:
             raise BackendError(f"torque command is not finite: motor {motor_torque_nm!r}, load {load_torque_nm!r} N*m")
         self._exchange(motor_torque_nm, load_torque_nm)
         self.cycles += 1
-        if self.cycles % self.bus.state_check_every == 0:
+        if self.cycles - self._state_checked_at >= 2 * self.bus.state_check_every:
+            self.between_cycles()  # nobody called it: the state read must not be skipped
+
+    def between_cycles(self) -> None:
+        """Work kept out of the exchange, for the loop to call once the cycle's frame is done:
+        the AL state read (a slow FPRD round trip) every `state_check_every` cycles."""
+        if self._opened and self.cycles - self._state_checked_at >= self.bus.state_check_every:
+            self._state_checked_at = self.cycles
             self._check_al_state()
 
     def _exchange(self, motor_torque_nm: float, load_torque_nm: float) -> None:
@@ -288,6 +312,8 @@ class EtherCatBackend:
         fault = self.motor.fault_code or self.load.fault_code
         if fault:
             parts.append(f"drive fault {error_text(fault)}")
+        parts += [f"{axis} mapped by {how}" for axis, how in self.mapping_access.items()]
+        parts += [f"{axis} SM watchdog {setting}" for axis, setting in self.watchdog_setting.items()]
         return BackendStatus(kind="ethercat", opened=self._opened, enabled=self._enabled,
                              detail=f"{self.bus.interface}: " + "; ".join(parts),
                              counters={"cycles": self.cycles, "wkc_misses": self.misses_total,
@@ -358,24 +384,3 @@ class EtherCatBackend:
             veth.remove(self.bus.interface)
             self._created_veth = False
 
-
-def write_cst_mapping(slave: pysoem.CdefSlave, rx_pdo: int, tx_pdo: int, complete: bool) -> None:
-    """Map and assign the CST PDOs in PRE-OP (called from SOEM through `config_func`).
-
-    Without complete access, CiA 301's order: assignment count 0, mapping count 0,
-    entries, mapping count, assignment entry, assignment count. With complete access,
-    each object in one transfer from subindex 0 (UINT8 count + padding byte, entries).
-    """
-    for assign, index, entries in ((pdo.RX_ASSIGN_INDEX, rx_pdo, pdo.RX_MAPPING),
-                                   (pdo.TX_ASSIGN_INDEX, tx_pdo, pdo.TX_MAPPING)):
-        if complete:
-            slave.sdo_write(index, 0, pdo.mapping_object_ca(entries), ca=True)
-            slave.sdo_write(assign, 0, pdo.assignment_object_ca(index), ca=True)
-            continue
-        slave.sdo_write(assign, 0, b"\x00")
-        slave.sdo_write(index, 0, b"\x00")
-        for sub, entry in enumerate(entries, start=1):
-            slave.sdo_write(index, sub, struct.pack("<I", entry))
-        slave.sdo_write(index, 0, bytes([len(entries)]))
-        slave.sdo_write(assign, 1, struct.pack("<H", index))
-        slave.sdo_write(assign, 0, b"\x01")

@@ -3,8 +3,9 @@
 Kept apart from `ethercat.py` (the only module that imports pysoem) so that it is
 tested without a bus. Per cycle, `outputs` turns a torque [N*m] into the RxPDO bytes
 and `take_inputs` turns the TxPDO bytes into SI values. The CiA 402 rules of DESIGN 8:
-zero torque until the drive shows operation enabled; enable with 0x06 -> 0x07 -> 0x0F;
-a fault stays until `request_fault_reset` sends one rising edge of bit 7; never an
+zero torque until the drive shows operation enabled; enable with 0x06 -> 0x07 -> 0x0F
+(from quick stop active 0x00 first); a drive that quick-stops by itself ends the enable,
+as a fault does; a fault stays until `request_fault_reset` sends one rising edge of bit 7; never an
 automatic reset or re-enable.
 """
 
@@ -49,7 +50,7 @@ class DriveAxis:
             self._reset_cycles -= 1
             self.controlword = cia402.CW_FAULT_RESET if self._reset_cycles >= 2 else cia402.CW_DISABLE_VOLTAGE
         elif not self.enabled:
-            self.controlword = cia402.CW_SHUTDOWN if not cia402.is_fault(self.statusword) else cia402.CW_DISABLE_VOLTAGE
+            self.controlword = cia402.idle_step(self.statusword)
         else:
             self.controlword = cia402.enable_step(self.statusword)
         on = self.enabled and self.state is DriveState.OPERATION_ENABLED
@@ -60,9 +61,12 @@ class DriveAxis:
         """Decode the TxPDO received this cycle."""
         tx = pdo.unpack_tx(data)
         s = self.scaling
+        was_enabled = self.state is DriveState.OPERATION_ENABLED
         self.statusword, self.error_code = tx.statusword, tx.error_code
         if tx.statusword & cia402.SW_FAULT:
             self.enabled = False  # a fault ends this enable: only a new enable() after a reset
+        elif was_enabled and self.state is DriveState.QUICK_STOP_ACTIVE:
+            self.enabled = False  # the drive stopped by itself (its quick-stop input): no automatic re-enable
         self.position_rad = s.position_rad(tx.position_counts)
         self.velocity_rad_s = s.velocity_rad_s(tx.velocity_units)
         self.torque_nm = s.torque_nm(tx.torque_permille)

@@ -188,6 +188,7 @@ class Loop(SafetyCommands):
         deadline = now_ns() + self.period_ns
         previous_wake = deadline - self.period_ns
         lateness_us = 0.0
+        between_cycles = getattr(self.backend, "between_cycles", None)  # EtherCAT: its AL state read
         while not self.quit:
             if self.afap and not self.recording:
                 # nothing to simulate between runs: wait for a command instead of
@@ -204,6 +205,8 @@ class Loop(SafetyCommands):
                     self.overruns += 1
                 previous_wake = wake
             self.cycle(wake, lateness_us)
+            if between_cycles is not None:
+                between_cycles()  # after the cycle's frame, so that it never delays one
             if self.loop_cycle % poll_every == 0 and not self.orphaned and self.conn.poll():
                 self._receive()
             deadline += self.period_ns

@@ -1,4 +1,10 @@
-"""`motionbench virtual-drives --ifname IF --rig RIG` (also `python -m runtime.virtual`)."""
+"""`motionbench virtual-drives --ifname IF --rig RIG` (also `python -m runtime.virtual`).
+
+`python -m runtime.virtual` also takes the quirks of drives that are not our own, to test
+the master against (runtime.virtual.drive.Quirks): `--complete-access-ignored`,
+`--watchdog-divider N`, `--divider-read-only`, `--quick-stop-option N`; and `--poll-cpu N`
+to spin on CPU N instead of sleeping between frames (costs that whole core).
+"""
 
 from __future__ import annotations
 
@@ -11,11 +17,14 @@ from pathlib import Path
 from runtime.config.load import load_rig
 from runtime.config.schema import Rig
 from runtime.virtual import veth
+from runtime.virtual.drive import Quirks
+from runtime.virtual.esc import STANDARD_WD_DIVIDER
 from runtime.virtual.server import Server, build_line
 
 
 def run_virtual_drives(ifname: str, rig_name: str, product_code: int | None = None,
-                       no_complete_access: bool = False, create_veth: str | None = None) -> int:
+                       no_complete_access: bool = False, create_veth: str | None = None,
+                       quirks: Quirks | None = None, poll_cpu: int | None = None) -> int:
     """Serve the rig's virtual drives on `ifname` until SIGTERM, SIGINT or `quit`.
 
     With `create_veth`, the pair create_veth/ifname is made first if missing and removed
@@ -24,7 +33,7 @@ def run_virtual_drives(ifname: str, rig_name: str, product_code: int | None = No
     rig, path, _ = load_rig(rig_name)
     created = veth.create(create_veth, ifname) if create_veth else False
     try:
-        return _serve(ifname, rig, path, product_code, no_complete_access)
+        return _serve(ifname, rig, path, product_code, no_complete_access, quirks, poll_cpu)
     finally:
         if created:
             veth.remove(create_veth)
@@ -43,10 +52,11 @@ def answer_like_hardware(priority: int = 60) -> str:
     return f"SCHED_FIFO {priority}"
 
 
-def _serve(ifname: str, rig: Rig, path: Path, product_code: int | None, no_complete_access: bool) -> int:
-    line = build_line(rig, product_code, False if no_complete_access else None)
-    server = Server(ifname, line)
-    scheduling = answer_like_hardware()
+def _serve(ifname: str, rig: Rig, path: Path, product_code: int | None, no_complete_access: bool,
+           quirks: Quirks | None, poll_cpu: int | None) -> int:
+    line = build_line(rig, product_code, False if no_complete_access else None, quirks)
+    server = Server(ifname, line, poll_cpu)
+    scheduling = answer_like_hardware() if poll_cpu is None else f"spinning on CPU {poll_cpu}"
 
     def stop(signum: int, frame: object) -> None:
         server.quit = True
@@ -66,5 +76,15 @@ if __name__ == "__main__":
     parser.add_argument("--product-code", type=lambda text: int(text, 0), default=None)
     parser.add_argument("--no-complete-access", action="store_true")
     parser.add_argument("--create-veth", metavar="MASTER_IF")
+    parser.add_argument("--complete-access-ignored", action="store_true",
+                        help="acknowledge complete-access downloads and keep nothing")
+    parser.add_argument("--watchdog-divider", type=lambda text: int(text, 0), default=STANDARD_WD_DIVIDER,
+                        help="0x0400 at power-on (2498: 100 us ticks)")
+    parser.add_argument("--divider-read-only", action="store_true", help="writes to 0x0400 do not take")
+    parser.add_argument("--quick-stop-option", type=int, default=2,
+                        help="0x605A; 5..8 hold quick stop active")
+    parser.add_argument("--poll-cpu", type=int, default=None, help="spin on this CPU instead of sleeping")
     a = parser.parse_args()
-    sys.exit(run_virtual_drives(a.ifname, a.rig, a.product_code, a.no_complete_access, a.create_veth))
+    given = Quirks(a.complete_access_ignored, a.watchdog_divider, a.divider_read_only, a.quick_stop_option)
+    sys.exit(run_virtual_drives(a.ifname, a.rig, a.product_code, a.no_complete_access, a.create_veth,
+                                given, a.poll_cpu))

@@ -16,11 +16,13 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-from runtime.backends import pdo
-
 MBX_HEADER = 6
 MBX_TYPE_ERR, MBX_TYPE_COE = 0x00, 0x03
-COE_SDO_REQUEST, COE_SDO_RESPONSE = 2, 3
+COE_SDO_REQUEST, COE_SDO_RESPONSE, COE_SDO_INFO = 2, 3, 8
+
+# CiA 301 / CiA 402 object indices the drive's PDO handling knows (the drive's own table)
+RX_ASSIGN, TX_ASSIGN = 0x1C12, 0x1C13  # SM2 / SM3 PDO assignment
+RX_MAPPINGS, TX_MAPPINGS = range(0x1600, 0x1800), range(0x1A00, 0x1C00)
 
 # CiA 301 SDO abort codes
 ABORT_TOGGLE = 0x05030000
@@ -52,6 +54,7 @@ class Entry:
     value: int = 0
     writable: bool = False
     mappable: bool = False
+    name: str = ""
 
     @property
     def size(self) -> int:
@@ -62,10 +65,27 @@ class Entry:
 
 
 def _array(fmt: str, values: list[int], capacity: int, writable: bool) -> dict[int, Entry]:
-    obj = {0: Entry("B", len(values), writable)}
+    obj = {0: Entry("B", len(values), writable, name="Number of entries")}
     for sub in range(1, capacity + 1):
-        obj[sub] = Entry(fmt, values[sub - 1] if sub <= len(values) else 0, writable)
+        obj[sub] = Entry(fmt, values[sub - 1] if sub <= len(values) else 0, writable, name=f"SubIndex {sub:03d}")
     return obj
+
+
+def mapping_fields(entry: int) -> tuple[int, int, int]:
+    """(index, subindex, bit length) of a UINT32 PDO mapping entry (CiA 301 7.4.8.1)."""
+    return entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
+
+
+# the drive's objects: index -> name (CiA 301, CiA 402)
+OBJECT_NAMES = {
+    0x1000: "Device type", 0x1018: "Identity", 0x1C00: "Sync manager type", RX_ASSIGN: "RxPDO assign",
+    TX_ASSIGN: "TxPDO assign", 0x1600: "RxPDO mapping 1", 0x1A00: "TxPDO mapping 1", 0x603F: "Error code",
+    0x6040: "Controlword", 0x6041: "Statusword", 0x605A: "Quick stop option code",
+    0x6060: "Modes of operation", 0x6061: "Modes of operation display", 0x6064: "Position actual value",
+    0x606C: "Velocity actual value", 0x6071: "Target torque", 0x6076: "Motor rated torque",
+    0x6077: "Torque actual value", 0x607A: "Target position", 0x60B2: "Torque offset",
+    0x6502: "Supported drive modes",
+}
 
 
 @dataclass
@@ -81,24 +101,31 @@ class ObjectDictionary:
     revision: int
     serial: int
     rated_torque_mnm: int  # 0x6076, mN*m
+    quick_stop_option: int = 2  # 0x605A: 2 = stop on the quick stop ramp, then switch on disabled
+    complete_access_ignored: bool = False  # imitates a slave that acknowledges CA downloads, keeps nothing
     objects: dict[int, dict[int, Entry]] = field(default_factory=dict)
+    mapping_version: int = 0  # counts changes of the PDO mapping or assignment
 
     def __post_init__(self) -> None:
         o = self.objects
         o[0x1000] = {0: Entry("I", 0x00020192)}  # device type: CiA 402 servo drive
         o[0x1018] = _array("I", [self.vendor_id, self.product_code, self.revision, self.serial], 4, False)
         o[0x1C00] = _array("B", [1, 2, 3, 4], 4, False)  # SM0..3: mbx out, mbx in, outputs, inputs
-        o[pdo.RX_ASSIGN_INDEX] = _array("H", [pdo.RX_PDO_INDEX], 2, True)
-        o[pdo.TX_ASSIGN_INDEX] = _array("H", [pdo.TX_PDO_INDEX], 2, True)
-        o[pdo.RX_PDO_INDEX] = _array("I", [0x60400010, 0x607A0020], 8, True)
-        o[pdo.TX_PDO_INDEX] = _array("I", [0x60410010, 0x60640020], 8, True)
+        o[RX_ASSIGN] = _array("H", [0x1600], 2, True)
+        o[TX_ASSIGN] = _array("H", [0x1A00], 2, True)
+        o[0x1600] = _array("I", [0x60400010, 0x607A0020], 8, True)
+        o[0x1A00] = _array("I", [0x60410010, 0x60640020], 8, True)
         for index, fmt, out in ((0x6040, "H", True), (0x6071, "h", True), (0x60B2, "h", True), (0x6060, "b", True),
                                 (0x607A, "i", True), (0x6041, "H", False), (0x6064, "i", False),
                                 (0x606C, "i", False), (0x6077, "h", False), (0x603F, "H", False),
                                 (0x6061, "b", False)):
             o[index] = {0: Entry(fmt, 0, writable=out, mappable=True)}
         o[0x6076] = {0: Entry("I", self.rated_torque_mnm, writable=True)}
+        o[0x605A] = {0: Entry("h", self.quick_stop_option, writable=True)}
         o[0x6502] = {0: Entry("I", 1 << 9)}  # supported modes: bit 9 = CST
+        for index, obj in o.items():
+            if len(obj) == 1:
+                obj[0].name = OBJECT_NAMES[index]
 
     def entry(self, index: int, subindex: int) -> Entry:
         if index not in self.objects:
@@ -118,7 +145,7 @@ class ObjectDictionary:
             if mapping is None:
                 continue
             for sub in range(1, mapping[0].value + 1):
-                index, subindex, _ = pdo.entry_fields(mapping[sub].value)
+                index, subindex, _ = mapping_fields(mapping[sub].value)
                 entries.append(self.objects[index][subindex])
         return entries
 
@@ -128,7 +155,7 @@ class ObjectDictionary:
     def _check_mapping(self, mapping_index: int, count: int) -> None:
         bits = 0
         for sub in range(1, count + 1):
-            index, subindex, length = pdo.entry_fields(self.objects[mapping_index][sub].value)
+            index, subindex, length = mapping_fields(self.objects[mapping_index][sub].value)
             target = self.objects.get(index, {}).get(subindex)
             if target is None or not target.mappable or target.size * 8 != length:
                 raise SdoAbort(ABORT_NOT_MAPPABLE)
@@ -137,9 +164,9 @@ class ObjectDictionary:
             raise SdoAbort(ABORT_PDO_TOO_LONG)
 
     def _check_assignment(self, assign_index: int, count: int) -> None:
-        low = pdo.RX_PDO_INDEX if assign_index == pdo.RX_ASSIGN_INDEX else pdo.TX_PDO_INDEX
+        allowed = RX_MAPPINGS if assign_index == RX_ASSIGN else TX_MAPPINGS
         for sub in range(1, count + 1):
-            if not low <= self.objects[assign_index][sub].value < low + 0x200:
+            if self.objects[assign_index][sub].value not in allowed:
                 raise SdoAbort(ABORT_VALUE_RANGE)
 
     # -- SDO access ------------------------------------------------------------------
@@ -160,13 +187,17 @@ class ObjectDictionary:
     def download(self, index: int, subindex: int, data: bytes, complete: bool, pdo_config_allowed: bool) -> None:
         """Write one subindex, or the object from `subindex` on (CA); checks sizes and rules."""
         self.entry(index, subindex)
-        is_pdo_object = index in (pdo.RX_ASSIGN_INDEX, pdo.TX_ASSIGN_INDEX) or 0x1600 <= index < 0x1C00
+        is_pdo_object = index in (RX_ASSIGN, TX_ASSIGN) or 0x1600 <= index < 0x1C00
         if is_pdo_object and not pdo_config_allowed:
             raise SdoAbort(ABORT_STATE)
+        if complete and self.complete_access_ignored:
+            return  # acknowledged, nothing kept: what some third-party slaves do
         if complete:
             self._download_complete(index, subindex, data)
         else:
             self._download_one(index, subindex, data)
+        if is_pdo_object:
+            self.mapping_version += 1
 
     def _download_one(self, index: int, subindex: int, data: bytes) -> None:
         entry = self.entry(index, subindex)
@@ -187,7 +218,7 @@ class ObjectDictionary:
             raise SdoAbort(ABORT_VALUE_RANGE)
         if 0x1600 <= index < 0x1C00:
             self._check_mapping(index, count)
-        elif index in (pdo.RX_ASSIGN_INDEX, pdo.TX_ASSIGN_INDEX):
+        elif index in (RX_ASSIGN, TX_ASSIGN):
             self._check_assignment(index, count)
 
     def _download_complete(self, index: int, subindex: int, data: bytes) -> None:
@@ -239,7 +270,10 @@ class SdoServer:
         return self.counter
 
     def _response(self, body: bytes) -> bytes:
-        body = body + bytes(max(0, 10 - len(body)))  # the minimum CoE SDO frame is 10 bytes
+        return self.framed(body + bytes(max(0, 10 - len(body))))  # the minimum CoE SDO frame is 10 bytes
+
+    def framed(self, body: bytes) -> bytes:
+        """`body` (CoE header on) behind a mailbox header with the next counter."""
         return mailbox_header(len(body), self._next_counter()) + body
 
     def _sdo(self, command: int, index: int, subindex: int, data: bytes) -> bytes:

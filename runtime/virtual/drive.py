@@ -1,38 +1,76 @@
 """A virtual CiA 402 drive in Cyclic Synchronous Torque mode: the firmware behind one ESC.
 
-Each process-data cycle (`exchange`) the drive reads its RxPDO from the SM2 buffer
-through its current PDO mapping, steps the CiA 402 state machine on the controlword,
-and commands target torque + torque offset while operation is enabled in OP and mode
-0x6060 is CST; it writes its TxPDO (statusword, position, velocity, torque, error code)
-into the SM3 buffer from the shaft it drives. Outputs are ignored outside OP.
+Each process-data cycle (`take_outputs`) the drive reads its RxPDO from the SM2 buffer
+through its current PDO mapping, steps its CiA 402 state machine
+(`runtime/virtual/statemachine.py`) on the controlword, and commands target torque +
+torque offset while operation is enabled in OP and mode 0x6060 is CST; `give_inputs`
+writes its TxPDO (statusword, position, velocity, torque, error code) into the SM3
+buffer from the shaft it drives. Outputs are ignored outside OP.
+
+The drive side is written from the standard on its own (its state machine, object
+dictionary, PDO packing and units), not from the master's `cia402` / `pdo` modules,
+so that an end-to-end test catches a misreading on either side. The PDO layout is
+compiled once per mapping change into one `struct.Struct` per direction.
 """
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 
-from runtime.backends import cia402, pdo
-from runtime.backends.cia402 import DriveState
 from runtime.virtual import esc as esc_mod
-from runtime.virtual.coe import ObjectDictionary, SdoServer
+from runtime.virtual import sdoinfo
+from runtime.virtual import statemachine as sm
+from runtime.virtual.coe import RX_ASSIGN, TX_ASSIGN, Entry, ObjectDictionary, SdoServer
 from runtime.virtual.esc import Esc
 from runtime.virtual.sii import MemoryLayout, build_image
 
 RPDO_TIMEOUT = 0x8250  # CiA 301: RPDO timeout, raised when the SM watchdog expires
+MODE_CST = 10  # 0x6060: cyclic synchronous torque
+INT16_MIN, INT16_MAX = -0x8000, 0x7FFF
 
 
 @dataclass(frozen=True, slots=True)
 class DriveIdentity:
-    """What a virtual drive reports and how it scales its units."""
+    """What a virtual drive reports, how its encoder and units are scaled, and its quirks."""
 
     name: str
     vendor_id: int
     product_code: int
     revision: int
     serial: int
-    scaling: pdo.Scaling
-    complete_access: bool = True
+    counts_per_rev: int  # encoder increments per revolution (0x6064)
+    rated_torque_nm: float  # 0x6076 (kept in mN*m): 0x6071 / 0x6077 are per mille of it
+    velocity_rad_s_per_unit: float  # one unit of 0x606C
+    direction: int = 1
+    complete_access: bool = True  # announced in the SII general category
+    quirks: Quirks | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Quirks:
+    """Behaviours of drives that are not our own, to test the master against.
+
+    Attributes:
+        complete_access_ignored: CA downloads are acknowledged and not kept.
+        watchdog_divider: 0x0400 at power-on (2498 = 100 µs ticks, the standard).
+        divider_read_only: writes to 0x0400 do not take.
+        quick_stop_option: 0x605A; 5..8 hold quick stop active until disable voltage.
+    """
+
+    complete_access_ignored: bool = False
+    watchdog_divider: int = esc_mod.STANDARD_WD_DIVIDER
+    divider_read_only: bool = False
+    quick_stop_option: int = 2
+
+
+class PdoLayout:
+    """The mapped entries of one direction and the one struct that packs them all."""
+
+    def __init__(self, entries: list[Entry]) -> None:
+        self.entries = entries
+        self.packer = struct.Struct("<" + "".join(e.fmt for e in entries))
 
 
 class VirtualDrive:
@@ -40,97 +78,127 @@ class VirtualDrive:
 
     def __init__(self, identity: DriveIdentity, layout: MemoryLayout = MemoryLayout()) -> None:
         self.identity, self.layout = identity, layout
-        self.esc = Esc(self._eeprom(), self, layout)
+        self.quirks = identity.quirks or Quirks()
+        self.esc = Esc(self._eeprom(), self, layout, self.quirks.watchdog_divider, self.quirks.divider_read_only)
         self.power_on()
 
     def _eeprom(self) -> bytes:
         i = self.identity
-        return build_image(i.vendor_id, i.product_code, i.revision, i.serial, i.name,
-                           pdo.RX_SIZE, pdo.TX_SIZE, i.complete_access, self.layout)
+        rx, tx = (sum(size for _, size in objects) for objects in (CST_RX, CST_TX))
+        return build_image(i.vendor_id, i.product_code, i.revision, i.serial, i.name, rx, tx,
+                           i.complete_access, self.layout)
 
     def power_on(self) -> None:
         """Power cycle: the ESC resets and the drive forgets its mapping and state."""
-        i = self.identity
+        i, q = self.identity, self.quirks
         self.od = ObjectDictionary(i.vendor_id, i.product_code, i.revision, i.serial,
-                                   round(i.scaling.rated_torque_nm * 1000))
+                                   round(i.rated_torque_nm * 1000), q.quick_stop_option, q.complete_access_ignored)
         self.sdo = SdoServer(self.od, self.layout.mbx_size)
         self.esc.power_on()
-        self.state = DriveState.SWITCH_ON_DISABLED
+        self.state = sm.SWITCH_ON_DISABLED
         self.previous_controlword = 0
         self.error_code = 0
         self.torque_command_nm = 0.0
+        self._compiled_version = -1
+        o = self.od.objects
+        self._controlword, self._mode, self._mode_shown = o[0x6040][0], o[0x6060][0], o[0x6061][0]
+        self._target, self._offset = o[0x6071][0], o[0x60B2][0]
+        self._inputs = (o[0x6041][0], o[0x6064][0], o[0x606C][0], o[0x6077][0], o[0x603F][0])
 
     # -- esc.Application ---------------------------------------------------------------
 
     def pdo_sizes(self) -> tuple[int, int]:
-        return self.od.pdo_size(pdo.RX_ASSIGN_INDEX), self.od.pdo_size(pdo.TX_ASSIGN_INDEX)
+        return self.od.pdo_size(RX_ASSIGN), self.od.pdo_size(TX_ASSIGN)
 
     def mailbox(self, request: bytes, state: int) -> bytes:
+        if sdoinfo.is_request(request):
+            return self.sdo.framed(sdoinfo.answer(self.od, request))
         return self.sdo.handle(request, pdo_config_allowed=state == esc_mod.PREOP)
 
     def outputs_invalid(self, watchdog: bool) -> None:
         self.torque_command_nm = 0.0
         if watchdog:
             self.raise_fault(RPDO_TIMEOUT)
-        elif self.state is not DriveState.FAULT:
-            self.state = DriveState.SWITCH_ON_DISABLED
+        elif self.state != sm.FAULT:
+            self.state = sm.SWITCH_ON_DISABLED
 
-    # -- faults ----------------------------------------------------------------------------
+    # -- faults and inputs of the drive ------------------------------------------------------
 
     def raise_fault(self, code: int) -> None:
         """Enter FAULT with `code` in 0x603F; torque off until a reset edge and a new enable."""
-        self.state, self.error_code, self.torque_command_nm = DriveState.FAULT, code, 0.0
+        self.state, self.error_code, self.torque_command_nm = sm.FAULT, code, 0.0
+
+    def quick_stop_input(self) -> None:
+        """The drive's own quick-stop input (transition 11): only from operation enabled."""
+        if self.state == sm.OPERATION_ENABLED:
+            self.state, self.torque_command_nm = sm.QUICK_STOP_ACTIVE, 0.0
 
     # -- the process data cycle ---------------------------------------------------------------
+
+    def _layouts(self) -> tuple[PdoLayout, PdoLayout]:
+        """The compiled layouts, built again only after the mapping changed."""
+        if self._compiled_version != self.od.mapping_version:
+            self._rx = PdoLayout(self.od.assigned_entries(RX_ASSIGN))
+            self._tx = PdoLayout(self.od.assigned_entries(TX_ASSIGN))
+            self._compiled_version = self.od.mapping_version
+        return self._rx, self._tx
 
     def take_outputs(self) -> None:
         """Read the RxPDO and step the state machine (in OP only)."""
         if self.esc.state != esc_mod.OP:
             self.torque_command_nm = 0.0
             return
-        start, _, _, _ = self.esc.sm(2)
-        at = start
-        for entry in self.od.assigned_entries(pdo.RX_ASSIGN_INDEX):
-            entry.value = struct.unpack_from("<" + entry.fmt, self.esc.mem, at)[0]
-            at += entry.size
-        controlword = self.od.objects[0x6040][0].value
+        rx, _ = self._layouts()
+        for entry, value in zip(rx.entries, rx.packer.unpack_from(self.esc.mem, self.esc.sm_start(2))):
+            entry.value = value
+        controlword = self._controlword.value
         before = self.state
-        self.state = cia402.next_state(self.state, controlword, self.previous_controlword)
-        if before is DriveState.FAULT and self.state is not DriveState.FAULT:
+        self.state = sm.step(before, controlword, self.previous_controlword, self.od.objects[0x605A][0].value)
+        if before == sm.FAULT and self.state != sm.FAULT:
             self.error_code = 0
         self.previous_controlword = controlword
-        mode = self.od.objects[0x6060][0].value
-        self.od.objects[0x6061][0].value = mode
-        on = self.state is DriveState.OPERATION_ENABLED and mode == pdo.MODE_CST
-        permille = self.od.objects[0x6071][0].value + self.od.objects[0x60B2][0].value
-        self.torque_command_nm = self.identity.scaling.torque_nm(permille) if on else 0.0
+        mode = self._mode_shown.value = self._mode.value
+        on = self.state == sm.OPERATION_ENABLED and mode == MODE_CST
+        permille = self._target.value + self._offset.value
+        self.torque_command_nm = self._torque_nm(permille) if on else 0.0
 
     def give_inputs(self, position_rad: float, velocity_rad_s: float, torque_nm: float) -> None:
         """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""
-        s, o = self.identity.scaling, self.od.objects
-        o[0x6041][0].value = self.statusword()
-        o[0x6064][0].value = _int32(s.position_counts(position_rad))
-        o[0x606C][0].value = _int32(s.velocity_units(velocity_rad_s))
-        o[0x6077][0].value = s.torque_permille(torque_nm)
-        o[0x603F][0].value = self.error_code
-        start, _, _, _ = self.esc.sm(3)
-        at = start
-        for entry in self.od.assigned_entries(pdo.TX_ASSIGN_INDEX):
-            struct.pack_into("<" + entry.fmt, self.esc.mem, at, entry.value)
-            at += entry.size
+        i = self.identity
+        statusword, position, velocity, torque, error = self._inputs
+        statusword.value = self.statusword()
+        counts = i.direction * math.floor(position_rad * i.counts_per_rev / (2.0 * math.pi))
+        position.value = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
+        velocity.value = _int32(i.direction * round(velocity_rad_s / i.velocity_rad_s_per_unit))
+        torque.value = _int16(i.direction * round(torque_nm * 1e6 / self.od.objects[0x6076][0].value))
+        error.value = self.error_code
+        _, tx = self._layouts()
+        tx.packer.pack_into(self.esc.mem, self.esc.sm_start(3), *[e.value for e in tx.entries])
+
+    def _torque_nm(self, permille: int) -> float:
+        return self.identity.direction * permille * self.od.objects[0x6076][0].value * 1e-6
 
     def statusword(self) -> int:
-        return cia402.STATUSWORD_OF[self.state] | cia402.SW_REMOTE
+        return sm.STATUSWORD[self.state] | sm.REMOTE
 
     def describe(self) -> dict[str, object]:
         """The drive's state for the control socket and for tests."""
         e = self.esc
         return {"al_state": esc_mod.STATE_NAMES.get(e.state, hex(e.state)), "al_error": bool(e.al_status & 0x10),
-                "al_status_code": e.al_status_code, "cia402": self.state.value, "statusword": self.statusword(),
+                "al_status_code": e.al_status_code, "cia402": self.state, "statusword": self.statusword(),
                 "error_code": self.error_code, "torque_command_nm": self.torque_command_nm,
-                "station_address": e.station_address, "sm_watchdog_s": e.sm_watchdog_s()}
+                "station_address": e.station_address, "sm_watchdog_s": e.sm_watchdog_s(),
+                "watchdog_divider": e.watchdog_divider, "name": self.identity.name}
+
+
+# the CST objects and their sizes in bytes, for the SII's SyncManager lengths (the drive's table)
+CST_RX = ((0x6040, 2), (0x6071, 2), (0x60B2, 2), (0x6060, 1))
+CST_TX = ((0x6041, 2), (0x6064, 4), (0x606C, 4), (0x6077, 2), (0x603F, 2))
 
 
 def _int32(value: int) -> int:
-    """Wrap to INT32 as a drive's position counter does."""
-    return (value + 0x80000000) % 0x100000000 - 0x80000000
+    return max(-0x80000000, min(0x7FFFFFFF, value))
+
+
+def _int16(value: int) -> int:
+    return INT16_MAX if value > INT16_MAX else INT16_MIN if value < INT16_MIN else value

@@ -43,8 +43,10 @@ AL_SM_WATCHDOG = 0x001B
 AL_INVALID_OUTPUTS = 0x001D
 AL_INVALID_INPUTS = 0x001E
 EEPROM_READ_8 = 0x0040  # status bit: the data register holds 8 bytes
+STANDARD_WD_DIVIDER = 2498  # 0x0400 at which a watchdog tick is 100 µs ((2498 + 2) * 40 ns)
 # registers a master cannot write (first, last + 1)
 _READ_ONLY = ((0x0000, 0x0010), (0x0110, 0x0112), (0x0130, 0x0136), (0x0440, 0x0444))
+_LAYOUT_REGISTERS = (FMMU_BASE, SM_BASE + 8 * 8)  # FMMUs and SyncManagers: the cached layout
 
 
 class Application(Protocol):
@@ -63,10 +65,13 @@ class Application(Protocol):
 class Esc:
     """The registers and memory of one slave; datagram access through `read`/`write`."""
 
-    def __init__(self, eeprom: bytes, app: Application, layout: MemoryLayout = MemoryLayout()) -> None:
+    def __init__(self, eeprom: bytes, app: Application, layout: MemoryLayout = MemoryLayout(),
+                 watchdog_divider: int = STANDARD_WD_DIVIDER, divider_read_only: bool = False) -> None:
         self.eeprom, self.app, self.layout = eeprom, app, layout
         self.mem = bytearray(MEMORY_SIZE)
         self.last = False  # last slave in the line: port 1 closed
+        self.power_on_divider = watchdog_divider
+        self.read_only = _READ_ONLY + (((WD_DIVIDER, WD_DIVIDER + 2),) if divider_read_only else ())
         self.power_on()
 
     def power_on(self) -> None:
@@ -77,7 +82,7 @@ class Esc:
         struct.pack_into("<HBBBB", m, 0x0002, 1, 8, 8, 8, 0x0F)  # build, FMMUs, SMs, RAM kB, ports 0/1 MII
         struct.pack_into("<H", m, 0x0008, 0x0000)  # features: no DC (DC is optional, off here)
         struct.pack_into("<H", m, 0x0140, 0x0005)  # PDI control: SPI
-        struct.pack_into("<H", m, WD_DIVIDER, 2498)  # 100 us watchdog ticks at 25 MHz
+        struct.pack_into("<H", m, WD_DIVIDER, self.power_on_divider)  # 2498: 100 us ticks at 25 MHz
         struct.pack_into("<H", m, 0x0410, 1000)  # PDI watchdog 100 ms
         struct.pack_into("<H", m, WD_TIME_PD, 1000)  # SM watchdog 100 ms
         struct.pack_into("<H", m, AL_STATUS, INIT)
@@ -86,6 +91,8 @@ class Esc:
         self.mbx_response = b""
         self.outputs_seen = False  # outputs written since SAFE-OP was entered
         self.last_output_s = 0.0
+        self._sm_cache: dict[int, tuple[int, int, int, bool]] = {}
+        self._fmmu_cache: dict[int, list[tuple[int, int, int]]] = {}
         self._update_dl_status()
 
     # -- state ---------------------------------------------------------------------
@@ -119,9 +126,15 @@ class Esc:
     # -- SyncManagers ----------------------------------------------------------------
 
     def sm(self, n: int) -> tuple[int, int, int, bool]:
-        """(start, length, control, enabled) of SyncManager n."""
-        start, length, control, _, activate = struct.unpack_from("<HHBBB", self.mem, SM_BASE + 8 * n)
-        return start, length, control, bool(activate & 0x01)
+        """(start, length, control, enabled) of SyncManager n (decoded once per register write)."""
+        cached = self._sm_cache.get(n)
+        if cached is None:
+            start, length, control, _, activate = struct.unpack_from("<HHBBB", self.mem, SM_BASE + 8 * n)
+            cached = self._sm_cache[n] = (start, length, control, bool(activate & 0x01))
+        return cached
+
+    def sm_start(self, n: int) -> int:
+        return self.sm(n)[0]
 
     def _sm_status_refresh(self) -> None:
         for n in (0, 1):
@@ -157,10 +170,13 @@ class Esc:
             if self.mbx_full[0]:
                 return False
         repeat_before = self.mem[SM_BASE + 8 + 6] & 0x02
-        saved = [bytes(self.mem[a:b]) for a, b in _READ_ONLY]
+        saved = [bytes(self.mem[a:b]) for a, b in self.read_only]
         self.mem[address:end] = data
-        for (a, b), old in zip(_READ_ONLY, saved):
+        for (a, b), old in zip(self.read_only, saved):
             self.mem[a:b] = old
+        if address < _LAYOUT_REGISTERS[1] and end > _LAYOUT_REGISTERS[0]:
+            self._sm_cache.clear()
+            self._fmmu_cache.clear()
         self._after_write(address, end, now_s, area, repeat_before)
         return True
 
@@ -267,7 +283,14 @@ class Esc:
     # -- process data --------------------------------------------------------------------
 
     def fmmus(self, kind: int) -> list[tuple[int, int, int]]:
-        """(logical start, length, physical start) of each active FMMU of `kind` (1 read, 2 write)."""
+        """(logical start, length, physical start) of each active FMMU of `kind` (1 read, 2 write),
+        decoded once per write to the FMMU registers."""
+        cached = self._fmmu_cache.get(kind)
+        if cached is None:
+            cached = self._fmmu_cache[kind] = self._decode_fmmus(kind)
+        return cached
+
+    def _decode_fmmus(self, kind: int) -> list[tuple[int, int, int]]:
         found = []
         for n in range(8):
             logical, length, _, _, physical, _, fkind, active = struct.unpack_from("<IHBBHBBB", self.mem,
@@ -299,20 +322,28 @@ class Esc:
 
     # -- watchdog ------------------------------------------------------------------------------
 
+    @property
+    def watchdog_divider(self) -> int:
+        return struct.unpack_from("<H", self.mem, WD_DIVIDER)[0]
+
     def sm_watchdog_s(self) -> float:
         """The SM watchdog time: 0x0420 ticks of (0x0400 + 2) * 40 ns; 0 = off."""
-        divider, = struct.unpack_from("<H", self.mem, WD_DIVIDER)
         ticks, = struct.unpack_from("<H", self.mem, WD_TIME_PD)
-        return ticks * (divider + 2) * 40e-9
+        return ticks * (self.watchdog_divider + 2) * 40e-9
+
+    def watchdog_due_s(self) -> float | None:
+        """When the SM watchdog expires if no outputs come (monotonic s), None while it is not armed."""
+        timeout = self.sm_watchdog_s()
+        _, _, control, enabled = self.sm(2)
+        if self.state != OP or not timeout or not enabled or not control & 0x40:
+            return None
+        return self.last_output_s + timeout
 
     def check_watchdog(self, now_s: float) -> bool:
         """In OP, with outputs that trigger the watchdog: drop to SAFE-OP + error when
         no outputs arrived for the watchdog time. Returns True when it expired now."""
-        timeout = self.sm_watchdog_s()
-        _, _, control, enabled = self.sm(2)
-        if self.state != OP or not timeout or not enabled or not control & 0x40:
-            return False
-        if now_s - self.last_output_s <= timeout:
+        due = self.watchdog_due_s()
+        if due is None or now_s <= due:
             return False
         start, length, _, _ = self.sm(2)
         self.mem[start:start + length] = bytes(length)  # outputs cleared

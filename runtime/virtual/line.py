@@ -108,6 +108,11 @@ class Line:
     def _load_drive(self, k: int) -> VirtualDrive | None:
         return self.drives[2 * k + 1] if 2 * k + 1 < len(self.drives) else None
 
+    def watchdog_due_s(self) -> float | None:
+        """The earliest time an armed SM watchdog expires (monotonic s), None if none is armed."""
+        due = [d for d in (drive.esc.watchdog_due_s() for drive in self.drives) if d is not None]
+        return min(due) if due else None
+
     def check_watchdogs(self, now_s: float) -> list[int]:
         """Positions (1-based) of the drives whose SM watchdog expired now."""
         return [n + 1 for n, d in enumerate(self.drives) if d.esc.check_watchdog(now_s)]

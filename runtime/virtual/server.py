@@ -3,7 +3,10 @@
 Frames of EtherType 0x88A4 arriving on the interface pass the `Line` and go back out
 of the same interface, as the last slave of a real line returns them to the master.
 A Unix datagram socket (`runtime.virtual.control`) answers status requests and takes
-fault injection. The SM watchdogs are checked every millisecond.
+fault injection. Between frames the process sleeps in `select` until the next frame,
+command or signal, or until the earliest armed SM watchdog is due: idle drives cost
+nothing. With `poll_cpu` it instead spins on a non-blocking socket pinned to that CPU
+(one whole core, for exchange measurements: no wake-up latency).
 """
 
 from __future__ import annotations
@@ -11,25 +14,27 @@ from __future__ import annotations
 import json
 import os
 import select
+import signal
 import socket
 import time
 from typing import Any
 
-from runtime.backends.pdo import Scaling
 from runtime.config.schema import EthercatDrive, Rig
 from runtime.errors import BackendError
 from runtime.virtual import control, frames
-from runtime.virtual.drive import DriveIdentity, VirtualDrive
+from runtime.virtual.drive import DriveIdentity, Quirks, VirtualDrive
 from runtime.virtual.line import Line
 
-POLL_S = 0.001  # watchdog and control-socket granularity
+POLL_CHECK_EVERY = 1000  # spins between watchdog and control-socket checks with poll_cpu
 
 
-def build_line(rig: Rig, product_code: int | None = None, complete_access: bool | None = None) -> Line:
+def build_line(rig: Rig, product_code: int | None = None, complete_access: bool | None = None,
+               quirks: Quirks | None = None) -> Line:
     """The line a virtual rig describes: its motor and load drives in bus order.
 
     `product_code` replaces the rig's (to test that the master refuses a wrong identity);
-    `complete_access` replaces the rig's `ethercat.virtual.complete_access`.
+    `complete_access` replaces the rig's `ethercat.virtual.complete_access`; `quirks`
+    make every drive behave like a drive that is not our own (runtime.virtual.drive.Quirks).
     """
     bus = rig.ethercat
     if bus is None:
@@ -40,26 +45,27 @@ def build_line(rig: Rig, product_code: int | None = None, complete_access: bool 
     if (bus.motor.position, bus.load.position) != (1, 2):
         raise BackendError(f"rig {rig.name!r}: the virtual line has the motor drive at position 1 and the load "
                            f"drive at 2, the rig has {bus.motor.position} and {bus.load.position}")
-    drives = [VirtualDrive(_identity(role, drive, bus.vendor_id, product_code, ca, serial + n))
+    drives = [VirtualDrive(_identity(role, drive, bus.vendor_id, product_code, ca, serial + n, quirks))
               for n, (role, drive) in enumerate((("motor", bus.motor), ("load", bus.load)))]
     return Line(drives, rig.plant, rig.period_s)
 
 
 def _identity(role: str, drive: EthercatDrive, vendor_id: int, product_code: int | None, ca: bool,
-              serial: int) -> DriveIdentity:
-    scaling = Scaling(drive.encoder_counts_per_rev, drive.rated_torque_nm, drive.velocity_rad_s_per_unit,
-                      drive.direction)
-    return DriveIdentity(name=f"motionbench virtual {role} drive", vendor_id=vendor_id,
+              serial: int, quirks: Quirks | None) -> DriveIdentity:
+    # the serial number in the name too: a master that shows names per slave tells them apart
+    return DriveIdentity(name=f"motionbench virtual {role} drive #{serial}", vendor_id=vendor_id,
                          product_code=drive.product_code if product_code is None else product_code,
-                         revision=drive.revision or 0x00010000, serial=serial, scaling=scaling,
-                         complete_access=ca)
+                         revision=drive.revision or 0x00010000, serial=serial,
+                         counts_per_rev=drive.encoder_counts_per_rev, rated_torque_nm=drive.rated_torque_nm,
+                         velocity_rad_s_per_unit=drive.velocity_rad_s_per_unit, direction=drive.direction,
+                         complete_access=ca, quirks=quirks)
 
 
 class Server:
     """Serves one line on one interface until told to quit."""
 
-    def __init__(self, ifname: str, line: Line) -> None:
-        self.ifname, self.line = ifname, line
+    def __init__(self, ifname: str, line: Line, poll_cpu: int | None = None) -> None:
+        self.ifname, self.line, self.poll_cpu = ifname, line, poll_cpu
         self.raw = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.htons(frames.ETHERTYPE_ECAT))
         self.raw.bind((ifname, frames.ETHERTYPE_ECAT))
         path = control.socket_path(ifname)
@@ -69,18 +75,46 @@ class Server:
         self.control.bind(str(path))
         self.path, self.quit = path, False
         self.buffer = bytearray(2048)
+        # a signal's byte wakes select: Python restarts an interrupted select, so a handler
+        # that only sets `quit` would otherwise wait for the next frame
+        self.wakeup_read, self.wakeup_write = socket.socketpair()
+        for end in (self.wakeup_read, self.wakeup_write):
+            end.setblocking(False)
 
     def serve(self) -> None:
+        previous = signal.set_wakeup_fd(self.wakeup_write.fileno())
         try:
-            while not self.quit:
-                ready, _, _ = select.select([self.raw, self.control], [], [], POLL_S)
-                if self.raw in ready:
-                    self._frame()
-                if self.control in ready:
-                    self._command()
-                self.line.check_watchdogs(time.monotonic())
+            self._spin() if self.poll_cpu is not None else self._sleep_between_frames()
         finally:
+            signal.set_wakeup_fd(previous)
             self.close()
+
+    def _sleep_between_frames(self) -> None:
+        while not self.quit:
+            due = self.line.watchdog_due_s()
+            timeout = None if due is None else max(0.0, due - time.monotonic())
+            ready, _, _ = select.select([self.raw, self.control, self.wakeup_read], [], [], timeout)
+            if self.raw in ready:
+                self._frame()
+            if self.control in ready:
+                self._command()
+            if self.wakeup_read in ready:
+                self.wakeup_read.recv(64)
+            self.line.check_watchdogs(time.monotonic())
+
+    def _spin(self) -> None:
+        os.sched_setaffinity(0, {self.poll_cpu})
+        self.raw.setblocking(False)
+        while not self.quit:
+            for _ in range(POLL_CHECK_EVERY):
+                try:
+                    self._frame()
+                except BlockingIOError:
+                    continue
+            ready, _, _ = select.select([self.control], [], [], 0)
+            if ready:
+                self._command()
+            self.line.check_watchdogs(time.monotonic())
 
     def _frame(self) -> None:
         size = self.raw.recv_into(self.buffer)
@@ -120,16 +154,20 @@ class Server:
             line.faults.delay_s = float(request["us"]) * 1e-6
         elif cmd == "fault":
             line.drives[int(request["drive"]) - 1].raise_fault(int(request["code"]))
+        elif cmd == "quick_stop":
+            line.drives[int(request["drive"]) - 1].quick_stop_input()
         elif cmd == "power_cycle":
             line.power_cycle(int(request["drive"]))
         elif cmd == "quit":
             self.quit = True
         elif cmd != "status":
-            raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, corrupt, delay, fault, power_cycle, quit)")
+            raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, corrupt, delay, fault, quick_stop, power_cycle, quit)")
         return {"ok": True, "pid": os.getpid(), **line.describe()}
 
     def close(self) -> None:
         self.raw.close()
         self.control.close()
+        self.wakeup_read.close()
+        self.wakeup_write.close()
         if self.path.exists():
             self.path.unlink()

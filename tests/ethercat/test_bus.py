@@ -21,11 +21,13 @@ pytestmark = pytest.mark.root
 
 
 def cycles(backend: EtherCatBackend, n: int, motor_nm: float = 0.0, load_nm: float = 0.0) -> Sensors:
-    """Run n process-data cycles (as fast as the bus answers) and return the last sensors."""
+    """Run n process-data cycles (as fast as the bus answers) and return the last sensors;
+    `between_cycles` after each, as the loop calls it."""
     sensors = Sensors()
     for _ in range(n):
         backend.read(sensors)
         backend.write(motor_nm, load_nm)
+        backend.between_cycles()
     backend.read(sensors)
     return sensors
 

@@ -1,4 +1,10 @@
-"""The CiA 402 state machine: decoding, the enable sequence, fault reset on an edge only."""
+"""The CiA 402 state machine, both sides, transition by transition with literal words.
+
+The device side (runtime/virtual/statemachine.py) and the master side
+(runtime/backends/cia402.py) are written apart; each is checked here against the
+standard's table (CiA 402-2 / IEC 61800-7-201, "state machine transitions" and
+"device control commands"), not against the other.
+"""
 
 from __future__ import annotations
 
@@ -7,39 +13,103 @@ import pytest
 from runtime.backends import cia402
 from runtime.backends.cia402 import DriveState as S
 from runtime.backends.ethercat_axis import DriveAxis
-from runtime.backends.pdo import Scaling, unpack_rx, pack_tx, TxPdo
+from runtime.backends.pdo import Scaling, TxPdo, pack_tx, unpack_rx
+from runtime.virtual import statemachine as sm
+
+# the device's statuswords as they appear on the wire (bit 9 remote set)
+SOD, RTSO, SO, OE, QSA, FAULT = 0x0240, 0x0221, 0x0233, 0x0237, 0x0217, 0x0208
 
 
 @pytest.mark.parametrize(("statusword", "state"), [
     (0x0000, S.NOT_READY_TO_SWITCH_ON), (0x0250, S.SWITCH_ON_DISABLED), (0x0231, S.READY_TO_SWITCH_ON),
     (0x0233, S.SWITCHED_ON), (0x0237, S.OPERATION_ENABLED), (0x0217, S.QUICK_STOP_ACTIVE),
-    (0x021F, S.FAULT_REACTION_ACTIVE), (0x0218, S.FAULT), (0x0208, S.FAULT)])
-def test_decode(statusword: int, state: S) -> None:
+    (0x021F, S.FAULT_REACTION_ACTIVE), (0x0218, S.FAULT), (0x0208, S.FAULT),
+    (0x0070, S.SWITCH_ON_DISABLED), (0x0007, S.QUICK_STOP_ACTIVE), (0x0027, S.OPERATION_ENABLED)])
+def test_master_decodes_the_state_coding_table(statusword: int, state: S) -> None:
     assert cia402.decode_state(statusword) is state
-    assert cia402.decode_state(cia402.STATUSWORD_OF[state]) is state
 
 
-def test_enable_sequence_device_and_master_agree() -> None:
-    state, previous, words = S.SWITCH_ON_DISABLED, 0, []
-    for _ in range(5):
-        controlword = cia402.enable_step(cia402.STATUSWORD_OF[state])
+@pytest.mark.parametrize(("state", "statusword"), [
+    (sm.NOT_READY, 0x0000), (sm.SWITCH_ON_DISABLED, 0x0040), (sm.READY, 0x0021), (sm.SWITCHED_ON, 0x0033),
+    (sm.OPERATION_ENABLED, 0x0037), (sm.QUICK_STOP_ACTIVE, 0x0017), (sm.FAULT_REACTION_ACTIVE, 0x000F),
+    (sm.FAULT, 0x0008)])
+def test_device_statuswords_follow_the_state_coding_table(state: str, statusword: int) -> None:
+    assert sm.STATUSWORD[state] == statusword
+    assert cia402.decode_state(statusword | sm.REMOTE).value == state  # and the master reads them so
+
+
+# (transition, state before, controlword, state after), the device side
+DEVICE_TRANSITIONS = [
+    (2, sm.SWITCH_ON_DISABLED, 0x0006, sm.READY),
+    (2, sm.SWITCH_ON_DISABLED, 0x000E, sm.READY),  # bit 3 is "x" in shutdown
+    (3, sm.READY, 0x0007, sm.SWITCHED_ON),
+    ("3+4", sm.READY, 0x000F, sm.OPERATION_ENABLED),
+    (4, sm.SWITCHED_ON, 0x000F, sm.OPERATION_ENABLED),
+    (5, sm.OPERATION_ENABLED, 0x0007, sm.SWITCHED_ON),
+    (6, sm.SWITCHED_ON, 0x0006, sm.READY),
+    (7, sm.READY, 0x0000, sm.SWITCH_ON_DISABLED),
+    (7, sm.READY, 0x0002, sm.SWITCH_ON_DISABLED),
+    (8, sm.OPERATION_ENABLED, 0x0006, sm.READY),
+    (9, sm.OPERATION_ENABLED, 0x0000, sm.SWITCH_ON_DISABLED),
+    (9, sm.OPERATION_ENABLED, 0x000D, sm.SWITCH_ON_DISABLED),  # bit 1 low: disable voltage whatever else
+    (10, sm.SWITCHED_ON, 0x0000, sm.SWITCH_ON_DISABLED),
+    (10, sm.SWITCHED_ON, 0x0002, sm.SWITCH_ON_DISABLED),
+    (11, sm.OPERATION_ENABLED, 0x0002, sm.QUICK_STOP_ACTIVE),
+    (11, sm.OPERATION_ENABLED, 0x000B, sm.QUICK_STOP_ACTIVE),
+    (12, sm.QUICK_STOP_ACTIVE, 0x0000, sm.SWITCH_ON_DISABLED),
+    (16, sm.QUICK_STOP_ACTIVE, 0x000F, sm.OPERATION_ENABLED),
+    # no transition: the command does not apply in that state
+    (None, sm.SWITCH_ON_DISABLED, 0x0007, sm.SWITCH_ON_DISABLED),
+    (None, sm.SWITCH_ON_DISABLED, 0x000F, sm.SWITCH_ON_DISABLED),
+    (None, sm.QUICK_STOP_ACTIVE, 0x0006, sm.QUICK_STOP_ACTIVE),  # shutdown is no way out of quick stop
+    (None, sm.QUICK_STOP_ACTIVE, 0x0007, sm.QUICK_STOP_ACTIVE),
+    (None, sm.OPERATION_ENABLED, 0x008F, sm.OPERATION_ENABLED),  # bit 7 outside fault: nothing
+    (None, sm.FAULT, 0x000F, sm.FAULT),
+]
+
+
+@pytest.mark.parametrize(("transition", "before", "controlword", "after"), DEVICE_TRANSITIONS)
+def test_device_transitions(transition: object, before: str, controlword: int, after: str) -> None:
+    # quick stop option 6: the drive holds quick stop active, as the table's 12 and 16 need
+    assert sm.step(before, controlword, 0x0000, quick_stop_option=6) == after
+
+
+def test_device_automatic_transitions_and_fault_reset_on_the_edge_only() -> None:
+    assert sm.step(sm.NOT_READY, 0x0000, 0x0000, 2) == sm.SWITCH_ON_DISABLED  # 1
+    assert sm.step(sm.FAULT_REACTION_ACTIVE, 0x000F, 0x000F, 2) == sm.FAULT  # 14
+    assert sm.step(sm.FAULT, 0x0080, 0x0000, 2) == sm.SWITCH_ON_DISABLED  # 15: rising edge of bit 7
+    assert sm.step(sm.FAULT, 0x0080, 0x0080, 2) == sm.FAULT  # held high: no edge
+    assert sm.step(sm.QUICK_STOP_ACTIVE, 0x0002, 0x0002, 2) == sm.SWITCH_ON_DISABLED  # 12 by itself (option 2)
+    assert sm.step(sm.QUICK_STOP_ACTIVE, 0x000F, 0x0002, 2) == sm.SWITCH_ON_DISABLED  # no 16 with option 2
+
+
+# (statusword the master sees, controlword it answers) while it enables the drive
+MASTER_ENABLE = [(0x0000, 0x0000), (SOD, 0x0006), (RTSO, 0x0007), (SO, 0x000F), (OE, 0x000F),
+                 (QSA, 0x0000), (FAULT, 0x0000), (0x021F, 0x0000)]
+
+
+@pytest.mark.parametrize(("statusword", "controlword"), MASTER_ENABLE)
+def test_master_enable_step(statusword: int, controlword: int) -> None:
+    assert cia402.enable_step(statusword) == controlword
+
+
+@pytest.mark.parametrize(("statusword", "controlword"), [
+    (SOD, 0x0006), (RTSO, 0x0006), (SO, 0x0006), (OE, 0x0006), (QSA, 0x0000), (FAULT, 0x0000)])
+def test_master_idle_step(statusword: int, controlword: int) -> None:
+    assert cia402.idle_step(statusword) == controlword
+
+
+@pytest.mark.parametrize("option", [2, 6])
+def test_master_brings_a_drive_out_of_quick_stop(option: int) -> None:
+    """Master and device each from its own table: out of quick stop active and back to
+    operation enabled, whether the drive leaves quick stop by itself (2) or holds it (6)."""
+    state, previous, words = sm.QUICK_STOP_ACTIVE, 0, []
+    for _ in range(6):
+        controlword = cia402.enable_step(sm.STATUSWORD[state] | sm.REMOTE)
         words.append(controlword)
-        state, previous = cia402.next_state(state, controlword, previous), controlword
-    assert words[:3] == [cia402.CW_SHUTDOWN, cia402.CW_SWITCH_ON, cia402.CW_ENABLE_OPERATION]
-    assert state is S.OPERATION_ENABLED
-
-
-def test_fault_leaves_only_on_a_rising_edge_of_bit_7() -> None:
-    assert cia402.next_state(S.FAULT, cia402.CW_ENABLE_OPERATION, 0) is S.FAULT
-    assert cia402.next_state(S.FAULT, 0x80, 0x80) is S.FAULT  # held high: no edge
-    assert cia402.next_state(S.FAULT, 0x80, 0x00) is S.SWITCH_ON_DISABLED
-    assert cia402.enable_step(0x0218) == cia402.CW_DISABLE_VOLTAGE  # the master never resets by itself
-
-
-def test_quick_stop_and_disable() -> None:
-    assert cia402.next_state(S.OPERATION_ENABLED, cia402.CW_QUICK_STOP, 0x0F) is S.QUICK_STOP_ACTIVE
-    assert cia402.next_state(S.OPERATION_ENABLED, cia402.CW_DISABLE_VOLTAGE, 0x0F) is S.SWITCH_ON_DISABLED
-    assert cia402.next_state(S.OPERATION_ENABLED, cia402.CW_SWITCH_ON, 0x0F) is S.SWITCHED_ON
+        state, previous = sm.step(state, controlword, previous, option), controlword
+    assert state == sm.OPERATION_ENABLED, words
+    assert words[:4] == [0x0000, 0x0006, 0x0007, 0x000F]  # disable voltage (12), then 2, 3, 4
 
 
 def test_error_codes_in_words() -> None:
@@ -71,3 +141,19 @@ def test_axis_writes_zero_torque_until_enabled_and_never_resets_itself() -> None
     axis.request_fault_reset()
     words = [unpack_rx(axis.outputs(0.1)).controlword for _ in range(4)]
     assert words == [0x80, 0x80, 0x00, 0x00]  # one edge of bit 7
+
+
+def test_axis_a_drive_quick_stopping_by_itself_ends_the_enable() -> None:
+    axis = DriveAxis("load", Scaling(20000, 0.17, 1e-4))
+    axis.enabled = True
+    _axis_inputs(axis, OE)
+    assert unpack_rx(axis.outputs(0.1)).target_torque_permille == 588
+    _axis_inputs(axis, QSA)  # its quick-stop input
+    assert not axis.enabled
+    assert unpack_rx(axis.outputs(0.1)).controlword == 0x0000  # no automatic way back, torque 0
+    axis.enabled = True  # the operator's new enable: out by transition 12, then the sequence
+    words = []
+    for statusword in (QSA, SOD, RTSO, SO, OE):
+        _axis_inputs(axis, statusword)
+        words.append(unpack_rx(axis.outputs(0.1)).controlword)
+    assert words == [0x00, 0x06, 0x07, 0x0F, 0x0F] and axis.enabled

@@ -7,15 +7,15 @@ import struct
 import pytest
 
 from runtime.backends import pdo
-from runtime.backends.cia402 import DriveState
 from runtime.virtual import esc as e
+from runtime.virtual import statemachine as sm
 from runtime.virtual.drive import DriveIdentity, VirtualDrive
 from runtime.virtual.sii import MemoryLayout, crc8
 
 
 @pytest.fixture
 def drive() -> VirtualDrive:
-    return VirtualDrive(DriveIdentity("drive", 0xFB, 0x1234, 0x10000, 42, pdo.Scaling(20000, 0.17, 1e-4)))
+    return VirtualDrive(DriveIdentity("drive", 0xFB, 0x1234, 0x10000, 42, 20000, 0.17, 1e-4))
 
 
 def request_state(esc: e.Esc, state: int) -> None:
@@ -96,12 +96,12 @@ def _to_op(drive: VirtualDrive, now_s: float) -> None:
 
 def test_sm_watchdog_drops_to_safeop_with_error_and_removes_torque(drive: VirtualDrive) -> None:
     _to_op(drive, now_s=10.0)
-    drive.state, drive.torque_command_nm = DriveState.OPERATION_ENABLED, 0.1
+    drive.state, drive.torque_command_nm = sm.OPERATION_ENABLED, 0.1
     assert drive.esc.sm_watchdog_s() == pytest.approx(0.1)  # 1000 * (2498 + 2) * 40 ns
     assert not drive.esc.check_watchdog(10.09)
     assert drive.esc.check_watchdog(10.11)
     assert (drive.esc.al_status, drive.esc.al_status_code) == (e.SAFEOP | e.ERROR_FLAG, e.AL_SM_WATCHDOG)
-    assert drive.torque_command_nm == 0.0 and drive.state is DriveState.FAULT and drive.error_code == 0x8250
+    assert drive.torque_command_nm == 0.0 and drive.state == sm.FAULT and drive.error_code == 0x8250
     request_state(drive.esc, e.OP)  # no acknowledge: the drive stays in SAFE-OP + error
     assert drive.esc.al_status == e.SAFEOP | e.ERROR_FLAG
 

@@ -6,7 +6,6 @@ import struct
 
 import pytest
 
-from runtime.backends.pdo import Scaling
 from runtime.config.load import load_rig
 from runtime.virtual import frames as f
 from runtime.virtual.drive import DriveIdentity, VirtualDrive
@@ -49,7 +48,7 @@ def test_reply_sets_the_locally_administered_bit() -> None:
 @pytest.fixture
 def line() -> Line:
     rig, _, _ = load_rig(VIRTUAL_RIG)
-    drives = [VirtualDrive(DriveIdentity(f"d{n}", 0xFB, 0x1234, 1, n, Scaling(20000, 0.17, 1e-4)))
+    drives = [VirtualDrive(DriveIdentity(f"d{n}", 0xFB, 0x1234, 1, n, 20000, 0.17, 1e-4))
               for n in range(3)]
     return Line(drives, rig.plant, rig.period_s)
 
