@@ -128,9 +128,10 @@ class VirtualDrive:
         """Enter FAULT with `code` in 0x603F; torque off until a reset edge and a new enable."""
         self.state, self.error_code, self.torque_command_nm = sm.FAULT, code, 0.0
 
-    def quick_stop_input(self) -> None:
-        """The drive's own quick-stop input (transition 11): only from operation enabled."""
-        if self.state == sm.OPERATION_ENABLED:
+    def leave_in_quick_stop(self) -> None:
+        """Quick stop active, as another master leaves a drive it quick-stopped (transition
+        11 under that master); not out of a fault."""
+        if self.state != sm.FAULT:
             self.state, self.torque_command_nm = sm.QUICK_STOP_ACTIVE, 0.0
 
     # -- the process data cycle ---------------------------------------------------------------

@@ -25,6 +25,7 @@ from runtime.virtual import control, frames
 from runtime.virtual.drive import DriveIdentity, Quirks, VirtualDrive
 from runtime.virtual.line import Line
 
+REVISION_BASE = 0x00010000  # revision 1.0 of the first drive, 1.1 of the second, ...
 POLL_CHECK_EVERY = 1000  # spins between watchdog and control-socket checks with poll_cpu
 
 
@@ -45,17 +46,23 @@ def build_line(rig: Rig, product_code: int | None = None, complete_access: bool 
     if (bus.motor.position, bus.load.position) != (1, 2):
         raise BackendError(f"rig {rig.name!r}: the virtual line has the motor drive at position 1 and the load "
                            f"drive at 2, the rig has {bus.motor.position} and {bus.load.position}")
-    drives = [VirtualDrive(_identity(role, drive, bus.vendor_id, product_code, ca, serial + n, quirks))
+    drives = [VirtualDrive(_identity(n, role, drive, bus.vendor_id, product_code, ca, serial + n, quirks))
               for n, (role, drive) in enumerate((("motor", bus.motor), ("load", bus.load)))]
     return Line(drives, rig.plant, rig.period_s)
 
 
-def _identity(role: str, drive: EthercatDrive, vendor_id: int, product_code: int | None, ca: bool,
+def _identity(n: int, role: str, drive: EthercatDrive, vendor_id: int, product_code: int | None, ca: bool,
               serial: int, quirks: Quirks | None) -> DriveIdentity:
-    # the serial number in the name too: a master that shows names per slave tells them apart
-    return DriveIdentity(name=f"motionbench virtual {role} drive #{serial}", vendor_id=vendor_id,
+    # SOEM (and other masters) copy the SII of an earlier slave with the same vendor, product
+    # and revision instead of reading it (ecx_lookup_prev_sii): so the drives report distinct
+    # revisions where the rig does not pin one, and a name per slave only then; a pinned
+    # revision gets the product's name, which a copy keeps right
+    revision = drive.revision if drive.revision is not None else REVISION_BASE + n
+    name = (f"motionbench virtual {role} drive #{serial}" if drive.revision is None
+            else "motionbench virtual CST drive")
+    return DriveIdentity(name=name, vendor_id=vendor_id,
                          product_code=drive.product_code if product_code is None else product_code,
-                         revision=drive.revision or 0x00010000, serial=serial,
+                         revision=revision, serial=serial,
                          counts_per_rev=drive.encoder_counts_per_rev, rated_torque_nm=drive.rated_torque_nm,
                          velocity_rad_s_per_unit=drive.velocity_rad_s_per_unit, direction=drive.direction,
                          complete_access=ca, quirks=quirks)
@@ -74,6 +81,7 @@ class Server:
         self.control = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.control.bind(str(path))
         self.path, self.quit = path, False
+        self.wakeups = 0  # times the serving loop woke: idle drives must not wake on their own
         self.buffer = bytearray(2048)
         # a signal's byte wakes select: Python restarts an interrupted select, so a handler
         # that only sets `quit` would otherwise wait for the next frame
@@ -94,6 +102,7 @@ class Server:
             due = self.line.watchdog_due_s()
             timeout = None if due is None else max(0.0, due - time.monotonic())
             ready, _, _ = select.select([self.raw, self.control, self.wakeup_read], [], [], timeout)
+            self.wakeups += 1
             if self.raw in ready:
                 self._frame()
             if self.control in ready:
@@ -155,14 +164,14 @@ class Server:
         elif cmd == "fault":
             line.drives[int(request["drive"]) - 1].raise_fault(int(request["code"]))
         elif cmd == "quick_stop":
-            line.drives[int(request["drive"]) - 1].quick_stop_input()
+            line.drives[int(request["drive"]) - 1].leave_in_quick_stop()
         elif cmd == "power_cycle":
             line.power_cycle(int(request["drive"]))
         elif cmd == "quit":
             self.quit = True
         elif cmd != "status":
             raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, corrupt, delay, fault, quick_stop, power_cycle, quit)")
-        return {"ok": True, "pid": os.getpid(), **line.describe()}
+        return {"ok": True, "pid": os.getpid(), "wakeups": self.wakeups, **line.describe()}
 
     def close(self) -> None:
         self.raw.close()
