@@ -112,6 +112,20 @@ def test_drive_fault_trips_with_the_code_in_words(rig_on_pair, start_drives, tmp
     assert drives.request("status")["drives"][0]["cia402"] == "fault"  # never reset automatically
 
 
+def test_a_drive_left_in_fault_by_another_master_trips_at_once_in_words(rig_on_pair, start_drives,  # noqa: ANN001
+                                                                        tmp_path: Path) -> None:
+    rig = rig_on_pair(**LENIENT)
+    drives = start_drives(rig)
+    drives.request("fault", drive=1, code=0x8250)  # before this master: another one left it so
+    code, summary = run_headless("velocity-pi", rig=rig_file(rig, tmp_path), save=tmp_path / "left.rrd")
+    assert code == 2 and summary["trips"][0]["interlock"] == "drive_fault_motor", summary["trips"]
+    assert summary["trips"][0]["value"] == 0x8250 and summary["trips"][0]["time_s"] < 0.01  # at t=0
+    events = [text for _, _, text in read_recording(tmp_path / "left.rrd").events]
+    assert any("drive_fault_motor: 0x8250 RPDO timeout" in text for text in events), events
+    assert not any("3.336e+04" in text for text in events)  # the code is no float
+    assert drives.request("status")["drives"][0]["cia402"] == "fault"  # no automatic reset
+
+
 @pytest.mark.skipif(veth.exists("mbm0"), reason="mbm0 exists: another virtual bench is running here")
 def test_the_done_when_command(tmp_path: Path) -> None:
     """`motionbench run presets/velocity-pi.yaml --rig presets/rigs/ethercat-virtual.yaml --headless
