@@ -1,12 +1,23 @@
-"""EtherCAT budgets (DESIGN section 9), printed as a table; never asserted.
+"""EtherCAT budgets (DESIGN section 9), printed as a table with the floor beside each; never asserted.
 
-Against two virtual drives on a veth pair (their own process, as in production):
+Against two virtual drives on a veth pair (their own process, as in production), with
+this process at the loop's own priority and CPU (`runtime.loop.realtime.enter_realtime`,
+as the loop process enters it):
 
-1. the cycle cost: one process-data exchange (`EtherCatBackend.write`: outputs packed,
-   LRW sent, reply received, WKC checked, inputs decoded), p50 / p99 / max in µs, at a
-   1 kHz pace; budget p99 <= 200 µs;
-2. the loop's lateness on this backend: a headless velocity-pi run on the virtual rig
-   in real-time mode (loop process with SCHED_FIFO where allowed), from its summary.
+1. the exchange, two ways in the same run, alternating cycle by cycle at a 1 kHz pace:
+   bare pysoem (`send_processdata` + `receive_processdata`, nothing else) and the
+   backend's `write` (outputs packed, LRW, WKC checked, inputs decoded); p50 / p99 / max
+   in µs, the backend's overhead over bare pysoem and the ratio. Target: the backend adds
+   <= 20 µs at p99. The backend's `between_cycles` (the AL state read every
+   `state_check_every` cycles, outside the exchange) is timed apart;
+2. the virtual drives' own work per frame (parse, slaves, plant, reply), from their
+   status; target p50 <= 40 µs;
+3. the loop's lateness on this backend: a headless velocity-pi run on the virtual rig
+   in real-time mode, from its summary.
+
+`--drives-poll-cpu N` makes the drives spin on CPU N instead of sleeping between frames:
+no wake-up latency in the round trip, at the cost of that whole core (the CPU share the
+drives took is printed either way).
 
 Needs root (veth pair, raw sockets). Run: python benchmarks/bench_ethercat.py [--seconds 10]
 """
@@ -17,6 +28,7 @@ import argparse
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -26,16 +38,17 @@ from runtime.backends.base import Sensors
 from runtime.backends.ethercat import EtherCatBackend
 from runtime.config.load import load_rig
 from runtime.headless import run_headless
-from runtime.loop.realtime import now_ns, sleep_until
+from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
 from runtime.virtual import control, veth
 
 ROOT = Path(__file__).resolve().parents[1]
 MASTER, DRIVES = "mbbench0", "mbbench1"
+BACKEND_OVERHEAD_P99_US, DRIVE_WORK_P50_US = 20.0, 40.0
 
 
-def virtual_rig():  # noqa: ANN201
+def virtual_rig(start: bool):  # noqa: ANN201
     rig, _, _ = load_rig(ROOT / "presets" / "rigs" / "ethercat-virtual.yaml")
-    virtual = rig.ethercat.virtual.model_copy(update={"drives_ifname": DRIVES, "start": True})
+    virtual = rig.ethercat.virtual.model_copy(update={"drives_ifname": DRIVES, "start": start})
     bus = rig.ethercat.model_copy(update={"interface": MASTER, "virtual": virtual})
     return rig.model_copy(update={"ethercat": bus})
 
@@ -45,31 +58,82 @@ def percentile(values: list[float], share: float) -> float:
     return ordered[min(len(ordered) - 1, round(share * (len(ordered) - 1)))]
 
 
-def exchange_cost(seconds: float) -> list[float]:
-    """µs per `write` (send + receive) at a 1 kHz pace with the drives enabled."""
-    backend = EtherCatBackend(virtual_rig())
-    backend.open()
-    sensors, costs = Sensors(), []
-    try:
-        backend.enable()
-        deadline = now_ns()
-        for _ in range(int(seconds * 1000)):
-            deadline += 1_000_000
-            sleep_until(deadline)  # absolute deadlines, as the loop keeps them
-            backend.read(sensors)
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process (from /proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _us(start_ns: int) -> float:
+    return (time.perf_counter_ns() - start_ns) / 1000.0
+
+
+def exchanges(backend: EtherCatBackend, seconds: float) -> dict[str, list[float]]:
+    """µs per exchange, bare pysoem and the backend's, alternating at a 1 kHz pace."""
+    master, timeout_us = backend.master, backend.bus.receive_timeout_us
+    sensors, costs = Sensors(), {"bare": [], "backend": [], "between": []}
+    backend.enable()
+    deadline = now_ns()
+    for n in range(int(seconds * 1000)):
+        deadline += 1_000_000
+        sleep_until(deadline)  # absolute deadlines, as the loop keeps them
+        if n % 2:
             start = time.perf_counter_ns()
-            backend.write(0.01, 0.0)
-            costs.append((time.perf_counter_ns() - start) / 1000.0)
-        misses = backend.misses_total
-    finally:
-        backend.close()
-    print(f"  working-counter misses: {misses}")
+            master.send_processdata()
+            master.receive_processdata(timeout_us)
+            costs["bare"].append(_us(start))
+            continue
+        backend.read(sensors)
+        start = time.perf_counter_ns()
+        backend.write(0.01, 0.0)
+        costs["backend"].append(_us(start))
+        start = time.perf_counter_ns()
+        backend.between_cycles()
+        costs["between"].append(_us(start))
+    print(f"  working-counter misses of the backend's exchanges: {backend.misses_total}")
     return costs
+
+
+def start_drives(rig_file: Path, poll_cpu: int | None) -> subprocess.Popen[bytes]:
+    extra = ["--poll-cpu", str(poll_cpu)] if poll_cpu is not None else []
+    process = subprocess.Popen([sys.executable, "-m", "runtime.virtual", "--ifname", DRIVES, "--rig",
+                                str(rig_file), *extra], cwd=ROOT, stdout=subprocess.DEVNULL)
+    deadline = time.monotonic() + 10.0
+    while not control.running(DRIVES):
+        if process.poll() is not None or time.monotonic() > deadline:
+            process.kill()
+            sys.exit("bench_ethercat: the virtual drives did not start")
+        time.sleep(0.05)
+    return process
+
+
+def measure_exchange(tmp: Path, seconds: float, poll_cpu: int | None) -> tuple[dict[str, list[float]], dict, float]:
+    rig = virtual_rig(start=False)
+    rig_file = tmp / "drives-rig.json"
+    rig_file.write_text(rig.model_dump_json(), encoding="utf-8")
+    created = veth.create(MASTER, DRIVES)
+    drives = start_drives(rig_file, poll_cpu)
+    try:
+        backend = EtherCatBackend(rig)
+        backend.open()
+        try:
+            cpu_before, wall_before = cpu_seconds(drives.pid), time.monotonic()
+            costs = exchanges(backend, seconds)
+            cpu_share = (cpu_seconds(drives.pid) - cpu_before) / (time.monotonic() - wall_before)
+        finally:
+            backend.close()
+        work = control.request(DRIVES, "status")["frame_work_us"]
+    finally:
+        drives.terminate()
+        drives.wait(5.0)
+        if created:
+            veth.remove(MASTER)
+    return costs, work, cpu_share
 
 
 def headless_lateness(tmp: Path) -> dict[str, float]:
     rig_file = tmp / "rig.json"
-    rig_file.write_text(virtual_rig().model_dump_json(), encoding="utf-8")
+    rig_file.write_text(virtual_rig(start=True).model_dump_json(), encoding="utf-8")
     _, summary = run_headless("velocity-pi", rig=str(rig_file))
     return summary["timing"]
 
@@ -77,24 +141,44 @@ def headless_lateness(tmp: Path) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="length of the exchange measurement")
+    parser.add_argument("--drives-poll-cpu", type=int, default=None, help="let the drives spin on this CPU")
+    parser.add_argument("--no-headless", action="store_true", help="skip the headless run")
     args = parser.parse_args()
     reason = veth.unavailable_reason()
     if reason:
         sys.exit(f"bench_ethercat: {reason}")
+    report = enter_realtime()  # the loop's priority and CPU, as the loop process takes them
     print(f"# EtherCAT against two virtual drives ({platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()})")
-    costs = exchange_cost(args.seconds)
+          f"Python {platform.python_version()}); master: {report.mode}, priority {report.priority}, CPU {report.cpu}")
+    print(f"  drives: {'spinning on CPU %d' % args.drives_poll_cpu if args.drives_poll_cpu is not None else 'sleeping between frames'}")
     with tempfile.TemporaryDirectory() as tmp:
-        timing = headless_lateness(Path(tmp))
-    rows = [("exchange send+receive", statistics.median(costs), percentile(costs, 0.99), max(costs), "p99 <= 200"),
-            ("loop lateness (velocity-pi, 3 s)", timing["lateness_p50_us"], timing["lateness_p99_us"],
-             timing["lateness_max_us"], "p99 <= 50"),
-            ("loop compute incl. exchange", timing["compute_p50_us"], timing["compute_p99_us"],
-             timing["compute_max_us"], "")]
-    print(f"\n| measure | p50 µs | p99 µs | max µs | budget µs |\n|---|---:|---:|---:|---|")
-    for name, p50, p99, worst, budget in rows:
-        print(f"| {name} | {p50:.1f} | {p99:.1f} | {worst:.1f} | {budget} |")
-    print(f"\n{len(costs)} exchanges; loop overruns {timing['overruns']}; real-time: {timing['realtime_mode']}")
+        costs, work, cpu_share = measure_exchange(Path(tmp), args.seconds, args.drives_poll_cpu)
+        timing = None if args.no_headless else headless_lateness(Path(tmp))
+    bare, ours = costs["bare"], costs["backend"]
+    rows = [("bare pysoem send+receive", statistics.median(bare), percentile(bare, 0.99), max(bare), ""),
+            ("backend exchange (write)", statistics.median(ours), percentile(ours, 0.99), max(ours), ""),
+            ("backend over bare pysoem", statistics.median(ours) - statistics.median(bare),
+             percentile(ours, 0.99) - percentile(bare, 0.99), None, f"p99 <= {BACKEND_OVERHEAD_P99_US:g}"),
+            ("between_cycles (AL state read 1 in 100)", statistics.median(costs["between"]),
+             percentile(costs["between"], 0.99), max(costs["between"]), "outside the exchange")]
+    if work.get("frames"):
+        rows.append(("virtual drives' work per frame", work["p50"], work["p99"], None,
+                     f"p50 <= {DRIVE_WORK_P50_US:g}"))
+    if timing is not None:
+        rows += [("loop lateness (velocity-pi, 3 s)", timing["lateness_p50_us"], timing["lateness_p99_us"],
+                  timing["lateness_max_us"], "p99 <= 50"),
+                 ("loop compute incl. exchange", timing["compute_p50_us"], timing["compute_p99_us"],
+                  timing["compute_max_us"], "")]
+    print("\n| measure | p50 µs | p99 µs | max µs | floor µs |\n|---|---:|---:|---:|---|")
+    for name, p50, p99, worst, floor in rows:
+        shown = "" if worst is None else f"{worst:.1f}"
+        print(f"| {name} | {p50:.1f} | {p99:.1f} | {shown} | {floor} |")
+    ratio = statistics.median(ours) / statistics.median(bare)
+    ratio99 = percentile(ours, 0.99) / percentile(bare, 0.99)
+    print(f"\nbackend / bare pysoem: {ratio:.2f} at p50, {ratio99:.2f} at p99; {len(bare)} + {len(ours)} exchanges; "
+          f"the drives took {100 * cpu_share:.1f} % of a core")
+    if timing is not None:
+        print(f"loop overruns {timing['overruns']}; real-time: {timing['realtime_mode']}")
     assert not control.running(DRIVES)
 
 

@@ -136,6 +136,8 @@ class EtherCatBackend:
                 master.slaves[drive.position - 1].dc_sync(True, round(self.period_s * 1e9))
         self._require_state(master, pysoem.SAFEOP_STATE, "after the PDO mapping")
         self.expected_wkc = master.expected_wkc
+        self._cyclic_slaves = (master.slaves[self.bus.motor.position - 1], master.slaves[self.bus.load.position - 1])
+        self._receive_timeout_us = self.bus.receive_timeout_us
         self._exchange(0.0, 0.0)  # first process data: zero torque, drives not enabled
         self._go_op(master)
 
@@ -271,12 +273,11 @@ class EtherCatBackend:
 
     def _exchange(self, motor_torque_nm: float, load_torque_nm: float) -> None:
         master = self.master
-        slaves = master.slaves
-        motor_slave, load_slave = slaves[self.bus.motor.position - 1], slaves[self.bus.load.position - 1]
+        motor_slave, load_slave = self._cyclic_slaves
         motor_slave.output = self.motor.outputs(motor_torque_nm)
         load_slave.output = self.load.outputs(load_torque_nm)
         master.send_processdata()
-        wkc = master.receive_processdata(self.bus.receive_timeout_us)
+        wkc = master.receive_processdata(self._receive_timeout_us)
         if wkc != self.expected_wkc:
             self.misses_in_row += 1
             self.misses_total += 1

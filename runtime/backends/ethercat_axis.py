@@ -18,20 +18,33 @@ GENERIC_FAULT = 0x1000  # reported when bit 3 is set but 0x603F holds 0
 
 
 class DriveAxis:
-    """The master's view of one drive."""
+    """The master's view of one drive.
+
+    Per cycle only struct calls and arithmetic: the state, the controlword to send and the
+    unit factors are derived once, when the statusword changes or at construction (the
+    exchange budget, benchmarks/bench_ethercat.py).
+    """
 
     def __init__(self, name: str, scaling: pdo.Scaling) -> None:
         self.name, self.scaling = name, scaling
         self.enabled = False  # the loop wants torque on this axis
-        self.statusword = 0
+        self.statusword = -1  # nothing received yet
         self.error_code = 0
         self.position_rad = self.velocity_rad_s = self.torque_nm = 0.0
         self._reset_cycles = 0  # cycles left of a fault-reset pulse (bit 7 high, then low)
         self.controlword = cia402.CW_SHUTDOWN
+        self._rad_per_count = scaling.position_rad(1)
+        self._rad_s_per_unit = scaling.velocity_rad_s(1)
+        self._nm_per_permille = scaling.torque_nm(1)
+        self._status_changed(0)
 
-    @property
-    def state(self) -> DriveState:
-        return cia402.decode_state(self.statusword)
+    def _status_changed(self, statusword: int) -> None:
+        was_enabled = self.statusword >= 0 and self.state is DriveState.OPERATION_ENABLED
+        self.statusword = statusword
+        self.state = cia402.decode_state(statusword)
+        self._enable_word, self._idle_word = cia402.enable_step(statusword), cia402.idle_step(statusword)
+        if was_enabled and self.state is DriveState.QUICK_STOP_ACTIVE:
+            self.enabled = False  # the drive stopped by itself (its quick-stop input): no automatic re-enable
 
     @property
     def fault_code(self) -> int:
@@ -50,26 +63,23 @@ class DriveAxis:
             self._reset_cycles -= 1
             self.controlword = cia402.CW_FAULT_RESET if self._reset_cycles >= 2 else cia402.CW_DISABLE_VOLTAGE
         elif not self.enabled:
-            self.controlword = cia402.idle_step(self.statusword)
+            self.controlword = self._idle_word
         else:
-            self.controlword = cia402.enable_step(self.statusword)
+            self.controlword = self._enable_word
         on = self.enabled and self.state is DriveState.OPERATION_ENABLED
         permille = self.scaling.torque_permille(torque_nm) if on else 0
-        return pdo.pack_rx(pdo.RxPdo(self.controlword, permille, 0, pdo.MODE_CST))
+        return pdo.pack_rx_fields(self.controlword, permille, 0, pdo.MODE_CST)
 
     def take_inputs(self, data: bytes) -> None:
         """Decode the TxPDO received this cycle."""
-        tx = pdo.unpack_tx(data)
-        s = self.scaling
-        was_enabled = self.state is DriveState.OPERATION_ENABLED
-        self.statusword, self.error_code = tx.statusword, tx.error_code
-        if tx.statusword & cia402.SW_FAULT:
+        statusword, counts, velocity, torque, self.error_code = pdo.unpack_tx_fields(data)
+        if statusword != self.statusword:
+            self._status_changed(statusword)
+        if statusword & cia402.SW_FAULT:
             self.enabled = False  # a fault ends this enable: only a new enable() after a reset
-        elif was_enabled and self.state is DriveState.QUICK_STOP_ACTIVE:
-            self.enabled = False  # the drive stopped by itself (its quick-stop input): no automatic re-enable
-        self.position_rad = s.position_rad(tx.position_counts)
-        self.velocity_rad_s = s.velocity_rad_s(tx.velocity_units)
-        self.torque_nm = s.torque_nm(tx.torque_permille)
+        self.position_rad = counts * self._rad_per_count
+        self.velocity_rad_s = velocity * self._rad_s_per_unit
+        self.torque_nm = torque * self._nm_per_permille
 
     def describe(self) -> str:
         return f"{self.name}: {cia402.describe(self.statusword, self.fault_code)}"

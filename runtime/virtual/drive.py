@@ -16,6 +16,7 @@ compiled once per mapping change into one `struct.Struct` per direction.
 from __future__ import annotations
 
 import math
+import operator
 import struct
 from dataclasses import dataclass
 
@@ -104,6 +105,8 @@ class VirtualDrive:
         self._controlword, self._mode, self._mode_shown = o[0x6040][0], o[0x6060][0], o[0x6061][0]
         self._target, self._offset = o[0x6071][0], o[0x60B2][0]
         self._inputs = (o[0x6041][0], o[0x6064][0], o[0x606C][0], o[0x6077][0], o[0x603F][0])
+        self._rated, self._quick_stop_option = o[0x6076][0], o[0x605A][0]
+        self._counts_per_rad, self._units_per_rad_s = i.counts_per_rev / (2.0 * math.pi), 1.0 / i.velocity_rad_s_per_unit
 
     # -- esc.Application ---------------------------------------------------------------
 
@@ -154,7 +157,7 @@ class VirtualDrive:
             entry.value = value
         controlword = self._controlword.value
         before = self.state
-        self.state = sm.step(before, controlword, self.previous_controlword, self.od.objects[0x605A][0].value)
+        self.state = sm.step(before, controlword, self.previous_controlword, self._quick_stop_option.value)
         if before == sm.FAULT and self.state != sm.FAULT:
             self.error_code = 0
         self.previous_controlword = controlword
@@ -167,17 +170,17 @@ class VirtualDrive:
         """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""
         i = self.identity
         statusword, position, velocity, torque, error = self._inputs
-        statusword.value = self.statusword()
-        counts = i.direction * math.floor(position_rad * i.counts_per_rev / (2.0 * math.pi))
+        statusword.value = sm.STATUSWORD[self.state] | sm.REMOTE
+        counts = i.direction * math.floor(position_rad * self._counts_per_rad)
         position.value = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
-        velocity.value = _int32(i.direction * round(velocity_rad_s / i.velocity_rad_s_per_unit))
-        torque.value = _int16(i.direction * round(torque_nm * 1e6 / self.od.objects[0x6076][0].value))
+        velocity.value = _int32(i.direction * round(velocity_rad_s * self._units_per_rad_s))
+        torque.value = _int16(i.direction * round(torque_nm * 1e6 / self._rated.value))
         error.value = self.error_code
         _, tx = self._layouts()
-        tx.packer.pack_into(self.esc.mem, self.esc.sm_start(3), *[e.value for e in tx.entries])
+        tx.packer.pack_into(self.esc.mem, self.esc.sm_start(3), *map(_VALUE, tx.entries))
 
     def _torque_nm(self, permille: int) -> float:
-        return self.identity.direction * permille * self.od.objects[0x6076][0].value * 1e-6
+        return self.identity.direction * permille * self._rated.value * 1e-6
 
     def statusword(self) -> int:
         return sm.STATUSWORD[self.state] | sm.REMOTE
@@ -197,8 +200,11 @@ CST_RX = ((0x6040, 2), (0x6071, 2), (0x60B2, 2), (0x6060, 1))
 CST_TX = ((0x6041, 2), (0x6064, 4), (0x606C, 4), (0x6077, 2), (0x603F, 2))
 
 
+_VALUE = operator.attrgetter("value")
+
+
 def _int32(value: int) -> int:
-    return max(-0x80000000, min(0x7FFFFFFF, value))
+    return 0x7FFFFFFF if value > 0x7FFFFFFF else -0x80000000 if value < -0x80000000 else value
 
 
 def _int16(value: int) -> int:

@@ -93,6 +93,7 @@ class Esc:
         self.last_output_s = 0.0
         self._sm_cache: dict[int, tuple[int, int, int, bool]] = {}
         self._fmmu_cache: dict[int, list[tuple[int, int, int]]] = {}
+        self._logical_cache: dict[tuple[int, int, int], tuple[tuple[int, int, int], ...]] = {}
         self._update_dl_status()
 
     # -- state ---------------------------------------------------------------------
@@ -177,6 +178,7 @@ class Esc:
         if address < _LAYOUT_REGISTERS[1] and end > _LAYOUT_REGISTERS[0]:
             self._sm_cache.clear()
             self._fmmu_cache.clear()
+            self._logical_cache.clear()
         self._after_write(address, end, now_s, area, repeat_before)
         return True
 
@@ -305,20 +307,29 @@ class Esc:
         kind 2 (write): frame -> memory; kind 1 (read): memory -> frame. Returns whether
         an FMMU was hit. Byte granularity: bit-wise FMMUs are not emulated.
         """
-        hit = False
-        for logical, length, physical in self.fmmus(kind):
-            start, end = max(address, logical), min(address + len(data), logical + length)
-            if start >= end:
-                continue
-            hit = True
-            frame, memory = start - address, physical + start - logical
+        key = (kind, address, len(data))
+        plan = self._logical_cache.get(key)
+        if plan is None:
+            plan = self._logical_cache[key] = self._logical_plan(kind, address, len(data))
+        mem = self.mem
+        for frame, memory, size in plan:
             if kind == 2:
-                self.mem[memory:memory + end - start] = data[frame:frame + end - start]
+                mem[memory:memory + size] = data[frame:frame + size]
             else:
-                data[frame:frame + end - start] = self.mem[memory:memory + end - start]
-        if hit and kind == 2:
+                data[frame:frame + size] = mem[memory:memory + size]
+        if plan and kind == 2:
             self.outputs_seen, self.last_output_s = True, now_s
-        return hit
+        return bool(plan)
+
+    def _logical_plan(self, kind: int, address: int, size: int) -> tuple[tuple[int, int, int], ...]:
+        """(frame offset, memory address, bytes) of each FMMU of `kind` a logical datagram hits;
+        worked out once per datagram shape and FMMU configuration."""
+        plan = []
+        for logical, length, physical in self.fmmus(kind):
+            start, end = max(address, logical), min(address + size, logical + length)
+            if start < end:
+                plan.append((start - address, physical + start - logical, end - start))
+        return tuple(plan)
 
     # -- watchdog ------------------------------------------------------------------------------
 

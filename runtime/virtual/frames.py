@@ -31,6 +31,7 @@ BROADCAST = {BRD, BWR, BRW}
 LOGICAL = {LRD, LWR, LRW}
 
 _DG = struct.Struct("<BBHHHH")
+_HEAD, _WKC = struct.Struct("<BBHH"), struct.Struct("<H")
 
 
 class FrameError(ValueError):
@@ -50,6 +51,7 @@ class Datagram:
     irq: int = 0
     more: bool = False
     circulating: bool = False
+    offset: int = 0  # where the datagram starts in the payload it was parsed from
 
     @property
     def logical_address(self) -> int:
@@ -82,7 +84,7 @@ def parse_datagrams(payload: bytes) -> list[Datagram]:
             raise FrameError(f"datagram of {size} bytes runs past the EtherCAT length")
         data = bytearray(payload[start:start + size])
         wkc = int.from_bytes(payload[start + size:start + size + 2], "little")
-        datagrams.append(Datagram(cmd, idx, adp, ado, data, wkc, irq, more, bool(flags & 0x4000)))
+        datagrams.append(Datagram(cmd, idx, adp, ado, data, wkc, irq, more, bool(flags & 0x4000), at))
         at = start + size + 2
     return datagrams
 
@@ -94,6 +96,16 @@ def build_payload(datagrams: list[Datagram]) -> bytes:
         flags = len(d.data) | (0x4000 if d.circulating else 0) | (0x8000 if i < len(datagrams) - 1 else 0)
         body += _DG.pack(d.cmd, d.idx, d.adp, d.ado, flags, d.irq) + d.data + d.wkc.to_bytes(2, "little")
     return (len(body) | 0x1000).to_bytes(2, "little") + bytes(body)
+
+
+def write_back(payload: bytearray, datagrams: list[Datagram]) -> None:
+    """Put the served datagrams back into the payload they were parsed from (same layout,
+    as a slave changes a frame passing it): index, address, data and working counter."""
+    for d in datagrams:
+        _HEAD.pack_into(payload, d.offset, d.cmd, d.idx, d.adp, d.ado)
+        end = d.offset + DATAGRAM_HEADER + len(d.data)
+        payload[d.offset + DATAGRAM_HEADER:end] = d.data
+        _WKC.pack_into(payload, end, d.wkc)
 
 
 def reply_ethernet_header(request: bytes) -> bytes:

@@ -77,21 +77,27 @@ class Line:
         if self.faults.corrupt_frames:  # a frame damaged on the wire whose FCS still passed:
             self.faults.corrupt_frames -= 1  # the master cannot match it to what it sent
             datagrams[0].idx ^= 0xFF
-        return f.build_payload(datagrams)
+        reply = bytearray(payload[:f.ECAT_HEADER + (int.from_bytes(payload[:2], "little") & 0x07FF)])
+        f.write_back(reply, datagrams)
+        return bytes(reply)
 
     def _process_data(self, datagrams: list[f.Datagram], now_s: float) -> None:
+        writes = [d for d in datagrams if d.cmd == f.LRW or d.cmd == f.LWR]
+        reads = [d for d in datagrams if d.cmd == f.LRW or d.cmd == f.LRD]
+        others = [d for d in datagrams if d.cmd not in f.LOGICAL]
         for drive in self.drives:  # outputs (and any other datagram) as the frame passes
-            for d in datagrams:
-                if d.cmd in (f.LWR, f.LRW):
-                    if drive.esc.logical(2, d.logical_address, d.data, now_s):
-                        d.wkc += 2 if d.cmd == f.LRW else 1
-                elif d.cmd not in f.LOGICAL:
-                    serve(drive.esc, d, now_s)
+            esc = drive.esc
+            for d in writes:
+                if esc.logical(2, d.logical_address, d.data, now_s):
+                    d.wkc += 2 if d.cmd == f.LRW else 1
+            for d in others:
+                serve(esc, d, now_s)
         self.process_data_frames += 1
         self.cycle()
         for drive in self.drives:
-            for d in datagrams:
-                if d.cmd in (f.LRD, f.LRW) and drive.esc.logical(1, d.logical_address, d.data, now_s):
+            esc = drive.esc
+            for d in reads:
+                if esc.logical(1, d.logical_address, d.data, now_s):
                     d.wkc += 1
 
     def cycle(self) -> None:

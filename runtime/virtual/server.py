@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+from array import array
 import select
 import signal
 import socket
@@ -26,6 +27,7 @@ from runtime.virtual.drive import DriveIdentity, Quirks, VirtualDrive
 from runtime.virtual.line import Line
 
 REVISION_BASE = 0x00010000  # revision 1.0 of the first drive, 1.1 of the second, ...
+WORK_SAMPLES = 4096  # frames whose processing time the status reports (the last ones)
 POLL_CHECK_EVERY = 1000  # spins between watchdog and control-socket checks with poll_cpu
 
 
@@ -82,6 +84,7 @@ class Server:
         self.control.bind(str(path))
         self.path, self.quit = path, False
         self.wakeups = 0  # times the serving loop woke: idle drives must not wake on their own
+        self.work_ns, self.frames_timed = array("q", bytes(8 * WORK_SAMPLES)), 0
         self.buffer = bytearray(2048)
         # a signal's byte wakes select: Python restarts an interrupted select, so a handler
         # that only sets `quit` would otherwise wait for the next frame
@@ -130,10 +133,13 @@ class Server:
         frame = bytes(self.buffer[:size])
         if size < frames.ETH_HEADER + frames.ECAT_HEADER or frame[12:14] != b"\x88\xa4":
             return
+        start_ns = time.perf_counter_ns()
         try:
             reply = self.line.process(frame[frames.ETH_HEADER:], time.monotonic())
         except frames.FrameError:
             return  # a real line would drop a malformed frame too
+        self.work_ns[self.frames_timed % WORK_SAMPLES] = time.perf_counter_ns() - start_ns
+        self.frames_timed += 1
         if reply is None:
             return
         if self.line.faults.delay_s:
@@ -171,7 +177,16 @@ class Server:
             self.quit = True
         elif cmd != "status":
             raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, corrupt, delay, fault, quick_stop, power_cycle, quit)")
-        return {"ok": True, "pid": os.getpid(), "wakeups": self.wakeups, **line.describe()}
+        return {"ok": True, "pid": os.getpid(), "wakeups": self.wakeups, "frame_work_us": self._work_us(),
+                **line.describe()}
+
+    def _work_us(self) -> dict[str, float]:
+        """p50 / p99 of the time spent on one frame (parse, slaves, plant, build), last frames."""
+        count = min(self.frames_timed, WORK_SAMPLES)
+        if not count:
+            return {"frames": 0}
+        ordered = sorted(self.work_ns[:count])
+        return {"frames": count, "p50": ordered[count // 2] / 1000.0, "p99": ordered[(99 * count) // 100] / 1000.0}
 
     def close(self) -> None:
         self.raw.close()
