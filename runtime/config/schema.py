@@ -210,11 +210,13 @@ class EthercatOptions(Strict):
     motor: EthercatDrive  # drives the motor side (motor 1)
     load: EthercatDrive  # drives the load side (motor 2)
     pdo: EthercatPdo = Field(default_factory=EthercatPdo)
-    complete_access: Literal["auto", "on", "off"] = "auto"  # auto: as the drive's SII announces
-    sm_watchdog_ms: Annotated[float, Field(gt=0, le=6000)] = 100.0  # ESC 0x0420, set on each drive
+    # auto: complete access where the SII announces it, read back, plain SDO writes if it did not take
+    complete_access: Literal["auto", "on", "off"] = "auto"
+    # ESC 0x0420 on each drive, in ticks of its divider 0x0400 (the standard 100 µs one written if needed)
+    sm_watchdog_ms: Annotated[float, Field(gt=0, le=6000)] = 100.0
     distributed_clocks: bool = False  # SYNC0 at the loop period (drives that need DC)
     wkc_trip_misses: Annotated[int, Field(ge=1, le=1000)] = 3  # misses in a row that trip; fewer hold
-    state_check_every: Annotated[int, Field(ge=1, le=100000)] = 100  # cycles between AL state reads
+    state_check_every: Annotated[int, Field(ge=1, le=100000)] = 100  # cycles between AL state reads (between cycles)
     receive_timeout_us: Annotated[int, Field(ge=50, le=100000)] = 1000
     virtual: VirtualDrives | None = None
 
