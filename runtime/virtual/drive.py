@@ -30,6 +30,7 @@ from runtime.virtual.sii import MemoryLayout, build_image
 RPDO_TIMEOUT = 0x8250  # CiA 301: RPDO timeout, raised when the SM watchdog expires
 MODE_CST = 10  # 0x6060: cyclic synchronous torque
 INT16_MIN, INT16_MAX = -0x8000, 0x7FFF
+INT32_MIN, INT32_MAX = -0x80000000, 0x7FFFFFFF
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,21 +140,23 @@ class VirtualDrive:
 
     # -- the process data cycle ---------------------------------------------------------------
 
-    def _layouts(self) -> tuple[PdoLayout, PdoLayout]:
-        """The compiled layouts, built again only after the mapping changed."""
-        if self._compiled_version != self.od.mapping_version:
-            self._rx = PdoLayout(self.od.assigned_entries(RX_ASSIGN))
-            self._tx = PdoLayout(self.od.assigned_entries(TX_ASSIGN))
-            self._compiled_version = self.od.mapping_version
-        return self._rx, self._tx
+    def _compile(self) -> None:
+        """The layouts and buffer addresses, built again only after the mapping or the
+        SyncManagers changed (per frame only the two precompiled structs run)."""
+        self._rx = PdoLayout(self.od.assigned_entries(RX_ASSIGN))
+        self._tx = PdoLayout(self.od.assigned_entries(TX_ASSIGN))
+        self._rx_start, self._tx_start = self.esc.sm_start(2), self.esc.sm_start(3)
+        self._compiled_version = (self.od.mapping_version, self.esc.generation)
 
     def take_outputs(self) -> None:
         """Read the RxPDO and step the state machine (in OP only)."""
         if self.esc.state != esc_mod.OP:
             self.torque_command_nm = 0.0
             return
-        rx, _ = self._layouts()
-        for entry, value in zip(rx.entries, rx.packer.unpack_from(self.esc.mem, self.esc.sm_start(2))):
+        if self._compiled_version != (self.od.mapping_version, self.esc.generation):
+            self._compile()
+        rx = self._rx
+        for entry, value in zip(rx.entries, rx.packer.unpack_from(self.esc.mem, self._rx_start)):
             entry.value = value
         controlword = self._controlword.value
         before = self.state
@@ -168,16 +171,19 @@ class VirtualDrive:
 
     def give_inputs(self, position_rad: float, velocity_rad_s: float, torque_nm: float) -> None:
         """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""
-        i = self.identity
+        direction = self.identity.direction
         statusword, position, velocity, torque, error = self._inputs
         statusword.value = sm.STATUSWORD[self.state] | sm.REMOTE
-        counts = i.direction * math.floor(position_rad * self._counts_per_rad)
+        counts = direction * math.floor(position_rad * self._counts_per_rad)
         position.value = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
-        velocity.value = _int32(i.direction * round(velocity_rad_s * self._units_per_rad_s))
-        torque.value = _int16(i.direction * round(torque_nm * 1e6 / self._rated.value))
+        units = direction * round(velocity_rad_s * self._units_per_rad_s)
+        velocity.value = INT32_MAX if units > INT32_MAX else INT32_MIN if units < INT32_MIN else units
+        permille = direction * round(torque_nm * 1e6 / self._rated.value)
+        torque.value = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
         error.value = self.error_code
-        _, tx = self._layouts()
-        tx.packer.pack_into(self.esc.mem, self.esc.sm_start(3), *map(_VALUE, tx.entries))
+        if self._compiled_version != (self.od.mapping_version, self.esc.generation):
+            self._compile()
+        self._tx.packer.pack_into(self.esc.mem, self._tx_start, *map(_VALUE, self._tx.entries))
 
     def _torque_nm(self, permille: int) -> float:
         return self.identity.direction * permille * self._rated.value * 1e-6
@@ -201,11 +207,3 @@ CST_TX = ((0x6041, 2), (0x6064, 4), (0x606C, 4), (0x6077, 2), (0x603F, 2))
 
 
 _VALUE = operator.attrgetter("value")
-
-
-def _int32(value: int) -> int:
-    return 0x7FFFFFFF if value > 0x7FFFFFFF else -0x80000000 if value < -0x80000000 else value
-
-
-def _int16(value: int) -> int:
-    return INT16_MAX if value > INT16_MAX else INT16_MIN if value < INT16_MIN else value

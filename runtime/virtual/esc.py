@@ -94,6 +94,7 @@ class Esc:
         self._sm_cache: dict[int, tuple[int, int, int, bool]] = {}
         self._fmmu_cache: dict[int, list[tuple[int, int, int]]] = {}
         self._logical_cache: dict[tuple[int, int, int], tuple[tuple[int, int, int], ...]] = {}
+        self.generation = getattr(self, "generation", 0) + 1  # counts SM/FMMU configurations
         self._update_dl_status()
 
     # -- state ---------------------------------------------------------------------
@@ -179,6 +180,7 @@ class Esc:
             self._sm_cache.clear()
             self._fmmu_cache.clear()
             self._logical_cache.clear()
+            self.generation += 1
         self._after_write(address, end, now_s, area, repeat_before)
         return True
 
