@@ -1,0 +1,80 @@
+"""The virtual drive's side of the process data, byte for byte, from the standard's layout
+(CiA 402 CST objects, CiA 301 mapping entries), apart from the master's `pdo` module:
+the RxPDO bytes a master writes into SM2, and the TxPDO bytes the drive puts into SM3."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+
+from runtime.virtual import esc as e
+from runtime.virtual import statemachine as sm
+from runtime.virtual.drive import DriveIdentity, VirtualDrive
+
+RX_ENTRIES = (0x60400010, 0x60710010, 0x60B20010, 0x60600008)
+TX_ENTRIES = (0x60410010, 0x60640020, 0x606C0020, 0x60770010, 0x603F0010)
+
+
+@pytest.fixture
+def drive() -> VirtualDrive:
+    # 20000 counts per revolution, rated 0.17 N*m, velocity in 0.001 rpm
+    d = VirtualDrive(DriveIdentity("d", 0xFB, 0x1234, 0x10000, 1, 20000, 0.17, 2 * math.pi / 60e3))
+    for index, entries in ((0x1600, RX_ENTRIES), (0x1A00, TX_ENTRIES)):  # as an SDO download leaves them
+        obj = d.od.objects[index]
+        for sub, entry in enumerate(entries, start=1):
+            obj[sub].value = entry
+        obj[0].value = len(entries)
+    d.od.mapping_version += 1
+    esc = d.esc
+    esc.write(e.SM_BASE + 16, struct.pack("<HHBBBB", 0x1100, 7, 0x64, 0, 1, 0), 0.0)
+    esc.write(e.SM_BASE + 24, struct.pack("<HHBBBB", 0x1180, 14, 0x20, 0, 1, 0), 0.0)
+    struct.pack_into("<H", esc.mem, e.AL_STATUS, e.OP)
+    return d
+
+
+def cycle(drive: VirtualDrive, outputs: bytes, position_rad: float = 0.0, velocity_rad_s: float = 0.0,
+          torque_nm: float = 0.0) -> bytes:
+    drive.esc.mem[0x1100:0x1107] = outputs
+    drive.take_outputs()
+    drive.give_inputs(position_rad, velocity_rad_s, torque_nm)
+    return bytes(drive.esc.mem[0x1180:0x118E])
+
+
+def test_enable_and_torque_from_literal_outputs(drive: VirtualDrive) -> None:
+    # controlword, target torque (per mille), torque offset, mode 10
+    assert cycle(drive, bytes([0x06, 0x00, 0x00, 0x00, 0x00, 0x00, 0x0A]))[:2] == bytes([0x21, 0x02])
+    assert cycle(drive, bytes([0x07, 0x00, 0x00, 0x00, 0x00, 0x00, 0x0A]))[:2] == bytes([0x33, 0x02])
+    assert cycle(drive, bytes([0x0F, 0x00, 0x00, 0x00, 0x00, 0x00, 0x0A]))[:2] == bytes([0x37, 0x02])
+    cycle(drive, bytes([0x0F, 0x00, 0xF4, 0x01, 0xF6, 0xFF, 0x0A]))  # 500 - 10 per mille
+    assert drive.torque_command_nm == pytest.approx(0.49 * 0.17)
+    cycle(drive, bytes([0x0F, 0x00, 0xF4, 0x01, 0x00, 0x00, 0x09]))  # mode 9 (CSV): no torque in CST only
+    assert drive.torque_command_nm == 0.0
+
+
+def test_literal_inputs(drive: VirtualDrive) -> None:
+    for word in (0x06, 0x07, 0x0F):
+        cycle(drive, bytes([word, 0, 0, 0, 0, 0, 0x0A]))
+    # half a revolution = 10000 counts; 1 rev/s = 60 rpm = 60000 units; 0.085 N*m = 500 per mille
+    inputs = cycle(drive, bytes([0x0F, 0, 0, 0, 0, 0, 0x0A]), math.pi, 2 * math.pi, 0.085)
+    assert inputs == bytes([0x37, 0x02, 0x10, 0x27, 0x00, 0x00, 0x60, 0xEA, 0x00, 0x00, 0xF4, 0x01, 0x00, 0x00])
+    inputs = cycle(drive, bytes([0x0F, 0, 0, 0, 0, 0, 0x0A]), -1e-9, 0.0, -0.17)
+    assert inputs[2:6] == b"\xff\xff\xff\xff" and inputs[10:12] == struct.pack("<h", -1000)  # floor: -1 count
+
+
+def test_fault_shows_its_code_in_the_inputs(drive: VirtualDrive) -> None:
+    drive.raise_fault(0x2310)
+    inputs = cycle(drive, bytes([0x0F, 0, 0, 0, 0, 0, 0x0A]))
+    assert inputs[:2] == bytes([0x08, 0x02]) and inputs[12:14] == bytes([0x10, 0x23])
+    inputs = cycle(drive, bytes([0x80, 0, 0, 0, 0, 0, 0x0A]))  # rising edge of bit 7
+    assert inputs[:2] == bytes([0x40, 0x02]) and inputs[12:14] == bytes([0x00, 0x00])
+    assert drive.state == sm.SWITCH_ON_DISABLED
+
+
+def test_a_different_mapping_is_compiled_again(drive: VirtualDrive) -> None:
+    obj = drive.od.objects[0x1A00]  # a third-party master maps only the statusword and position
+    obj[0].value, obj[1].value, obj[2].value = 2, 0x60410010, 0x60640020
+    drive.od.mapping_version += 1
+    inputs = cycle(drive, bytes([0x06, 0, 0, 0, 0, 0, 0x0A]), math.pi)
+    assert inputs[:6] == bytes([0x21, 0x02, 0x10, 0x27, 0x00, 0x00])
