@@ -95,11 +95,15 @@ def enable_step(statusword: int) -> int:
 
 
 def idle_step(statusword: int) -> int:
-    """The controlword while no torque is wanted: shutdown (0x06, transitions 2, 6, 8),
-    or disable voltage where shutdown is no transition (fault, quick stop active)."""
+    """The controlword while no torque is wanted: shutdown (0x06, transitions 2, 6, 8);
+    disable voltage in fault; in quick stop active the quick stop command itself (0x02,
+    no transition), so that the drive's own stop is not cut short: the way out (0x00,
+    transition 12) is the operator's next enable."""
     state = decode_state(statusword)
-    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE, DriveState.QUICK_STOP_ACTIVE):
+    if state in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
         return CW_DISABLE_VOLTAGE
+    if state is DriveState.QUICK_STOP_ACTIVE:
+        return CW_QUICK_STOP
     return CW_SHUTDOWN
 
 

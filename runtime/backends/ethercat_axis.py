@@ -4,8 +4,8 @@ Kept apart from `ethercat.py` (the only module that imports pysoem) so that it i
 tested without a bus. Per cycle, `outputs` turns a torque [N*m] into the RxPDO bytes
 and `take_inputs` turns the TxPDO bytes into SI values. The CiA 402 rules of DESIGN 8:
 zero torque until the drive shows operation enabled; enable with 0x06 -> 0x07 -> 0x0F
-(from quick stop active 0x00 first); a drive that quick-stops by itself ends the enable,
-as a fault does; a fault stays until `request_fault_reset` sends one rising edge of bit 7; never an
+(from quick stop active 0x00 first); a drive that leaves operation enabled by itself
+(its quick-stop input, an internal stop) ends the enable, as a fault does; a fault stays until `request_fault_reset` sends one rising edge of bit 7; never an
 automatic reset or re-enable.
 """
 
@@ -43,8 +43,8 @@ class DriveAxis:
         self.statusword = statusword
         self.state = cia402.decode_state(statusword)
         self._enable_word, self._idle_word = cia402.enable_step(statusword), cia402.idle_step(statusword)
-        if was_enabled and self.state is DriveState.QUICK_STOP_ACTIVE:
-            self.enabled = False  # the drive stopped by itself (its quick-stop input): no automatic re-enable
+        if was_enabled and self.state is not DriveState.OPERATION_ENABLED:
+            self.enabled = False  # the drive stopped by itself (quick stop, ...): no automatic re-enable
 
     @property
     def fault_code(self) -> int:

@@ -2,7 +2,7 @@
 
 A Unix datagram socket per interface, JSON one request -> one reply. Commands:
 `status`; `drop` {frames}; `zero_wkc` {frames}; `corrupt` {frames}; `delay` {us}; `fault` {drive, code};
-`quick_stop` {drive} (left in quick stop active, as by another master); `power_cycle` {drive}; `quit`. Drives are numbered from 1 in bus order.
+`quick_stop` {drive, active} (the drive's quick-stop input); `power_cycle` {drive}; `quit`. Drives are numbered from 1 in bus order.
 """
 
 from __future__ import annotations

@@ -99,6 +99,7 @@ class VirtualDrive:
         self.esc.power_on()
         self.state = sm.SWITCH_ON_DISABLED
         self.previous_controlword = 0
+        self.quick_stop_held = False
         self.error_code = 0
         self.torque_command_nm = 0.0
         self._compiled_version = -1
@@ -132,11 +133,10 @@ class VirtualDrive:
         """Enter FAULT with `code` in 0x603F; torque off until a reset edge and a new enable."""
         self.state, self.error_code, self.torque_command_nm = sm.FAULT, code, 0.0
 
-    def leave_in_quick_stop(self) -> None:
-        """Quick stop active, as another master leaves a drive it quick-stopped (transition
-        11 under that master); not out of a fault."""
-        if self.state != sm.FAULT:
-            self.state, self.torque_command_nm = sm.QUICK_STOP_ACTIVE, 0.0
+    def quick_stop_input(self, active: bool) -> None:
+        """The drive's quick-stop input (a digital input many drives have): while active it
+        acts as the controlword's quick stop command, whatever the master sends."""
+        self.quick_stop_held = active
 
     # -- the process data cycle ---------------------------------------------------------------
 
@@ -160,7 +160,8 @@ class VirtualDrive:
             entry.value = value
         controlword = self._controlword.value
         before = self.state
-        self.state = sm.step(before, controlword, self.previous_controlword, self._quick_stop_option.value)
+        commanded = controlword & ~sm.QUICK_STOP_BIT if self.quick_stop_held else controlword
+        self.state = sm.step(before, commanded, self.previous_controlword, self._quick_stop_option.value)
         if before == sm.FAULT and self.state != sm.FAULT:
             self.error_code = 0
         self.previous_controlword = controlword

@@ -170,7 +170,7 @@ class Server:
         elif cmd == "fault":
             line.drives[int(request["drive"]) - 1].raise_fault(int(request["code"]))
         elif cmd == "quick_stop":
-            line.drives[int(request["drive"]) - 1].leave_in_quick_stop()
+            line.drives[int(request["drive"]) - 1].quick_stop_input(bool(request.get("active", True)))
         elif cmd == "power_cycle":
             line.power_cycle(int(request["drive"]))
         elif cmd == "quit":

@@ -40,6 +40,7 @@ STATUSWORD = {
     FAULT: 0x0008,
 }
 REMOTE = 0x0200
+QUICK_STOP_BIT = 0x0004  # controlword bit 2: 0 = quick stop
 QUICK_STOP_HOLDS = range(5, 9)  # 0x605A values that stay in quick stop active
 
 

@@ -94,7 +94,7 @@ def test_master_enable_step(statusword: int, controlword: int) -> None:
 
 
 @pytest.mark.parametrize(("statusword", "controlword"), [
-    (SOD, 0x0006), (RTSO, 0x0006), (SO, 0x0006), (OE, 0x0006), (QSA, 0x0000), (FAULT, 0x0000)])
+    (SOD, 0x0006), (RTSO, 0x0006), (SO, 0x0006), (OE, 0x0006), (QSA, 0x0002), (FAULT, 0x0000)])
 def test_master_idle_step(statusword: int, controlword: int) -> None:
     assert cia402.idle_step(statusword) == controlword
 
@@ -143,6 +143,17 @@ def test_axis_writes_zero_torque_until_enabled_and_never_resets_itself() -> None
     assert words == [0x80, 0x80, 0x00, 0x00]  # one edge of bit 7
 
 
+def test_axis_a_drive_leaving_operation_enabled_by_itself_is_not_enabled_again() -> None:
+    axis = DriveAxis("motor", Scaling(20000, 0.17, 1e-4))
+    axis.enabled = True
+    _axis_inputs(axis, OE)
+    words = []
+    for statusword in (SOD, RTSO, RTSO):  # an internal stop (quick stop option 2 passes through at once)
+        _axis_inputs(axis, statusword)
+        words.append(unpack_rx(axis.outputs(0.1)).controlword)
+    assert words == [0x06, 0x06, 0x06] and not axis.enabled  # shut down, not switched on again
+
+
 def test_axis_a_drive_quick_stopping_by_itself_ends_the_enable() -> None:
     axis = DriveAxis("load", Scaling(20000, 0.17, 1e-4))
     axis.enabled = True
@@ -150,7 +161,7 @@ def test_axis_a_drive_quick_stopping_by_itself_ends_the_enable() -> None:
     assert unpack_rx(axis.outputs(0.1)).target_torque_permille == 588
     _axis_inputs(axis, QSA)  # its quick-stop input
     assert not axis.enabled
-    assert unpack_rx(axis.outputs(0.1)).controlword == 0x0000  # no automatic way back, torque 0
+    assert unpack_rx(axis.outputs(0.1)).controlword == 0x0002  # held in quick stop: no way back by itself
     axis.enabled = True  # the operator's new enable: out by transition 12, then the sequence
     words = []
     for statusword in (QSA, SOD, RTSO, SO, OE):

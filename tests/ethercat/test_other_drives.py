@@ -83,37 +83,28 @@ def test_a_watchdog_time_the_drive_cannot_take_is_refused_naming_it(rig_on_pair,
         EtherCatBackend(rig).open()
 
 
-def test_a_drive_left_in_quick_stop_is_brought_back(rig_on_pair, start_drives) -> None:  # noqa: ANN001
+def test_a_drive_holding_quick_stop_is_brought_back_on_the_next_enable(rig_on_pair, start_drives) -> None:  # noqa: ANN001
     rig = rig_on_pair()
     drives = start_drives(rig, "--quick-stop-option", "6")  # 0x605A = 6: holds quick stop active
-    drives.request("quick_stop", drive=2)  # as another master left it
-    assert drives.request("status")["drives"][1]["cia402"] == "quick stop active"
-    backend = EtherCatBackend(rig)
-    backend.open()  # not enabled: disable voltage (transition 12), then shutdown
-    try:
-        cycles(backend, 5)
-        assert [d["cia402"] for d in drives.request("status")["drives"]] == ["ready to switch on"] * 2
-        backend.enable()
-        cycles(backend, 10, load_nm=0.02)
-        status = drives.request("status")["drives"]
-        assert [d["cia402"] for d in status] == ["operation enabled"] * 2 and status[1]["torque_command_nm"] > 0.0
-    finally:
-        backend.close()
-
-
-def test_a_drive_in_quick_stop_at_enable_gets_disable_voltage_first(rig_on_pair, start_drives) -> None:  # noqa: ANN001
-    rig = rig_on_pair()
-    drives = start_drives(rig, "--quick-stop-option", "6")
     backend = EtherCatBackend(rig)
     backend.open()
     try:
         backend.enable()
-        cycles(backend, 10)
-        backend.disable()
-        drives.request("quick_stop", drive=1)
-        backend.enable()  # the enable meets quick stop active: 0x00, 0x06, 0x07, 0x0F
-        cycles(backend, 10)
-        assert [d["cia402"] for d in drives.request("status")["drives"]] == ["operation enabled"] * 2
+        cycles(backend, 10, load_nm=0.02)
+        drives.request("quick_stop", drive=2, active=True)  # the drive's quick-stop input
+        cycles(backend, 10, load_nm=0.02)
+        status = drives.request("status")["drives"]
+        assert (status[1]["cia402"], status[1]["torque_command_nm"]) == ("quick stop active", 0.0)
+        assert status[0]["cia402"] == "operation enabled"
+        drives.request("quick_stop", drive=2, active=False)  # released: the drive holds quick stop
+        cycles(backend, 10, load_nm=0.02)
+        # the drive's own stop ended the enable: the master holds it there (0x02), never enables it again
+        # by itself
+        assert drives.request("status")["drives"][1]["cia402"] == "quick stop active"
+        backend.enable()  # the operator's enable: 0x00 (transition 12), 0x06, 0x07, 0x0F
+        cycles(backend, 10, load_nm=0.02)
+        status = drives.request("status")["drives"]
+        assert [d["cia402"] for d in status] == ["operation enabled"] * 2 and status[1]["torque_command_nm"] > 0.0
     finally:
         backend.close()
 
