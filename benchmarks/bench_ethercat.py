@@ -150,7 +150,8 @@ def main() -> None:
     report = enter_realtime()  # the loop's priority and CPU, as the loop process takes them
     print(f"# EtherCAT against two virtual drives ({platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}); master: {report.mode}, priority {report.priority}, CPU {report.cpu}")
-    print(f"  drives: {'spinning on CPU %d' % args.drives_poll_cpu if args.drives_poll_cpu is not None else 'sleeping between frames'}")
+    spinning = args.drives_poll_cpu is not None
+    print(f"  drives: {f'spinning on CPU {args.drives_poll_cpu}' if spinning else 'sleeping between frames'}")
     with tempfile.TemporaryDirectory() as tmp:
         costs, work, cpu_share = measure_exchange(Path(tmp), args.seconds, args.drives_poll_cpu)
         timing = None if args.no_headless else headless_lateness(Path(tmp))

@@ -25,10 +25,10 @@ trips `bus_frame_loss` after `limits.bus_miss_trip_count` in a row. After
 every `state_check_every` cycles, the backend declares the bus lost: `bus_ok` stays
 False until the bus is opened again. The AL state read is no part of `write`: the loop
 calls `between_cycles` after the cycle, when the frame is done (a caller that never
-does gets the read inside `write` after twice the interval, so it is never skipped). A drive fault (0x6041 bit 3) shows as
-`Sensors.drive_fault_code` / `load_drive_fault_code` (0x603F, `cia402.error_text` gives
-the words) and trips `drive_fault_motor` / `drive_fault_load`. Nothing is reset or
-re-enabled automatically.
+does gets the read inside `write` after twice the interval, so it is never skipped).
+A drive fault (0x6041 bit 3) shows as `Sensors.drive_fault_code` /
+`load_drive_fault_code` (0x603F, `cia402.error_text` gives the words) and trips
+`drive_fault_motor` / `drive_fault_load`. Nothing is reset or re-enabled automatically.
 """
 
 from __future__ import annotations

@@ -5,8 +5,9 @@ tested without a bus. Per cycle, `outputs` turns a torque [N*m] into the RxPDO b
 and `take_inputs` turns the TxPDO bytes into SI values. The CiA 402 rules of DESIGN 8:
 zero torque until the drive shows operation enabled; enable with 0x06 -> 0x07 -> 0x0F
 (from quick stop active 0x00 first); a drive that leaves operation enabled by itself
-(its quick-stop input, an internal stop) ends the enable, as a fault does; a fault stays until `request_fault_reset` sends one rising edge of bit 7; never an
-automatic reset or re-enable.
+(its quick-stop input, an internal stop) ends the enable, as a fault does; a fault
+stays until `request_fault_reset` sends one rising edge of bit 7; never an automatic
+reset or re-enable.
 """
 
 from __future__ import annotations

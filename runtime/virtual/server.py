@@ -176,7 +176,8 @@ class Server:
         elif cmd == "quit":
             self.quit = True
         elif cmd != "status":
-            raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, corrupt, delay, fault, quick_stop, power_cycle, quit)")
+            raise ValueError(f"unknown command {cmd!r} (status, drop, zero_wkc, corrupt, delay, fault, "
+                             "quick_stop, power_cycle, quit)")
         return {"ok": True, "pid": os.getpid(), "wakeups": self.wakeups, "frame_work_us": self._work_us(),
                 **line.describe()}
 
