@@ -72,7 +72,9 @@ def map_cst(slave: Any, who: str, rx_pdo: int, tx_pdo: int, complete: bool, fall
 
     With `complete` the mapping goes by complete access first; if the drive refuses it or
     the mapping read back differs, `fallback` (the rig's `complete_access: auto`) writes
-    it again entry by entry and tells SOEM to read it back the same way.
+    it again entry by entry and tells SOEM to read it back the same way. The read-back is
+    what catches a refusal too: SOEM's normal (non-expedited) download takes an abort
+    that names the same index and subindex for success (`ecx_SDOwrite`).
 
     Raises:
         BackendError: the mapping did not take, naming the drive and what it holds.

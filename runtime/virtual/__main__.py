@@ -2,7 +2,8 @@
 
 `python -m runtime.virtual` also takes the quirks of drives that are not our own, to test
 the master against (runtime.virtual.drive.Quirks): `--complete-access-ignored`,
-`--watchdog-divider N`, `--divider-read-only`, `--quick-stop-option N`; and `--poll-cpu N`
+`--complete-access-refused`, `--watchdog-divider N`, `--divider-read-only`,
+`--quick-stop-option N`; and `--poll-cpu N`
 to spin on CPU N instead of sleeping between frames (costs that whole core).
 """
 
@@ -80,11 +81,13 @@ if __name__ == "__main__":
                         help="acknowledge complete-access downloads and keep nothing")
     parser.add_argument("--watchdog-divider", type=lambda text: int(text, 0), default=STANDARD_WD_DIVIDER,
                         help="0x0400 at power-on (2498: 100 us ticks)")
+    parser.add_argument("--complete-access-refused", action="store_true", help="abort complete-access downloads")
     parser.add_argument("--divider-read-only", action="store_true", help="writes to 0x0400 do not take")
     parser.add_argument("--quick-stop-option", type=int, default=2,
                         help="0x605A; 5..8 hold quick stop active")
     parser.add_argument("--poll-cpu", type=int, default=None, help="spin on this CPU instead of sleeping")
     a = parser.parse_args()
-    given = Quirks(a.complete_access_ignored, a.watchdog_divider, a.divider_read_only, a.quick_stop_option)
+    given = Quirks(a.complete_access_ignored, a.watchdog_divider, a.divider_read_only, a.quick_stop_option,
+                   a.complete_access_refused)
     sys.exit(run_virtual_drives(a.ifname, a.rig, a.product_code, a.no_complete_access, a.create_veth,
                                 given, a.poll_cpu))

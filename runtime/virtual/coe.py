@@ -27,6 +27,7 @@ RX_MAPPINGS, TX_MAPPINGS = range(0x1600, 0x1800), range(0x1A00, 0x1C00)
 # CiA 301 SDO abort codes
 ABORT_TOGGLE = 0x05030000
 ABORT_COMMAND = 0x05040001
+ABORT_UNSUPPORTED_ACCESS = 0x06010000
 ABORT_READ_ONLY = 0x06010002
 ABORT_SUB0_NOT_ZERO = 0x06010003
 ABORT_NO_OBJECT = 0x06020000
@@ -103,6 +104,7 @@ class ObjectDictionary:
     rated_torque_mnm: int  # 0x6076, mN*m
     quick_stop_option: int = 2  # 0x605A: 2 = stop on the quick stop ramp, then switch on disabled
     complete_access_ignored: bool = False  # imitates a slave that acknowledges CA downloads, keeps nothing
+    complete_access_refused: bool = False  # imitates a slave that aborts CA downloads (announced or not)
     objects: dict[int, dict[int, Entry]] = field(default_factory=dict)
     mapping_version: int = 0  # counts changes of the PDO mapping or assignment
 
@@ -190,6 +192,8 @@ class ObjectDictionary:
         is_pdo_object = index in (RX_ASSIGN, TX_ASSIGN) or 0x1600 <= index < 0x1C00
         if is_pdo_object and not pdo_config_allowed:
             raise SdoAbort(ABORT_STATE)
+        if complete and self.complete_access_refused:
+            raise SdoAbort(ABORT_UNSUPPORTED_ACCESS)
         if complete and self.complete_access_ignored:
             return  # acknowledged, nothing kept: what some third-party slaves do
         if complete:

@@ -56,6 +56,7 @@ class Quirks:
 
     Attributes:
         complete_access_ignored: CA downloads are acknowledged and not kept.
+        complete_access_refused: CA downloads are aborted (0x06010000).
         watchdog_divider: 0x0400 at power-on (2498 = 100 µs ticks, the standard).
         divider_read_only: writes to 0x0400 do not take.
         quick_stop_option: 0x605A; 5..8 hold quick stop active until disable voltage.
@@ -65,6 +66,7 @@ class Quirks:
     watchdog_divider: int = esc_mod.STANDARD_WD_DIVIDER
     divider_read_only: bool = False
     quick_stop_option: int = 2
+    complete_access_refused: bool = False
 
 
 class PdoLayout:
@@ -94,7 +96,8 @@ class VirtualDrive:
         """Power cycle: the ESC resets and the drive forgets its mapping and state."""
         i, q = self.identity, self.quirks
         self.od = ObjectDictionary(i.vendor_id, i.product_code, i.revision, i.serial,
-                                   round(i.rated_torque_nm * 1000), q.quick_stop_option, q.complete_access_ignored)
+                                   round(i.rated_torque_nm * 1000), q.quick_stop_option, q.complete_access_ignored,
+                                   q.complete_access_refused)
         self.sdo = SdoServer(self.od, self.layout.mbx_size)
         self.esc.power_on()
         self.state = sm.SWITCH_ON_DISABLED

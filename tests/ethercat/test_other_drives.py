@@ -34,6 +34,23 @@ def test_auto_falls_back_when_complete_access_does_not_take(rig_on_pair, start_d
         backend.close()
 
 
+def test_auto_falls_back_when_complete_access_is_refused(rig_on_pair, start_drives) -> None:  # noqa: ANN001
+    rig = rig_on_pair(complete_access="auto")
+    drives = start_drives(rig, "--complete-access-refused")  # announces CA, aborts CA downloads
+    backend = EtherCatBackend(rig)
+    backend.open()
+    try:
+        assert [d["al_state"] for d in drives.request("status")["drives"]] == ["OP", "OP"]
+        # SOEM's normal SDO download reads the abort (0x06010000) as success, so it is the
+        # read-back that finds the mapping unchanged
+        assert backend.mapping_access["motor"] == (
+            "plain SDO writes (complete access did not take: 0x1600 maps [0x60400010, 0x607A0020], "
+            "not [0x60400010, 0x60710010, 0x60B20010, 0x60600008])")
+        assert [len(s.output) for s in backend.master.slaves] == [7, 7]
+    finally:
+        backend.close()
+
+
 def test_complete_access_that_works_is_kept(rig_on_pair, start_drives) -> None:  # noqa: ANN001
     rig = rig_on_pair(complete_access="auto")
     start_drives(rig)
