@@ -120,3 +120,27 @@ def test_mailbox_counter_cycles_1_to_7() -> None:
 def test_other_mailbox_protocols_get_a_mailbox_error() -> None:
     raw = struct.pack("<HHBB", 4, 0, 0, 0x04) + bytes(4)  # FoE
     assert server().handle(raw.ljust(128, b"\x00"), True)[5] & 0x0F == 0x00
+
+
+def info_request(opcode: int, data: bytes, counter: int = 1) -> bytes:
+    """An SDO Information request (CoE service 8), as ecx_readODlist / ecx_readODdescription send it."""
+    body = struct.pack("<HBBH", 0x8000, opcode, 0, 0) + data
+    return (struct.pack("<HHBB", len(body), 0, 0, 0x03 | counter << 4) + body).ljust(128, b"\x00")
+
+
+def test_sdo_information_od_list_and_object_description_bytes() -> None:
+    from runtime.virtual import sdoinfo
+
+    od = server().od
+    reply = sdoinfo.answer(od, info_request(0x01, struct.pack("<H", 0x0001)))  # all objects
+    assert reply[:8] == bytes([0x00, 0x80, 0x02, 0x00, 0x00, 0x00, 0x01, 0x00])  # service 8, OD list response
+    indices = struct.unpack_from(f"<{(len(reply) - 8) // 2}H", reply, 8)
+    assert indices == tuple(sorted(od.objects)) and 0x6040 in indices
+    reply = sdoinfo.answer(od, info_request(0x03, struct.pack("<H", 0x6040)))
+    assert reply == bytes([0x00, 0x80, 0x04, 0x00, 0x00, 0x00,  # object description response
+                           0x40, 0x60, 0x06, 0x00, 0x00, 0x07]) + b"Controlword"  # UINT16, max sub 0, VAR
+    reply = sdoinfo.answer(od, info_request(0x05, struct.pack("<HBB", 0x1A00, 1, 0x07)))
+    assert reply == bytes([0x00, 0x80, 0x06, 0x00, 0x00, 0x00, 0x00, 0x1A, 0x01, 0x07,  # entry description
+                           0x07, 0x00, 0x20, 0x00, 0x0F, 0x00]) + b"SubIndex 001"  # UINT32, 32 bits, rw in PRE-OP
+    reply = sdoinfo.answer(od, info_request(0x03, struct.pack("<H", 0x2000)))
+    assert reply == bytes([0x00, 0x80, 0x07, 0x00, 0x00, 0x00]) + struct.pack("<I", coe.ABORT_NO_OBJECT)
