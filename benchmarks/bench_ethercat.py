@@ -11,7 +11,10 @@ as the loop process enters it):
    <= 20 µs at p99. The backend's `between_cycles` (the AL state read every
    `state_check_every` cycles, outside the exchange) is timed apart;
 2. the virtual drives' own work per frame (parse, slaves, plant, reply), from their
-   status; target p50 <= 40 µs;
+   status (wall time, so time the process waited for a core is in it), and the same
+   work in this process on a line brought to OP by register writes, as the median and
+   the best of 30 batches of 200 frames (the best batch: the work itself, without
+   preemption); target p50 <= 40 µs;
 3. the loop's lateness on this backend: a headless velocity-pi run on the virtual rig
    in real-time mode, from its summary.
 
@@ -28,6 +31,7 @@ import argparse
 import os
 import platform
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
@@ -39,7 +43,8 @@ from runtime.backends.ethercat import EtherCatBackend
 from runtime.config.load import load_rig
 from runtime.headless import run_headless
 from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
-from runtime.virtual import control, veth
+from runtime.virtual import control, frames, veth
+from runtime.virtual.server import build_line
 
 ROOT = Path(__file__).resolve().parents[1]
 MASTER, DRIVES = "mbbench0", "mbbench1"
@@ -91,6 +96,22 @@ def exchanges(backend: EtherCatBackend, seconds: float) -> dict[str, list[float]
         backend.between_cycles()
         costs["between"].append(_us(start))
     print(f"  working-counter misses of the backend's exchanges: {backend.misses_total}")
+    costs["own"] = own_work(backend)
+    return costs
+
+
+def own_work(backend: EtherCatBackend, n: int = 2000) -> list[float]:
+    """µs per exchange of what the backend adds around the round trip, without the I/O:
+    both drives' outputs packed into pysoem's buffers, inputs read out and decoded. Robust
+    to a loaded machine where the difference of two round-trip percentiles is not."""
+    (motor_slave, load_slave), costs = backend._cyclic_slaves, []
+    for _ in range(n):
+        start = time.perf_counter_ns()
+        motor_slave.output = backend.motor.outputs(0.01)
+        load_slave.output = backend.load.outputs(0.0)
+        backend.motor.take_inputs(motor_slave.input)
+        backend.load.take_inputs(load_slave.input)
+        costs.append(_us(start))
     return costs
 
 
@@ -131,6 +152,35 @@ def measure_exchange(tmp: Path, seconds: float, poll_cpu: int | None) -> tuple[d
     return costs, work, cpu_share
 
 
+def line_work_in_process() -> tuple[float, float]:
+    """(median, best) µs per process-data frame of the two-drive line, in this process."""
+    line = build_line(virtual_rig(start=False))
+    rx, tx = (0x60400010, 0x60710010, 0x60B20010, 0x60600008), (0x60410010, 0x60640020, 0x606C0020,
+                                                                  0x60770010, 0x603F0010)
+    for position, drive in enumerate(line.drives):
+        for index, entries in ((0x1600, rx), (0x1A00, tx)):  # the CST mapping, as the SDO writes leave it
+            obj = drive.od.objects[index]
+            for sub, entry in enumerate(entries, start=1):
+                obj[sub].value = entry
+            obj[0].value = len(entries)
+        drive.od.mapping_version += 1
+        esc = drive.esc  # SyncManagers, FMMUs and OP, as the master's register writes leave them
+        esc.write(0x0810, struct.pack("<HHBBBB", 0x1100, 7, 0x64, 0, 1, 0), 0.0)
+        esc.write(0x0818, struct.pack("<HHBBBB", 0x1180, 14, 0x20, 0, 1, 0), 0.0)
+        esc.write(0x0600, struct.pack("<IHBBHBBB", 7 * position, 7, 0, 7, 0x1100, 0, 2, 1), 0.0)
+        esc.write(0x0610, struct.pack("<IHBBHBBB", 14 + 14 * position, 14, 0, 7, 0x1180, 0, 1, 1), 0.0)
+        struct.pack_into("<H", esc.mem, 0x0130, 0x08)
+    outputs = struct.pack("<Hhhb", 0x0F, 10, 0, 10) * 2
+    payload = frames.build_payload([frames.Datagram(frames.LRW, 1, 0, 0, bytearray(outputs + bytes(28)))])
+    batches = []
+    for _ in range(30):
+        start = time.perf_counter_ns()
+        for _ in range(200):
+            line.process(payload, 0.0)
+        batches.append(_us(start) / 200)
+    return statistics.median(batches), min(batches)
+
+
 def headless_lateness(tmp: Path) -> dict[str, float]:
     rig_file = tmp / "rig.json"
     rig_file.write_text(virtual_rig(start=True).model_dump_json(), encoding="utf-8")
@@ -160,11 +210,15 @@ def main() -> None:
             ("backend exchange (write)", statistics.median(ours), percentile(ours, 0.99), max(ours), ""),
             ("backend over bare pysoem", statistics.median(ours) - statistics.median(bare),
              percentile(ours, 0.99) - percentile(bare, 0.99), None, f"p99 <= {BACKEND_OVERHEAD_P99_US:g}"),
+            ("backend's own work per exchange, without the I/O", statistics.median(costs["own"]),
+             percentile(costs["own"], 0.99), max(costs["own"]), f"p99 <= {BACKEND_OVERHEAD_P99_US:g}"),
             ("between_cycles (AL state read 1 in 100)", statistics.median(costs["between"]),
              percentile(costs["between"], 0.99), max(costs["between"]), "outside the exchange")]
     if work.get("frames"):
-        rows.append(("virtual drives' work per frame", work["p50"], work["p99"], None,
+        rows.append(("virtual drives' work per frame (in their process)", work["p50"], work["p99"], None,
                      f"p50 <= {DRIVE_WORK_P50_US:g}"))
+    median, best = line_work_in_process()
+    rows.append(("the same work in process: median / best batch", median, best, None, f"<= {DRIVE_WORK_P50_US:g}"))
     if timing is not None:
         rows += [("loop lateness (velocity-pi, 3 s)", timing["lateness_p50_us"], timing["lateness_p99_us"],
                   timing["lateness_max_us"], "p99 <= 50"),

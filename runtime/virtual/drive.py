@@ -105,7 +105,7 @@ class VirtualDrive:
         self.quick_stop_held = False
         self.error_code = 0
         self.torque_command_nm = 0.0
-        self._compiled_version = -1
+        self._compiled_version = self._compiled_generation = -1
         o = self.od.objects
         self._controlword, self._mode, self._mode_shown = o[0x6040][0], o[0x6060][0], o[0x6061][0]
         self._target, self._offset = o[0x6071][0], o[0x60B2][0]
@@ -149,14 +149,14 @@ class VirtualDrive:
         self._rx = PdoLayout(self.od.assigned_entries(RX_ASSIGN))
         self._tx = PdoLayout(self.od.assigned_entries(TX_ASSIGN))
         self._rx_start, self._tx_start = self.esc.sm_start(2), self.esc.sm_start(3)
-        self._compiled_version = (self.od.mapping_version, self.esc.generation)
+        self._compiled_version, self._compiled_generation = self.od.mapping_version, self.esc.generation
 
     def take_outputs(self) -> None:
         """Read the RxPDO and step the state machine (in OP only)."""
         if self.esc.state != esc_mod.OP:
             self.torque_command_nm = 0.0
             return
-        if self._compiled_version != (self.od.mapping_version, self.esc.generation):
+        if self._compiled_version != self.od.mapping_version or self._compiled_generation != self.esc.generation:
             self._compile()
         rx = self._rx
         for entry, value in zip(rx.entries, rx.packer.unpack_from(self.esc.mem, self._rx_start)):
@@ -185,7 +185,7 @@ class VirtualDrive:
         permille = direction * round(torque_nm * 1e6 / self._rated.value)
         torque.value = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
         error.value = self.error_code
-        if self._compiled_version != (self.od.mapping_version, self.esc.generation):
+        if self._compiled_version != self.od.mapping_version or self._compiled_generation != self.esc.generation:
             self._compile()
         self._tx.packer.pack_into(self.esc.mem, self._tx_start, *map(_VALUE, self._tx.entries))
 

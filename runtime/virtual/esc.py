@@ -109,7 +109,7 @@ class Esc:
 
     @property
     def state(self) -> int:
-        return self.al_status & 0x0F
+        return self.mem[AL_STATUS] & 0x0F  # the low byte holds the state
 
     @property
     def al_status_code(self) -> int:
