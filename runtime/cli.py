@@ -1,4 +1,4 @@
-"""The `motionbench` command line: presets, check, run, serve."""
+"""The `motionbench` command line: presets, check, run, serve, console; export, report, compare."""
 
 from __future__ import annotations
 
@@ -12,7 +12,9 @@ from runtime.errors import ConfigError, MotionbenchError
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="motionbench", description="Motion-control experiments on a two-mass servo bench.")
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("presets", help="list the presets with a line each")
+    presets = sub.add_parser("presets", help="list the presets with a line each")
+    presets.add_argument("--copy", type=Path, metavar="DIR",
+                         help="copy the shipped presets, rigs and models to DIR, to edit (then MOTIONBENCH_PRESETS=DIR)")
     check = sub.add_parser("check", help="validate a preset (and its rig)")
     check.add_argument("preset", help="preset file or name")
     check.add_argument("--rig", help="rig file or name instead of the preset's own")
@@ -54,6 +56,9 @@ def _parser() -> argparse.ArgumentParser:
     console.add_argument("--no-save", action="store_true", help="do not record runs to files")
     console.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="overrides",
                          help="override a preset value at every start, e.g. duration_s=30 (repeatable)")
+    from runtime.data_cli import add_commands as add_data_commands
+
+    add_data_commands(sub)  # export, report, compare
     return parser
 
 
@@ -73,7 +78,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "presets":
-        return _presets()
+        return _copy_presets(args.copy) if args.copy else _presets()
+    from runtime.data_cli import COMMANDS as DATA_COMMANDS, dispatch as dispatch_data
+
+    if args.command in DATA_COMMANDS:
+        return dispatch_data(args)
     if args.command == "check":
         return _check(args)
     if args.command == "run":
@@ -108,6 +117,15 @@ def _presets() -> int:
     width = max(len(name) for _, name, _ in found)
     for _path, name, description in found:
         print(f"{name:<{width}}  {description}")
+    return 0
+
+
+def _copy_presets(folder: Path) -> int:
+    from runtime.config.shipped import copy_presets
+
+    copied, kept = copy_presets(folder)
+    print(f"copied {len(copied)} files to {folder}" + (f", kept {len(kept)} already there" if kept else ""))
+    print(f"use them with: MOTIONBENCH_PRESETS={folder} motionbench presets")
     return 0
 
 

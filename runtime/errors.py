@@ -42,3 +42,7 @@ class TelemetryError(MotionbenchError):
 
 class IdentificationError(MotionbenchError):
     """An identification could not be estimated or fitted from the recorded data."""
+
+
+class RecordingError(TelemetryError):
+    """A recording (.rrd) is missing, not a rerun file, truncated, or not of a motionbench run."""
