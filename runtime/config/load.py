@@ -19,9 +19,8 @@ from pydantic import BaseModel, ValidationError
 from runtime.config.safety_rules import safety_problems
 from runtime.config.sampling_rules import sampling_problems
 from runtime.config.schema import Preset, Rig
+from runtime.config.shipped import shipped_presets
 from runtime.errors import ConfigError
-
-_PACKAGE_PRESETS = Path(__file__).resolve().parents[2] / "presets"
 
 
 class _Yaml12Loader(yaml.SafeLoader):
@@ -57,8 +56,9 @@ class Experiment:
 
 
 def presets_dir() -> Path:
-    """Where presets live: $MOTIONBENCH_PRESETS, else the checkout's `presets/`."""
-    return Path(os.environ.get("MOTIONBENCH_PRESETS", _PACKAGE_PRESETS))
+    """Where presets live: $MOTIONBENCH_PRESETS (a lab's own folder), else the shipped ones
+    (package data of an installed wheel, or the checkout's `presets/`)."""
+    return Path(os.environ.get("MOTIONBENCH_PRESETS") or shipped_presets())
 
 
 def parse_yaml(text: str, source: str) -> Any:
