@@ -123,11 +123,10 @@ def _write_mat(run: RunData, out: Path) -> Path:
     names = {matlab_name(n): n for n in run.signals}
     variables["events"] = {c: (np.asarray(run.events[c], dtype=np.float64) if c in ("cycle", "time_s")
                                else _cells(run.events[c])) for c in _EVENT_COLUMNS}
-    if run.frequency:
-        prefix = "identification_"
-        variables["frf"] = {matlab_name(n).removeprefix(prefix): np.asarray(v, dtype=np.float64)
-                            for n, v in run.frequency.items()}
-        units["frf"] = {matlab_name(n).removeprefix(prefix): unit_of(n) for n in run.frequency}
+    if run.frequency:  # identification.frf.motor_velocity... -> frf.frf_motor_velocity...
+        fields = {n: matlab_name(n.removeprefix("identification.")) for n in run.frequency}
+        variables["frf"] = {fields[n]: np.asarray(v, dtype=np.float64) for n, v in run.frequency.items()}
+        units["frf"] = {fields[n]: unit_of(n) for n in run.frequency}
     variables["units"] = units
     variables["channels"] = names  # Matlab name -> the recording's channel name
     variables["run"] = {k: v for k, v in meta.items() if k != "units"}

@@ -125,8 +125,20 @@ def frf_figure(report: RunReport) -> str | None:
     f = table["frequency_hz"]
     for col, entry in enumerate(entries):
         _frf_column(axes[:, col], table, f, entry)
-    axes[0, 0].legend(fontsize=7, loc="lower left")
+    for ax in axes[0]:
+        ax.legend(fontsize=7, loc="lower left")
     return _data_uri(fig)
+
+
+def _phase_near_fit(table: dict[str, np.ndarray], base: str, entry: str) -> np.ndarray:
+    """The FRF's phase [deg] within half a turn of a fitted model's, where there is one:
+    noisy bins then add no turns (as runtime/ident/figure.py draws it)."""
+    measured = table[base + ".phase_deg"]
+    fits = [table[k] for k in (f"identification.fit.{s}.{entry}.phase_deg" for s in ("two_mass", "model_7"))
+            if k in table]
+    if not fits:
+        return measured
+    return fits[0] + (measured - fits[0] + 180.0) % 360.0 - 180.0
 
 
 def _frf_column(axes: Any, table: dict[str, np.ndarray], f: np.ndarray, entry: str) -> None:
@@ -137,7 +149,7 @@ def _frf_column(axes: Any, table: dict[str, np.ndarray], f: np.ndarray, entry: s
         floor = np.nanmin(table[base + ".magnitude_db"]) - 20.0
         mag.fill_between(f, np.maximum(lower, floor), upper, color="C0", alpha=0.25, lw=0, label="95 % bounds")
     mag.semilogx(f, table[base + ".magnitude_db"], "C0.", ms=2, label="FRF")
-    phase.semilogx(f, table[base + ".phase_deg"], "C0.", ms=2)
+    phase.semilogx(f, _phase_near_fit(table, base, entry), "C0.", ms=2)
     for n, structure in enumerate(("model_7", "two_mass"), start=1):
         fit = f"identification.fit.{structure}.{entry}"
         if fit + ".magnitude_db" in table:

@@ -114,3 +114,10 @@ def test_identification_report_shows_the_frf_and_the_fitted_models(ident_run, tm
     assert "Identification: ident" in page and 'alt="frequency response"' in page
     for name, fit in summary["identification"]["model_7"].items():
         assert f"<code>{name}</code>" in page and f"{fit['value']:.4g}" in page, name
+
+
+@pytest.mark.skipif(find_chromium() is None, reason="no chromium here (Debian package `chromium`; .ci/run installs it)")
+def test_pdf_is_printed_beside_the_page(notch_pair, tmp_path: Path) -> None:
+    result = motionbench("report", notch_pair[0][0], "--out", tmp_path / "r.html", "--pdf", tmp_path / "r.pdf")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "r.pdf").read_bytes()[:5] == b"%PDF-"
