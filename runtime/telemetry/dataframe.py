@@ -97,10 +97,10 @@ def load_run(path: str | Path) -> RunData:
     path = Path(path)
     _check_file(path)
     store, recording_id = _collect(path)
-    signals, events = _signals_and_events(store, path)
     properties = _properties(store)
-    frequency = _frequency_table(store)
-    return RunData(path, recording_id, signals, events, properties, frequency, _ident_model(store))
+    recorded = properties.get(TELEMETRY_PROPERTY, {}).get("channels")
+    signals, events = _signals_and_events(store, path, json.loads(recorded) if recorded else [])
+    return RunData(path, recording_id, signals, events, properties, _frequency_table(store), _ident_model(store))
 
 
 def _query(store: Any, index: str | None, contents: str | list[str]) -> pa.Table:
@@ -111,7 +111,9 @@ def _timelines(store: Any) -> set[str]:
     return {column.name for column in store.schema().index_columns()}
 
 
-def _signals_and_events(store: Any, path: Path) -> tuple[dict[str, np.ndarray], dict[str, list[Any]]]:
+def _signals_and_events(store: Any, path: Path, order: list[str]) -> tuple[dict[str, np.ndarray], dict[str, list[Any]]]:
+    """The signals of every cycle with a sample (an event-only cycle, e.g. the run's end, is
+    only in the events), in the forwarder's channel order (`order`), the rest after."""
     if CYCLE_TIMELINE not in _timelines(store):
         raise RecordingError(f"{path}: a rerun recording, but not of a motionbench run (no `cycle` timeline)")
     table = _query(store, CYCLE_TIMELINE, ["/**", f"-/{IDENT_ROOT}/**"]).sort_by(CYCLE_TIMELINE)
@@ -125,16 +127,9 @@ def _signals_and_events(store: Any, path: Path) -> tuple[dict[str, np.ndarray], 
     cycles = table.column(CYCLE_TIMELINE).to_numpy().astype(np.int64)
     time_s = _seconds(table.column(TIME_TIMELINE)) if TIME_TIMELINE in table.column_names else np.full(len(cycles), np.nan)
     signals = {"cycle": cycles[has_sample], "time_s": time_s[has_sample]}
-    for name in _ordered(columns, store):
+    for name in [c for c in order if c in columns] + sorted(c for c in columns if c not in order):
         signals[name] = columns[name][has_sample]
     return signals, _events(table, cycles, time_s)
-
-
-def _ordered(columns: dict[str, np.ndarray], store: Any) -> list[str]:
-    """The channels in the order the forwarder recorded them (its `channels` property), the rest after."""
-    recorded = _properties(store).get(TELEMETRY_PROPERTY, {}).get("channels")
-    order = [c for c in json.loads(recorded) if c in columns] if recorded else []
-    return order + sorted(c for c in columns if c not in order)
 
 
 def _scalar_values(column: pa.ChunkedArray) -> tuple[np.ndarray, np.ndarray]:
@@ -143,10 +138,10 @@ def _scalar_values(column: pa.ChunkedArray) -> tuple[np.ndarray, np.ndarray]:
     present = ~np.asarray(array.is_null().to_numpy(zero_copy_only=False), dtype=bool)
     lengths = np.zeros(len(array), dtype=np.int64)
     lengths[present] = np.asarray(array.value_lengths().fill_null(0).to_numpy(zero_copy_only=False))[present]
+    if np.any(lengths > 1):
+        raise RecordingError("a scalar channel holds several values in one cycle: not a motionbench recording")
     present &= lengths > 0
     values = np.full(len(array), np.nan)
-    if np.any(lengths > 1):
-        raise RecordingError("a scalar channel holds several values in one cycle; not a motionbench recording")
     flat = array.flatten().to_numpy(zero_copy_only=False).astype(np.float64)
     values[present] = flat
     return values, present

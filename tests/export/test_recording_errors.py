@@ -20,7 +20,17 @@ def bad_files(velocity_rrd: Path, tmp_path_factory: pytest.TempPathFactory) -> d
     foreign.write_text("kp = 0.05\n", encoding="utf-8")
     empty = folder / "empty.rrd"
     empty.write_bytes(b"")
+    other = folder / "other.rrd"  # a real rerun recording, of something else
+    import rerun as rr
+
+    rec = rr.RecordingStream("someone-else", make_default=False, make_thread_default=False)
+    rec.save(str(other))
+    rec.set_time("frame", sequence=0)
+    rec.log("points", rr.Scalars(1.0))
+    rec.flush()
+    rec.disconnect()
     return {
+        "other": (other, "not of a motionbench run"),
         "missing": (folder / "missing.rrd", "no such file"),
         "truncated": (truncated, "truncated or damaged"),
         "foreign": (foreign, "not a rerun recording"),
@@ -37,7 +47,7 @@ def _assert_one_line(result, path: Path, says: str) -> None:
     assert "Traceback" not in result.stderr
 
 
-@pytest.mark.parametrize("case", ["missing", "truncated", "foreign", "empty", "folder"])
+@pytest.mark.parametrize("case", ["missing", "truncated", "foreign", "empty", "folder", "other"])
 def test_export_refuses_a_bad_recording(case: str, bad_files: dict[str, tuple[Path, str]], tmp_path: Path) -> None:
     path, says = bad_files[case]
     result = motionbench("export", path, "--out", tmp_path / "x.csv")
