@@ -35,21 +35,38 @@ def _data_uri(fig: Any) -> str:
     return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
+_RUN_STYLES = ("-", "--", ":", "-.")
+
+
+def _line_style(run: int, channel: int, channels: int) -> dict[str, Any]:
+    """One channel: a colour per recording. Several: a colour per channel, a dash per recording."""
+    if channels == 1:
+        return {"color": f"C{run % 10}", "ls": "-", "lw": 1.0 if run == 0 else 0.8}
+    return {"color": f"C{channel % 10}", "ls": _RUN_STYLES[run % len(_RUN_STYLES)], "lw": 0.9}
+
+
+def _drawn(reports: list[RunReport], channels: list[str]) -> list[str]:
+    """The channels some recording has and that are not zero throughout (e.g. the position
+    reference of a velocity experiment), which would only crowd the legend."""
+    return [c for c in channels
+            if any(c in r.run.signals and np.any(np.nan_to_num(r.run.signals[c]) != 0.0) for r in reports)]
+
+
 def signal_figure(reports: list[RunReport], title: str, channels: list[str],
                   window_s: tuple[float, float] | None = None) -> str:
-    """`channels` over time, one line per recording and channel; the metric's window shaded."""
+    """`channels` over time, every recording overlaid; the metric's window shaded."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 3.2))
+    shown = _drawn(reports, channels) or channels
     for n, report in enumerate(reports):
         signals = report.run.signals
-        for k, channel in enumerate(channels):
+        for k, channel in enumerate(shown):
             if channel in signals:
                 label = channel if len(reports) == 1 else f"{report.label}: {channel}"
-                ax.plot(signals["time_s"], signals[channel], lw=0.9, color=f"C{(n * len(channels) + k) % 10}",
-                        label=label)
+                ax.plot(signals["time_s"], signals[channel], label=label, **_line_style(n, k, len(shown)))
     if window_s is not None:
         ax.axvspan(*window_s, color="0.85", zorder=0, label="metric window")
-    units = sorted({unit_of(c) for c in channels})
+    units = sorted({unit_of(c) for c in shown})
     ax.set(title=title, xlabel="time [s]", ylabel=", ".join(units))
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=7, loc="best")

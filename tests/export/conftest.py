@@ -30,3 +30,10 @@ def notch_pair(recordings: Path) -> tuple[tuple[Path, dict], tuple[Path, dict]]:
 @pytest.fixture(scope="session")
 def ident_run(recordings: Path) -> tuple[Path, dict]:
     return record(recordings, "ident", "identify-multisine", SHORT_IDENT)
+
+
+@pytest.fixture(scope="session")
+def tripped_rrd(recordings: Path) -> tuple[Path, dict]:
+    """A run the oscillation interlock stops (gains doubled at 1 s), exit 2."""
+    return record(recordings, "tripped", "position-cascade", ("duration_s=3.0",),
+                  ("unstable_gains:value=2.0,at_s=1.0",), exit_code=2)

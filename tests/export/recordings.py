@@ -14,11 +14,12 @@ SHORT_IDENT = ("excitation.period_s=1.024", "excitation.f_min_hz=0.9765625", "ex
                "excitation.start_s=0.5", "duration_s=5.0")
 
 
-def record(folder: Path, name: str, preset: str, overrides: tuple[str, ...] = ()) -> tuple[Path, dict]:
+def record(folder: Path, name: str, preset: str, overrides: tuple[str, ...] = (),
+           injections: tuple[str, ...] = (), exit_code: int = 0) -> tuple[Path, dict]:
     path = folder / f"{name}.rrd"
     code, summary = run_headless(preset, overrides=overrides, save=path, as_fast_as_possible=True,
-                                 out=io.StringIO())
-    assert code == 0, summary
+                                 out=io.StringIO(), injections=injections)
+    assert code == exit_code, summary
     return path, summary
 
 

@@ -121,3 +121,15 @@ def test_pdf_is_printed_beside_the_page(notch_pair, tmp_path: Path) -> None:
     result = motionbench("report", notch_pair[0][0], "--out", tmp_path / "r.html", "--pdf", tmp_path / "r.pdf")
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "r.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_a_trip_is_shown_with_its_time_and_in_the_event_log(tripped_rrd, tmp_path: Path) -> None:
+    rrd, summary = tripped_rrd
+    out = tmp_path / "trip.html"
+    result = motionbench("report", rrd, "--out", out)
+    assert result.returncode == 0, result.stderr
+    page = out.read_text(encoding="utf-8")
+    trip = summary["trips"][0]
+    assert f'<p class="trip">TRIP at t = {trip["time_s"]:.4f} s (cycle {trip["cycle"]})' in page
+    assert trip["interlock"] in page and ">TRIPPED<" in page
+    assert '<tr class="warn"><td class=num>' + str(trip["cycle"]) in page
