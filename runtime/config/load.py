@@ -18,10 +18,9 @@ from pydantic import BaseModel, ValidationError
 from runtime.config.safety_rules import safety_problems
 from runtime.config.sampling_rules import sampling_problems
 from runtime.config.schema import Preset, Rig
+from runtime.config.shipped import shipped_presets
 from runtime.config.yamlread import parse_yaml, read_config_file, shorten
 from runtime.errors import ConfigError
-
-_PACKAGE_PRESETS = Path(__file__).resolve().parents[2] / "presets"
 
 
 @dataclass(frozen=True)
@@ -38,8 +37,9 @@ class Experiment:
 
 
 def presets_dir() -> Path:
-    """Where presets live: $MOTIONBENCH_PRESETS, else the checkout's `presets/`."""
-    return Path(os.environ.get("MOTIONBENCH_PRESETS", _PACKAGE_PRESETS))
+    """Where presets live: $MOTIONBENCH_PRESETS (a lab's own folder), else the shipped ones
+    (package data of an installed wheel, or the checkout's `presets/`)."""
+    return Path(os.environ.get("MOTIONBENCH_PRESETS") or shipped_presets())
 
 
 def _read(path: Path) -> str:
