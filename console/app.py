@@ -17,7 +17,8 @@ from textual.css.query import NoMatches
 from textual.widgets import ContentSwitcher, Footer, Input
 
 from console.link import CommandOutcome, Link
-from console.messages import CommandDone, StatusUpdate
+from console.messages import CommandDone, DemoList, StatusUpdate
+from console.screens.demo import DemoView
 from console.screens.health import HealthView
 from console.screens.presets import PresetLoader, PresetsView
 from console.screens.run import RunView, state_line
@@ -32,7 +33,7 @@ ESTOP_KEY = "ctrl+e"
 are ctrl+b and ctrl+a), works with an input focused, and is far from q and s."""
 
 
-TABS = {"presets": "1 Presets", "run": "2 Run", "tune": "3 Tune", "health": "4 Health"}
+TABS = {"presets": "1 Presets", "run": "2 Run", "tune": "3 Tune", "health": "4 Health", "demo": "5 Demo"}
 """The tabs, their keys and titles."""
 
 
@@ -63,6 +64,7 @@ class ConsoleApp(App[None]):
         Binding("2", "tab('run')", "Run", show=False),
         Binding("3", "tab('tune')", "Tune", show=False),
         Binding("4", "tab('health')", "Health", show=False),
+        Binding("5", "tab('demo')", "Demo", show=False),
         Binding("s", "start", "Start"),
         Binding("x", "stop", "Stop"),
         Binding("a", "abort", "Abort"),
@@ -75,7 +77,8 @@ class ConsoleApp(App[None]):
 
     def __init__(self, socket_path: Path, presets_folder: Path | None = None, save_dir: Path | None = None,
                  start_overrides: dict[str, Any] | None = None, link: bool = True,
-                 load_preset: PresetLoader = read_preset) -> None:
+                 load_preset: PresetLoader = read_preset, demo: str | None = None,
+                 demo_rounds: int | None = None) -> None:
         super().__init__()
         self.socket_path = Path(socket_path)
         self.presets_folder = presets_folder
@@ -86,6 +89,7 @@ class ConsoleApp(App[None]):
         self.console_log: list[str] = []
         self._quit_armed = False
         self.link = Link(self.socket_path, self._on_status) if link else None
+        self.demo_on_start = (demo, demo_rounds)  # `motionbench demo NAME`: played once attached
 
     def compose(self) -> ComposeResult:
         yield Line(id="statebar")
@@ -95,6 +99,7 @@ class ConsoleApp(App[None]):
             yield RunView()
             yield TuneView()
             yield HealthView()
+            yield DemoView()
         yield Footer()
 
     @property
@@ -106,6 +111,10 @@ class ConsoleApp(App[None]):
         self._draw_statebar()
         if self.link is not None:
             self.link.start()
+            name, rounds = self.demo_on_start
+            if name is not None:
+                self._demo_action("start", name, rounds)
+                self.action_tab("demo")
 
     def on_unmount(self) -> None:
         if self.link is not None:
@@ -138,6 +147,8 @@ class ConsoleApp(App[None]):
             self.query_one(TuneView).update_view(self.view)
         elif tab == "health":
             self.query_one(HealthView).update_view(self.view, self.console_log)
+        elif tab == "demo":
+            self.query_one(DemoView).update_view(self.view)
 
     def _draw_statebar(self) -> None:
         self.query_one("#statebar", Line).show(Text.assemble((" ^E E-STOP ", "b white on red"), " ",
@@ -238,8 +249,26 @@ class ConsoleApp(App[None]):
         self.query_one(ContentSwitcher).current = f"{tab}-view"
         self.query_one("#tabbar", Line).show(tab_bar(tab))
         self._draw_tab(tab)
-        focus = {"presets": "#preset-list", "tune": "#tune-table"}.get(tab)
+        if tab == "demo" and self.link is not None:
+            self.link.submit("demos", {}, lambda outcome: self.post_message(DemoList(outcome.result or {})))
+        focus = {"presets": "#preset-list", "tune": "#tune-table", "demo": "#demo-list"}.get(tab)
         self.set_focus(self.query_one(focus) if focus else None)
+
+    @on(DemoView.Act)
+    def _on_demo_act(self, message: DemoView.Act) -> None:
+        self._demo_action(message.action, message.name)
+
+    def _demo_action(self, action: str, name: str | None = None, rounds: int | None = None) -> None:
+        args: dict[str, Any] = {"action": action, "name": name}
+        if action == "start":
+            args["save_dir"] = str(self.save_dir.resolve()) if self.save_dir is not None else None
+            args["rounds"] = rounds
+        words = {"start": "demo {name} playing", "pause": "demo paused after this run", "resume": "demo resumed",
+                 "skip": "demo: on to the next step", "stop": "demo ended: the run brakes to standstill"}
+        self.send("demo", words[action], **{k: v for k, v in args.items() if v is not None})
+
+    def on_demo_list(self, message: DemoList) -> None:
+        self.query_one(DemoView).show_list(list(message.result.get("demos") or []))
 
     @on(TuneView.Apply)
     def _apply_tuning(self, message: TuneView.Apply) -> None:

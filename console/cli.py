@@ -42,5 +42,6 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
     save_dir = None if args.no_save else (args.save_dir or DEFAULT_SAVE_DIR)
     if save_dir is not None:
         save_dir.mkdir(parents=True, exist_ok=True)
-    ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides, load_preset=load_preset).run()
+    ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides, load_preset=load_preset,
+               demo=getattr(args, "demo", None), demo_rounds=getattr(args, "demo_rounds", None)).run()
     return 0

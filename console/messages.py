@@ -27,3 +27,10 @@ class CommandDone(Message):
     cmd: str
     ok: bool
     text: str
+
+
+@dataclass
+class DemoList(Message):
+    """The runtime's demos (its reply to `demos`), for the Demo tab."""
+
+    result: dict

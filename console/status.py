@@ -63,6 +63,7 @@ class StatusView:
     tunables: tuple[Tunable, ...] = ()
     save: str | None = None
     viewer_url: str | None = None
+    demo: dict[str, Any] | None = None  # the runtime's demo, as runtime/demo/runner.py reports it
 
     @property
     def progress(self) -> float:
@@ -96,7 +97,8 @@ def parse_status(status: dict[str, Any]) -> StatusView:
         realtime=dict(status.get("realtime") or {}), interlocks=_interlocks(status.get("interlocks")),
         first_fault=_first_fault(status, run), log=tuple(str(x) for x in status.get("log") or ()),
         tunables=_tunables(status.get("tunable")), save=recording.get("save", run.get("save")),
-        viewer_url=recording.get("viewer_url"))
+        viewer_url=recording.get("viewer_url"),
+        demo=status.get("demo") if isinstance(status.get("demo"), dict) else None)
 
 
 def _num(value: Any, default: float = 0.0) -> float:

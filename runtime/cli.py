@@ -54,6 +54,11 @@ def _parser() -> argparse.ArgumentParser:
     console.add_argument("--no-save", action="store_true", help="do not record runs to files")
     console.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="overrides",
                          help="override a preset value at every start, e.g. duration_s=30 (repeatable)")
+    from runtime import shell
+    from runtime.demo import cli as demo_cli
+
+    demo_cli.add_parser(sub)
+    shell.add_parsers(sub)
     return parser
 
 
@@ -90,10 +95,21 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         asyncio.run(serve(args.rig, args.socket))
         return 0
-    if args.command == "console":
+    if args.command == "demo":
+        from runtime.demo import cli as demo_cli
+
+        if not demo_cli.wants_console(args):
+            return demo_cli.run(args)
+    if args.command in ("status", "stop", "estop", "reset"):
+        from runtime import shell
+
+        return shell.run(args)
+    if args.command in ("console", "demo"):
         from console.cli import run as run_console  # lazy: the one import of the console
         from runtime.presets import load_preset
 
+        if args.command == "demo":  # `motionbench demo NAME`: the console, with the demo playing
+            return run_console(demo_cli.console_args(args), load_preset)
         return run_console(args, load_preset)  # the console may not import the course's checks itself
     raise AssertionError(args.command)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from runtime.config.load import list_presets, load_rig
+from runtime.demo.host import DemoHost
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError
 from runtime.ipc.protocol import Request, default_socket_path
 from runtime.ipc.server import CommandServer
@@ -23,9 +24,10 @@ from runtime.server import Runtime
 class CommandHandler:
     """Turns socket requests into Runtime calls."""
 
-    def __init__(self, runtime: Runtime, rig_path: Path) -> None:
+    def __init__(self, runtime: Runtime, rig_path: Path, demos: DemoHost | None = None) -> None:
         self.runtime = runtime
         self.rig_path = rig_path
+        self.demos = demos or DemoHost(runtime, rig_path)
         self.shutdown = asyncio.Event()
 
     async def __call__(self, request: Request) -> dict[str, Any]:
@@ -35,7 +37,11 @@ class CommandHandler:
         return await asyncio.to_thread(method, **request.args)
 
     def _status(self) -> dict[str, Any]:
-        return self.runtime.status()
+        status = self.runtime.status()
+        demo = self.demos.status()
+        if demo is not None:
+            status["demo"] = demo
+        return status
 
     def _heartbeat(self, client: str = "") -> dict[str, Any]:
         self.runtime.heartbeat()
@@ -95,6 +101,13 @@ class CommandHandler:
 
     def _presets(self) -> dict[str, Any]:
         return {"presets": [{"path": str(p), "name": n, "description": d} for p, n, d in list_presets()]}
+
+    def _demos(self) -> dict[str, Any]:
+        return self.demos.list()
+
+    def _demo(self, action: str, name: str | None = None, save_dir: str | None = None,
+              rounds: float | None = None) -> dict[str, Any]:
+        return self.demos.command(action, name, save_dir, rounds)
 
     def _shutdown(self) -> dict[str, Any]:
         self.shutdown.set()

@@ -31,6 +31,7 @@ limits:
   safe_stop_gain_nm_s_per_rad: 0.02
   heartbeat_timeout_s: 0.5
 on_console_loss: safe_stop
+allow_unattended: false  # the real bench: demos play from a console, where the operator is watched
 ethercat:
   interface: eth0
   vendor_id: 0x000000FB          # Maxon Motor AG

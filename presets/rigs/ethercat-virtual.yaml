@@ -36,6 +36,7 @@ limits:
   stall_trip_s: 0.5
   overrun_trip_count: 50
 on_console_loss: safe_stop
+allow_unattended: true  # demos may play headless, with no operator: nothing real moves
 ethercat:
   interface: mbm0
   vendor_id: 0x000000FB

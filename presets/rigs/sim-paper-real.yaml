@@ -51,3 +51,4 @@ limits:
   stall_trip_s: 1.0
   overrun_trip_count: 50
 on_console_loss: safe_stop
+allow_unattended: true  # demos may play headless, with no operator: nothing real moves

@@ -236,6 +236,7 @@ class Rig(Strict):
     sim: SimOptions = Field(default_factory=SimOptions)
     limits: Limits
     on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
+    allow_unattended: bool = False  # demos may play headless, with no operator (runtime/demo)
     ethercat: EthercatOptions | None = None  # required by backend "ethercat"
 
     @field_validator("sim")

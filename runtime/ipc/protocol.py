@@ -208,6 +208,14 @@ ARG_SCHEMAS: dict[str, dict[str, _Field]] = {
     "connect_viewer": {"url": _opt(_optional_name, lambda: None)},
     "disconnect_viewer": {},
     "presets": {},
+    # demos (runtime/demo): the playlists of presets/demos/, played by the runtime
+    "demos": {},
+    "demo": {
+        "action": _req(_name),
+        "name": _opt(_optional_name, lambda: None),
+        "save_dir": _opt(_optional_name, lambda: None),
+        "rounds": _opt(_optional_number, lambda: None),
+    },
     "shutdown": {},
     # fault injection for tests and teaching (runtime/backends/faults.py)
     "inject": {

@@ -44,6 +44,8 @@ FULL_ARGS: dict[str, dict] = {
     "shutdown": {},
     "inject": {"kind": "encoder_jump", "axis": "load", "value": 0.5, "at_s": 1.0, "duration_s": None},
     "clear_faults": {},
+    "demos": {},
+    "demo": {"action": "start", "name": "open-day", "save_dir": "/tmp/rec", "rounds": 2},
 }
 
 
@@ -333,6 +335,9 @@ VALID_ARGS = {
     "inject": st.fixed_dictionaries({"kind": names, "axis": names, "value": st.none() | finite,
                                      "at_s": st.none() | finite, "duration_s": st.none() | finite}),
     "clear_faults": st.just({}),
+    "demos": st.just({}),
+    "demo": st.fixed_dictionaries({"action": names, "name": st.none() | names, "save_dir": st.none() | names,
+                                   "rounds": st.none() | finite}),
 }
 valid_requests = st.sampled_from(sorted(COMMANDS)).flatmap(
     lambda cmd: st.builds(Request, st.integers(min_value=0, max_value=MAX_INT), st.just(cmd), VALID_ARGS[cmd]))
