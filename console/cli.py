@@ -47,5 +47,6 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
     # a UI thread left at a lower priority would hold it, and them, up on a busy machine.
     # After the spawn (a runtime it started keeps its own priority), before any thread starts.
     raise_thread_priority()
-    ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides, load_preset=load_preset).run()
+    ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides, load_preset=load_preset,
+               demo=getattr(args, "demo", None), demo_rounds=getattr(args, "demo_rounds", None)).run()
     return 0

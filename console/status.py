@@ -64,6 +64,7 @@ class StatusView:
     save: str | None = None
     viewer_url: str | None = None
     on_console_detach: str = "safe_stop"  # the run's policy when its tmux/screen session has no client
+    demo: dict[str, Any] | None = None  # the runtime's demo, as runtime/demo/runner.py reports it
 
     @property
     def progress(self) -> float:
@@ -98,7 +99,8 @@ def parse_status(status: dict[str, Any]) -> StatusView:
         first_fault=_first_fault(status, run), log=tuple(str(x) for x in status.get("log") or ()),
         tunables=_tunables(status.get("tunable")), save=recording.get("save", run.get("save")),
         viewer_url=recording.get("viewer_url"),
-        on_console_detach="continue" if status.get("on_console_detach") == "continue" else "safe_stop")
+        on_console_detach="continue" if status.get("on_console_detach") == "continue" else "safe_stop",
+        demo=status.get("demo") if isinstance(status.get("demo"), dict) else None)
 
 
 def _num(value: Any, default: float = 0.0) -> float:

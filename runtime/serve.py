@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from runtime.config.load import list_presets, load_rig, presets_dir, resolve_path
+from runtime.demo.host import DemoHost
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError, TelemetryError
 from runtime.ipc.protocol import Request, default_socket_path
 from runtime.ipc.server import CommandServer
@@ -47,7 +48,11 @@ PRESET_READ_TIMEOUT_S = 15.0
 """Reading and checking a preset (the course's checks build loop models: seconds on a busy Pi)."""
 
 PRESET_LIST_TIMEOUT_S = 30.0
-"""Reading every preset of the folder for `presets`."""
+"""Reading every preset of the folder for `presets` (and every demo for `demos`)."""
+
+DEMO_READ_TIMEOUT_S = 60.0
+"""Reading a demo and checking every step's preset as a start would (loop models: seconds each)."""
+
 
 VIEWER_PROBE_TIMEOUT_S = 3.0
 """How long a viewer may take to answer the HTTP/2 handshake before it is refused."""
@@ -146,9 +151,10 @@ class SharedStatus:
 class CommandHandler:
     """Turns socket requests into Runtime calls, each on its path (module docstring)."""
 
-    def __init__(self, runtime: Runtime, rig_path: Path) -> None:
+    def __init__(self, runtime: Runtime, rig_path: Path, demos: DemoHost | None = None) -> None:
         self.runtime = runtime
         self.rig_path = rig_path
+        self.demos = demos or DemoHost(runtime, rig_path)
         self.shutdown = asyncio.Event()
         self.consoles: set[str] = set()  # clients that heartbeat (by their name)
         self.last_estop: dict[str, Any] | None = None  # the latest E-stop's account, for status
@@ -179,6 +185,13 @@ class CommandHandler:
             return await self._disconnect_viewer()
         if cmd == "presets":
             return await self._outside.run("presets", PRESET_LIST_TIMEOUT_S, _preset_list)
+        if cmd == "demos":
+            return await self._outside.run("demos", PRESET_LIST_TIMEOUT_S, self.demos.list)
+        if cmd == "demo":  # a start reads the demo and every step's preset: outside, bounded
+            run = functools.partial(self.demos.command, **args)
+            if args.get("action") == "start":
+                return await self._outside.run(f"demo start {args.get('name')}", DEMO_READ_TIMEOUT_S, run)
+            return await self._in_loop_pool(run)
         if cmd in _LOOP_CALLS:
             if cmd != "status":
                 self._status_cache.forget()  # the next status shows what this command did
@@ -225,7 +238,11 @@ class CommandHandler:
     # -- commands relayed to the loop ---------------------------------------------------
 
     def _status(self) -> dict[str, Any]:
-        return {**self._status_cache.get(), "last_estop": self.last_estop}
+        status = {**self._status_cache.get(), "last_estop": self.last_estop}
+        demo = self.demos.status()
+        if demo is not None:
+            status["demo"] = demo
+        return status
 
     def _stop(self) -> dict[str, Any]:
         return self.runtime.call("stop")

@@ -272,6 +272,7 @@ class Rig(Strict):
     on_console_loss: Literal["safe_stop", "continue"] = "safe_stop"
     # a console whose tmux/screen session has no client attached: an absent operator (console.presence)
     on_console_detach: Literal["safe_stop", "continue"] = "safe_stop"
+    allow_unattended: bool = False  # demos may play headless, with no operator (runtime/demo)
     ethercat: EthercatOptions | None = None  # required by backend "ethercat"
     realtime: RealtimeOptions = Field(default_factory=RealtimeOptions)
 
