@@ -34,6 +34,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--inject", action="append", default=[], metavar="FAULT[:k=v,...]", dest="injections",
                      help="inject a fault for teaching, e.g. encoder_jump:axis=load,value=0.5,at_s=1 "
                           "(repeatable; see docs/safety.md)")
+    analyze = sub.add_parser("analyze", help="the loop the model predicts: margins, Ms, modes, bandwidth, steps")
+    analyze.add_argument("preset", help="preset file or name")
+    analyze.add_argument("--rig", help="rig file or name instead of the preset's own")
+    analyze.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="overrides",
+                         help="a proposed value, e.g. controller.velocity.kp=0.1 (repeatable)")
+    analyze.add_argument("--model", metavar="FILE", help="a model file (two_mass section, e.g. an identified one)")
+    analyze.add_argument("--png", type=Path, metavar="FILE.png", help="draw Bode, Nyquist and the predicted steps")
+    analyze.add_argument("--json", action="store_true", help="print the numbers as JSON")
     virtual = sub.add_parser("virtual-drives", help="answer EtherCAT frames on IF as the rig's virtual drives")
     virtual.add_argument("--ifname", required=True, help="the drives' end of the veth pair")
     virtual.add_argument("--rig", required=True, help="rig file or name (backend ethercat)")
@@ -78,6 +86,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _check(args)
     if args.command == "run":
         return _run(args)
+    if args.command == "analyze":
+        return _analyze(args)
     if args.command == "virtual-drives":
         from runtime.virtual.__main__ import run_virtual_drives
 
@@ -118,6 +128,25 @@ def _check(args: argparse.Namespace) -> int:
     print(f"{exp.preset_path}: ok ({exp.preset.kind} experiment on rig {exp.rig.name}, "
           f"{exp.preset.duration_s} s at {1 / exp.rig.period_s:g} Hz)")
     return 0
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    import json
+
+    from runtime.course.analysis import analyze, format_analysis
+    from runtime.course.models import load_model
+    from runtime.presets import load_preset
+
+    experiment = load_preset(args.preset, args.rig, tuple(args.overrides))
+    plant = load_model(args.model) if args.model else None
+    result = analyze(experiment, plant)
+    print(json.dumps(result.as_dict(), indent=2) if args.json else format_analysis(result))
+    if args.png is not None and result.covered:
+        from runtime.course.analysis_figure import save_figure
+
+        save_figure(result, args.png)
+        print(f"figure: {args.png}")
+    return 0 if result.covered else 2
 
 
 def _run(args: argparse.Namespace) -> int:

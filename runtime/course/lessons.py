@@ -36,8 +36,14 @@ if TYPE_CHECKING:
     from runtime.blocks.statefeedback import DesignModel
 
 
+# metrics that judge the oscillation above `above_rad_s` alone: the signal is high-passed
+# there first, or the fit of a damped sine would also have to explain the rigid-body motion
+# (the step, the drift) that dominates the raw signal and biases the damping it finds
+HIGH_PASSED = frozenset({"vibration_rms", "decay_damping", "natural_frequency"})
+
+
 def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(t, x) over the window; a vibration_rms with above_rad_s is high-passed over the
+    """(t, x) over the window; a vibration metric with above_rad_s is high-passed over the
     whole run first, so that the window's edges leak nothing into the band."""
     t = signals["time_s"]
     to_s = metric.to_s if metric.to_s is not None else duration_s
@@ -45,7 +51,7 @@ def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: fl
     x = signals[metric.signal]
     if metric.minus is not None:
         x = x - signals[metric.minus]
-    if metric.type == "vibration_rms":
+    if metric.type in HIGH_PASSED:
         x = highpass(t, x, metric.above_rad_s)
     return t[keep], x[keep]
 
@@ -185,9 +191,16 @@ def lesson_metrics(experiment: Experiment, signals: dict[str, np.ndarray]) -> di
 
 
 def _state_feedback_damping(experiment: Experiment) -> float:
-    """The smallest damping of the oscillatory regulator and observer poles of the design."""
+    """The smallest damping of the oscillatory regulator and observer poles of the design;
+    with `state_feedback: null` (the preset's PI baseline) that of the PI loop's modes, so
+    the two runs compare the same figure."""
     from runtime.blocks.statefeedback import closed_loop_poles, damping_of
+    from runtime.course import loopmodel
     from runtime.course.stages import design_state_feedback
+
+    if experiment.preset.state_feedback is None:
+        rig = experiment.rig
+        return loopmodel.min_damping(rig.plant, loopmodel.loop_spec(experiment.preset, rig.period_s), rig.period_s)
 
     model, k, l = design_state_feedback(experiment)
     modes = damping_of(closed_loop_poles(model, k, l) if l.shape[0] == 7 else _reduced_poles(model, k, l),

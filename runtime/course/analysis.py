@@ -1,0 +1,260 @@
+"""Loop analysis on a model: what the plant's model predicts for a preset's loop at its
+current parameters, before it runs (or before a new gain is applied).
+
+The loop is the one `runtime.course.loopmodel` builds (the simulator's own exact
+discretisation, the controller's blocks as the transfer functions they realise), broken at
+the plant input: L(z) = -K(z) P(z), the return difference 1 + L, the sensitivity
+S = 1 / (1 + L). From it: the gain and phase margins with their crossover frequencies, the
+sensitivity peak Ms, the closed-loop poles as (frequency, damping) with the flexible mode,
+the bandwidth of the reference response, and the predicted reference step and torque-step
+responses. A prefilter (a notch or biquad of eq. (8) on the reference) shapes the
+reference response but not the loop.
+
+Covered: the velocity PI(D) and the position/velocity cascade with their feedback, torque,
+measurement and control-action filters and the velocity source (drive or encoder), collocated
+or not. Presets whose controller this model does not hold (state feedback, H-infinity/H2,
+MIMO, disturbance observer, repetitive, ILC) are reported as not covered, with the reason,
+never with numbers of another loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from runtime.config.load import Experiment
+from runtime.config.schema import PlantParams
+from runtime.course import loopmodel
+
+NOT_COVERED = {
+    "state_feedback": "state feedback with an observer",
+    "robust": "the H-infinity / H2 controller",
+    "mimo": "the two-motor MIMO controller",
+    "disturbance_observer": "the disturbance observer",
+    "repetitive": "the repetitive controller",
+    "ilc": "iterative learning control",
+}
+
+
+@dataclass(frozen=True)
+class LoopAnalysis:
+    """What the model predicts for one loop. Frequencies in rad/s, margins in dB and
+    degrees; None where a quantity does not exist (no crossover, no phase crossing)."""
+
+    preset: str
+    covered: bool
+    note: str = ""
+    stable: bool = False
+    gain_margin_db: float | None = None
+    phase_crossover_rad_s: float | None = None
+    phase_margin_deg: float | None = None
+    gain_crossover_rad_s: float | None = None
+    sensitivity_peak: float | None = None
+    sensitivity_peak_rad_s: float | None = None
+    modes: tuple[tuple[float, float], ...] = ()  # (natural frequency, damping) of every pole pair
+    flexible_mode: tuple[float, float] | None = None  # the least damped one in 40..1500 rad/s
+    bandwidth_rad_s: float | None = None
+    output: str = ""  # the controlled output the step responses show
+    step_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    step: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per unit of reference
+    torque_step: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per N*m added to the command
+    omega_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    loop_gain: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))  # L(e^{jw dt})
+
+    def as_dict(self) -> dict:
+        """The numbers (not the curves), for JSON and the console."""
+        keys = ("preset", "covered", "note", "stable", "gain_margin_db", "phase_crossover_rad_s", "phase_margin_deg",
+                "gain_crossover_rad_s", "sensitivity_peak", "sensitivity_peak_rad_s", "bandwidth_rad_s", "output")
+        out = {k: getattr(self, k) for k in keys}
+        out["flexible_mode"] = (None if self.flexible_mode is None else
+                                {"frequency_rad_s": self.flexible_mode[0], "damping": self.flexible_mode[1]})
+        out["modes"] = [{"frequency_rad_s": w, "damping": z} for w, z in self.modes]
+        return out
+
+
+def not_covered_reason(experiment: Experiment) -> str | None:
+    preset = experiment.preset
+    for name, words in NOT_COVERED.items():
+        if getattr(preset, name, None) is not None:
+            return f"{preset.name}: the loop model does not hold {words} yet; nothing is predicted"
+    if preset.kind == "identify":
+        return f"{preset.name}: an identification run (open or low-gain loop under excitation); nothing to predict"
+    return None
+
+
+def analyze(experiment: Experiment, plant: PlantParams | None = None, points: int = 2000,
+            step_s: float = 0.5) -> LoopAnalysis:
+    """The loop analysis of an experiment's loop on `plant` (default: the rig's)."""
+    reason = not_covered_reason(experiment)
+    if reason is not None:
+        return LoopAnalysis(experiment.preset.name, covered=False, note=reason)
+    rig = experiment.rig
+    plant = plant or rig.plant
+    dt = rig.period_s
+    spec = loopmodel.loop_spec(experiment.preset, dt)
+    omega = np.geomspace(0.1, 0.999 * math.pi / dt, points)
+    loop = loop_gain(plant, spec, dt, omega)
+    poles = loopmodel.closed_loop_poles(plant, spec, dt)
+    stable = loopmodel.is_stable(poles)
+    modes = tuple(loopmodel.continuous_modes(poles, dt))
+    flexible = [m for m in modes if 40.0 <= m[0] <= 1500.0]
+    gm, w_pc, pm, w_gc = margins(loop, omega, lambda w: loop_gain(plant, spec, dt, w))
+    sensitivity = np.abs(1.0 / (1.0 + loop))
+    peak = int(np.argmax(sensitivity))
+    reference_sys, closed, out, output = _reference_system(experiment, plant, spec, dt)
+    reference = _reference_response(reference_sys, out, dt, omega)
+    t, step, torque_step = _steps(reference_sys, closed, out, dt, step_s)
+    return LoopAnalysis(
+        experiment.preset.name, covered=True, stable=stable, gain_margin_db=gm, phase_crossover_rad_s=w_pc,
+        phase_margin_deg=pm, gain_crossover_rad_s=w_gc, sensitivity_peak=float(sensitivity[peak]),
+        sensitivity_peak_rad_s=float(omega[peak]), modes=modes,
+        flexible_mode=min(flexible, key=lambda m: m[1]) if flexible else None,
+        bandwidth_rad_s=_finite(loopmodel.bandwidth_rad_s(reference, omega)), output=output,
+        step_time_s=t, step=step, torque_step=torque_step, omega_rad_s=omega, loop_gain=loop)
+
+
+def loop_gain(plant: PlantParams, spec: loopmodel.LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
+    """L(e^{jw dt}) = -K P, the loop broken at the torque command (negative-feedback sign)."""
+    p, k = loopmodel.plant_ss(plant, dt_s), loopmodel.controller_ss(spec, dt_s)
+    return -np.asarray(control.series(p, k)(np.exp(1j * omega_rad_s * dt_s))).reshape(-1)
+
+
+def margins(loop: np.ndarray, omega_rad_s: np.ndarray, evaluate: Callable[[np.ndarray], np.ndarray] | None = None,
+            ) -> tuple[float | None, float | None, float | None, float | None]:
+    """(gain margin [dB], its phase crossover, phase margin [deg], its gain crossover) of the
+    frequency response L on a grid: the smallest margins over every crossing (a flexible
+    mode can cross 0 dB three times), as python-control's stability_margins reports them.
+    With `evaluate` (omega -> L), each crossing is found again on a fine grid between its
+    two grid points, so a sharp resonance costs no accuracy."""
+    phase_margins, gain_margins = [], []
+    for w_lo, w_hi in _crossing_intervals(loop, omega_rad_s, _magnitude_db):
+        w, value = _crossing(w_lo, w_hi, loop, omega_rad_s, evaluate, _magnitude_db)
+        margin = (180.0 + math.degrees(math.atan2(value.imag, value.real)) + 180.0) % 360.0 - 180.0
+        phase_margins.append((abs(margin), margin, w))
+    for w_lo, w_hi in _crossing_intervals(loop, omega_rad_s, _phase_turns):
+        w, value = _crossing(w_lo, w_hi, loop, omega_rad_s, evaluate, _phase_turns)
+        level = 20.0 * math.log10(abs(value))
+        if level < 0.0:  # a gain increase by -level dB would put L through -1 here
+            gain_margins.append((-level, w))
+    pm = min(phase_margins) if phase_margins else (None, None, None)
+    gm = min(gain_margins) if gain_margins else (None, None)
+    return (_float(gm[0]), _float(gm[1]), _float(pm[1]), _float(pm[2]))
+
+
+def _magnitude_db(loop: np.ndarray) -> np.ndarray:
+    return 20.0 * np.log10(np.abs(loop))
+
+
+def _phase_turns(loop: np.ndarray) -> np.ndarray:
+    """Unwrapped phase in turns, shifted so that every -180 deg (mod 360) is an integer."""
+    return (np.degrees(np.unwrap(np.angle(loop))) + 180.0) / 360.0
+
+
+def _crossing_intervals(loop: np.ndarray, omega: np.ndarray, measure: Callable) -> list[tuple[float, float]]:
+    """Grid intervals where `measure` crosses zero (dB) or an integer (turns)."""
+    m = measure(loop)
+    if measure is _magnitude_db:
+        hits = np.nonzero(np.sign(m[:-1]) != np.sign(m[1:]))[0]
+    else:
+        hits = np.nonzero(np.floor(m[:-1]) != np.floor(m[1:]))[0]
+    return [(float(omega[i]), float(omega[i + 1])) for i in hits]
+
+
+def _crossing(w_lo: float, w_hi: float, loop: np.ndarray, omega: np.ndarray, evaluate: Callable | None,
+              measure: Callable) -> tuple[float, complex]:
+    """(frequency, L there) of the crossing in [w_lo, w_hi], interpolated linearly in log w."""
+    if evaluate is not None:
+        omega = np.geomspace(w_lo, w_hi, 65)
+        loop = evaluate(omega)
+    else:
+        i = int(np.searchsorted(omega, w_lo))
+        omega, loop = omega[i:i + 2], loop[i:i + 2]
+    m = measure(loop)
+    target = 0.0 if measure is _magnitude_db else None
+    for i in range(len(m) - 1):
+        edge = target if target is not None else math.floor(max(m[i], m[i + 1]))
+        if (m[i] - edge) * (m[i + 1] - edge) <= 0.0 and m[i] != m[i + 1]:
+            f = (edge - m[i]) / (m[i + 1] - m[i])
+            return _log_interp(omega[i], omega[i + 1], f), loop[i] + f * (loop[i + 1] - loop[i])
+    return float(omega[0]), complex(loop[0])
+
+
+def _float(value: float | None) -> float | None:
+    return None if value is None else float(value)
+
+
+def _log_interp(a: float, b: float, f: float) -> float:
+    return math.exp(math.log(a) + f * (math.log(b) - math.log(a)))
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _prefilter_tf(experiment: Experiment, dt_s: float) -> control.TransferFunction:
+    from runtime.blocks.biquad import make_course_filter
+
+    return loopmodel.filter_tf(make_course_filter(experiment.preset.prefilter, dt_s), dt_s)
+
+
+def _reference_system(experiment: Experiment, plant: PlantParams, spec: loopmodel.LoopSpec,
+                      dt_s: float) -> tuple[control.StateSpace, control.StateSpace, int, str]:
+    """(reference -> outputs, torque added -> outputs, the controlled output's index, its
+    channel): the reference enters through the prefilter and the controller's own path
+    (the velocity PI, times the position gain in a cascade), the disturbance at the command."""
+    p, k = loopmodel.plant_ss(plant, dt_s), loopmodel.controller_ss(spec, dt_s)
+    closed = control.feedback(p, k, sign=+1)  # torque added -> (pm, wm, pl, wl)
+    z = control.tf([1.0, 0.0], [1.0], dt_s)
+    pi = spec.kp + spec.ki * dt_s * z / (z - 1.0)
+    path = loopmodel.filter_tf(spec.torque_filter, dt_s) * loopmodel.filter_tf(spec.control_filter, dt_s) * pi
+    if spec.position_kp > 0.0:
+        path, out, name = path * spec.position_kp, 0, "motor.position_rad"
+    elif spec.feedback_side == "motor":
+        out, name = 1, "motor.velocity_rad_s"
+    else:
+        out, name = 3, "load.velocity_rad_s"
+    reference = control.series(control.ss(path * _prefilter_tf(experiment, dt_s)), closed)
+    return reference, closed, out, name
+
+
+def _reference_response(reference: control.StateSpace, out: int, dt_s: float, omega: np.ndarray) -> np.ndarray:
+    response = np.asarray(reference(np.exp(1j * omega * dt_s)))
+    return response[out, 0] if response.ndim == 3 else response.reshape(4, -1)[out]
+
+
+def _steps(reference: control.StateSpace, closed: control.StateSpace, out: int, dt_s: float,
+           duration_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The predicted responses of the controlled output to a unit reference step and to a
+    1 N*m step added to the torque command (an input disturbance)."""
+    n = int(round(duration_s / dt_s)) + 1
+    t = np.arange(n) * dt_s
+    step = control.forced_response(reference, T=t, U=np.ones(n)).outputs[out]
+    torque = control.forced_response(closed, T=t, U=np.ones(n)).outputs[out]
+    return t, np.asarray(step), np.asarray(torque)
+
+
+def format_analysis(a: LoopAnalysis) -> str:
+    """A few lines for a person at the terminal."""
+    if not a.covered:
+        return a.note
+    def num(value: float | None, unit: str, fmt: str = ".3g") -> str:
+        return "-" if value is None else f"{value:{fmt}} {unit}"
+    lines = [f"{a.preset}: the model predicts a {'STABLE' if a.stable else 'UNSTABLE'} loop",
+             f"  phase margin {num(a.phase_margin_deg, 'deg', '.1f')} at {num(a.gain_crossover_rad_s, 'rad/s')}, "
+             f"gain margin {num(a.gain_margin_db, 'dB', '.1f')} at {num(a.phase_crossover_rad_s, 'rad/s')}",
+             f"  sensitivity peak Ms {num(a.sensitivity_peak, '', '.2f')}at {num(a.sensitivity_peak_rad_s, 'rad/s')}",
+             f"  bandwidth of {a.output} {num(a.bandwidth_rad_s, 'rad/s')}"]
+    if a.flexible_mode is not None:
+        lines.append(f"  flexible mode {a.flexible_mode[0]:.4g} rad/s, damping {a.flexible_mode[1]:.3g}")
+    if len(a.step):  # every covered loop has integral action: the step settles at 1 per unit
+        final, over = float(a.step[-1]), 100.0 * (float(np.max(a.step)) - 1.0)
+        settled = "settled" if abs(final - 1.0) < 0.02 else f"not settled yet ({final:.3g} per unit)"
+        lines.append(f"  reference step of {a.output}: overshoot {max(over, 0.0):.1f} %, after "
+                     f"{a.step_time_s[-1]:g} s {settled}")
+    lines.append("  closed-loop modes (rad/s, damping): "
+                 + ", ".join(f"{w:.4g}/{z:.3f}" for w, z in a.modes if w < 3000.0))
+    return "\n".join(lines)
