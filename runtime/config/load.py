@@ -11,14 +11,15 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+import types
+from typing import Annotated, Any, Union, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ValidationError
 
 from runtime.config.safety_rules import safety_problems
 from runtime.config.sampling_rules import sampling_problems
-from runtime.config.schema import Preset, Rig
+from runtime.config.schema import LESSON_TYPES, Preset, Rig
 from runtime.errors import ConfigError
 
 _PACKAGE_PRESETS = Path(__file__).resolve().parents[2] / "presets"
@@ -85,12 +86,16 @@ def _read(path: Path) -> str:
 _INNER_FIELD = re.compile(r"^([a-z_]+(?:\.[a-z0-9_]+)*): ")
 
 
-def format_errors(exc: ValidationError, source: str) -> list[str]:
-    """One line per pydantic error: `file: field.path: what is wrong (got X)`."""
+def format_errors(exc: ValidationError, source: str, model: type[BaseModel] | None = None) -> list[str]:
+    """One line per pydantic error: `file: field.path: what is wrong (got X)`; an unknown
+    key also says which keys are allowed there (when the `model` validated is given)."""
     lines = []
     for err in exc.errors(include_url=False):
         loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
         msg = err["msg"].removeprefix("Value error, ")
+        allowed = _allowed_keys(model, err["loc"][:-1]) if model is not None and err["type"] == "extra_forbidden" else None
+        if allowed:
+            msg = f"{msg}; allowed here: {', '.join(allowed)}"
         inner = _INNER_FIELD.match(msg) if loc else None
         if inner:
             loc, msg = f"{loc}.{inner.group(1)}", msg[inner.end():]
@@ -99,6 +104,45 @@ def format_errors(exc: ValidationError, source: str) -> list[str]:
         shown = "" if isinstance(got, (dict, list)) or err["type"] == "missing" else f" (got {got!r})"
         lines.append(f"{source}: {loc}: {msg}{shown}")
     return lines
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str] | None:
+    """The field names of the model at `loc` inside `model` (None where it cannot be told)."""
+    node: Any = model
+    for part in loc:
+        node = _inner(node, part)
+        if node is None:
+            return None
+    node = _unwrap(node)
+    return sorted(node.model_fields) if isinstance(node, type) and issubclass(node, BaseModel) else None
+
+
+def _unwrap(node: Any) -> Any:
+    while get_origin(node) is Annotated:
+        node = get_args(node)[0]
+    return node
+
+
+def _inner(node: Any, part: Any) -> Any:
+    """One step down `loc`: a model's field, a list's item, a dict's value, a union's member."""
+    node = _unwrap(node)
+    origin = get_origin(node)
+    if origin in (Union, types.UnionType):
+        members = [_unwrap(m) for m in get_args(node) if m is not type(None)]
+        tagged = [m for m in members if isinstance(m, type) and issubclass(m, BaseModel) and "type" in m.model_fields
+                  and part in get_args(m.model_fields["type"].annotation)]
+        if tagged:
+            return tagged[0]  # the discriminator's value: the loc's next part is a field of it
+        models = [m for m in members if isinstance(m, type) and issubclass(m, BaseModel)]
+        return _inner(models[0], part) if len(models) == 1 else None
+    if origin in (list, tuple):
+        return get_args(node)[0] if isinstance(part, int) else None
+    if origin is dict:
+        return get_args(node)[1]
+    if isinstance(node, type) and issubclass(node, BaseModel):
+        field = node.model_fields.get(part)
+        return field.annotation if field is not None else None
+    return None
 
 
 def _is_union_tag(part: Any) -> bool:
@@ -111,6 +155,7 @@ _UNION_TAGS = frozenset(
      "encoder", "drive", "velocity_pid", "cascade"}
 )
 _UNION_TAGS = _UNION_TAGS | {"polynomial", "notch", "biquad"}  # the course's (issue 7)
+_UNION_TAGS = _UNION_TAGS | LESSON_TYPES  # the lesson metrics' kinds
 
 
 def validate(model: type[BaseModel], data: Any, source: str) -> Any:
@@ -119,7 +164,7 @@ def validate(model: type[BaseModel], data: Any, source: str) -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(format_errors(exc, source)) from None
+        raise ConfigError(format_errors(exc, source, model)) from None
 
 
 def resolve_path(name_or_path: str, folder: Path) -> Path:

@@ -196,9 +196,9 @@ def _robust_problems(spec: schema.RobustSpec | None, rig: Rig, source: str) -> l
             for line in _below_nyquist_rad_s(source, f"robust.{name}", getattr(spec, name), rig, why)]
 
 
-def _lesson_problems(metrics: list[schema.LessonMetric], rig: Rig, source: str) -> list[str]:
+def _lesson_problems(metrics: list, rig: Rig, source: str) -> list[str]:
     why = "the recording, one sample per loop period, holds no frequency there"
-    return [line for n, metric in enumerate(metrics) if metric.above_rad_s > 0.0
+    return [line for n, metric in enumerate(metrics) if getattr(metric, "above_rad_s", 0.0) > 0.0
             for line in _below_nyquist_rad_s(source, f"lesson.{n}.above_rad_s", metric.above_rad_s, rig, why)]
 
 

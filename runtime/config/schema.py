@@ -607,30 +607,68 @@ class MimoSpec(Strict):
     twist_damping_nm_s_per_rad: Annotated[float, Field(ge=0, le=10)]
 
 
-class LessonMetric(Strict):
-    """One number of the summary's `lesson` section (runtime.course.lessons).
-
-    Signal metrics use `signal` minus `minus` (channel names) over [from_s, to_s]; model
-    metrics (largest_stable_gain, best_damping, closed_loop_damping, closed_loop_frequency)
-    use the linear model of the preset's loop."""
-
+class _LessonMetricBase(Strict):
     name: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_]+$")]
+
+
+class SignalMetric(_LessonMetricBase):
+    """A number measured from the recorded signals: `signal` minus `minus` (channel names)
+    over [from_s, to_s] (runtime.course.lessons)."""
+
     type: Literal["mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
-                  "largest_stable_gain", "best_damping", "closed_loop_damping", "closed_loop_frequency",
-                  "state_feedback_damping", "trial_rms", "trial_improvement",
-                  "resonance_ratio_table", "resonance_ratio_optimum", "periodic_rms",
-                  "robust_norm", "robust_sensitivity_peak", "robust_min_damping"]
-    signal: Annotated[str, Field(max_length=64)] | None = None
+                  "periodic_rms"]
+    signal: Annotated[str, Field(max_length=64)]
     minus: Annotated[str, Field(max_length=64)] | None = None
     from_s: NonNegative = 0.0
     to_s: Positive | None = None  # default: end of the run
-    kp_max: Annotated[float, Field(gt=0, le=100)] = 2.0  # gain sweep of the model metrics
-    above_rad_s: NonNegative = 0.0  # dominant_frequency: look only above this frequency
-    near_rad_s: Positive | None = None  # closed_loop_*: the mode nearest this, not the least damped
-    ratios: Annotated[list[Annotated[float, Field(gt=1, le=20)]], Field(max_length=40)] = Field(
-        default_factory=lambda: [1.3, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 3.5, 4.0])  # resonance_ratio_*: r of eq. (4)
-    target_damping: Annotated[float, Field(gt=0, lt=1)] = 0.25  # resonance_ratio_*: what the recipe must keep
+    above_rad_s: NonNegative = 0.0  # vibration, damping, frequency: only above this frequency (high-passed)
     period_s: Positive | None = None  # periodic_rms: the period over which the window is averaged
+
+
+class GainSweepMetric(_LessonMetricBase):
+    """The model's gain sweep: the largest stable velocity kp, or the best flexible-mode damping."""
+
+    type: Literal["largest_stable_gain", "best_damping"]
+    kp_max: Annotated[float, Field(gt=0, le=100)] = 2.0
+
+
+class ClosedLoopMetric(_LessonMetricBase):
+    """A closed-loop mode of the model at the preset's gains."""
+
+    type: Literal["closed_loop_damping", "closed_loop_frequency"]
+    near_rad_s: Positive | None = None  # the mode nearest this, not the least damped
+
+
+class ResonanceRatioMetric(_LessonMetricBase):
+    """The same PI recipe on flywheel variants r of eq. (4)."""
+
+    type: Literal["resonance_ratio_table", "resonance_ratio_optimum"]
+    ratios: Annotated[list[Annotated[float, Field(gt=1, le=20)]], Field(min_length=1, max_length=40)] = Field(
+        default_factory=lambda: [1.3, 1.5, 1.75, 2.0, 2.25, 2.5, 3.0, 3.5, 4.0])
+    target_damping: Annotated[float, Field(gt=0, lt=1)] = 0.25  # what the recipe must keep
+    kp_max: Annotated[float, Field(gt=0, le=100)] = 2.0
+
+
+class TrialMetric(_LessonMetricBase):
+    """ILC presets: the RMS of `signal` (default error.position_rad) per trial, or first over last."""
+
+    type: Literal["trial_rms", "trial_improvement"]
+    signal: Annotated[str, Field(max_length=64)] | None = None
+
+
+class DesignMetric(_LessonMetricBase):
+    """A figure of the preset's own design (state feedback, robust synthesis)."""
+
+    type: Literal["state_feedback_damping", "robust_norm", "robust_sensitivity_peak", "robust_min_damping"]
+
+
+LessonMetric = Annotated[Union[SignalMetric, GainSweepMetric, ClosedLoopMetric, ResonanceRatioMetric, TrialMetric,
+                               DesignMetric], Field(discriminator="type")]
+"""One number of the summary's `lesson` section; its `type` decides which fields it may have,
+so a field of another kind of metric (a `signal` on a model metric) is refused at load."""
+
+LESSON_TYPES = frozenset(t for m in (SignalMetric, GainSweepMetric, ClosedLoopMetric, ResonanceRatioMetric,
+                                     TrialMetric, DesignMetric) for t in m.model_fields["type"].annotation.__args__)
 
 
 # ------------------------------------------------------------------------ preset

@@ -11,10 +11,6 @@ from runtime.config.sampling_rules import dob_delay_problems, filter_problems
 from runtime.config.schema import Preset, Rig
 from runtime.errors import ConfigError
 
-_SIGNAL_TYPES = {"mean", "rms", "peak", "vibration_rms", "dominant_frequency", "decay_damping", "natural_frequency",
-                 "periodic_rms"}
-
-
 def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
     """One line per problem, naming the file and the field."""
     source = str(path)
@@ -75,15 +71,13 @@ def _lesson_problems(preset: Preset, source: str) -> list[str]:
         if metric.name in names:
             problems.append(f"{where}.name: {metric.name!r} is used twice")
         names.add(metric.name)
-        if metric.type in _SIGNAL_TYPES and metric.signal is None:
-            problems.append(f"{where}.signal: a {metric.type} metric needs a signal (a channel name)")
-        for field in ("signal", "minus"):
-            name = getattr(metric, field)
+        for field in ("signal", "minus"):  # the schema says which kinds have them
+            name = getattr(metric, field, None)
             if name is not None and name not in INDEX:
                 problems.append(f"{where}.{field}: unknown channel {name!r} (see runtime/channels.py)")
         if metric.type == "periodic_rms" and metric.period_s is None:
             problems.append(f"{where}.period_s: a periodic_rms metric needs the period to average over")
-        if metric.to_s is not None and metric.to_s <= metric.from_s:
+        if getattr(metric, "to_s", None) is not None and metric.to_s <= metric.from_s:
             problems.append(f"{where}.to_s: must be after from_s ({metric.from_s})")
     return problems
 

@@ -30,7 +30,7 @@ from scipy.optimize import curve_fit
 from scipy.signal import butter, sosfiltfilt
 
 from runtime.config.load import Experiment
-from runtime.config.schema import LessonMetric
+from runtime.config.schema import SignalMetric
 
 if TYPE_CHECKING:
     from runtime.blocks.statefeedback import DesignModel
@@ -42,7 +42,7 @@ if TYPE_CHECKING:
 HIGH_PASSED = frozenset({"vibration_rms", "decay_damping", "natural_frequency"})
 
 
-def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+def _window(metric: SignalMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
     """(t, x) over the window; a vibration metric with above_rad_s is high-passed over the
     whole run first, so that the window's edges leak nothing into the band."""
     t = signals["time_s"]
@@ -125,7 +125,7 @@ def decay_damping(t: np.ndarray, x: np.ndarray, above_rad_s: float = 0.0) -> flo
     return fit_damped_oscillation(t, x, above_rad_s)[1]
 
 
-def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
+def _signal_metric(metric: SignalMetric, t: np.ndarray, x: np.ndarray) -> float:
     if len(x) == 0:
         return math.nan
     kind = metric.type
@@ -147,7 +147,7 @@ def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
     return decay_damping(t, x, metric.above_rad_s)
 
 
-def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
+def _model_metric(metric: object, experiment: Experiment) -> float:
     from runtime.course import loopmodel  # python-control: only when a preset asks
 
     plant, dt = experiment.rig.plant, experiment.rig.period_s
@@ -179,10 +179,10 @@ def lesson_metrics(experiment: Experiment, signals: dict[str, np.ndarray]) -> di
     duration = experiment.preset.duration_s
     for metric in experiment.preset.lesson:
         if metric.type in ("trial_rms", "trial_improvement"):
-            rms = trial_rms(experiment, signals, metric.signal or "error.position_rad")
+            rms = trial_rms(experiment, signals, metric.signal or "error.position_rad")  # a TrialMetric
             out[metric.name] = rms if metric.type == "trial_rms" else (rms[0] / rms[-1] if len(rms) > 1 and rms[-1] > 0 else None)
             continue
-        if metric.signal is not None:
+        if isinstance(metric, SignalMetric):
             value = _signal_metric(metric, *_window(metric, signals, duration))
         else:
             value = _model_metric(metric, experiment)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from runtime.config.schema import LessonMetric
+from runtime.config.schema import SignalMetric
 from runtime.course import loopmodel
 from runtime.course.lessons import _signal_metric, _window, lesson_metrics
 from runtime.headless import run_headless
@@ -27,7 +27,7 @@ def synthetic(zeta: float, wn: float) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize("kind, index", [("decay_damping", 1), ("natural_frequency", 0)])
 def test_the_ringing_is_fitted_above_its_high_pass(kind: str, index: int) -> None:
     signals = synthetic(0.02, 263.0)
-    metric = LessonMetric(name="m", type=kind, signal="shaft.twist_rad", from_s=1.02, to_s=1.5, above_rad_s=150.0)
+    metric = SignalMetric(name="m", type=kind, signal="shaft.twist_rad", from_s=1.02, to_s=1.5, above_rad_s=150.0)
     value = _signal_metric(metric, *_window(metric, signals, 2.0))
     assert value == pytest.approx((263.0, 0.02)[index], rel=0.05)
 
@@ -51,3 +51,36 @@ def test_the_lqr_baseline_runs_and_reads_the_pi_loop() -> None:
     assert summary["lesson"]["design_min_damping"] == pytest.approx(expected)
     with_lqr = run_headless("lqr-observer", as_fast_as_possible=True)[1]["lesson"]["design_min_damping"]
     assert with_lqr > 2 * expected  # the comparison the preset suggests: the LQR damps the mode far more
+
+
+@pytest.mark.parametrize("metric, field, allowed", [
+    ("{name: m, type: largest_stable_gain, signal: shaft.twist_rad}", "signal", "kp_max, name, type"),
+    ("{name: m, type: closed_loop_damping, from_s: 1.0}", "from_s", "name, near_rad_s, type"),
+    ("{name: m, type: robust_norm, kp_max: 2.0}", "kp_max", "name, type"),
+    ("{name: m, type: rms, near_rad_s: 100.0, signal: shaft.twist_rad}", "near_rad_s", "above_rad_s"),
+])
+def test_a_lesson_metric_with_a_field_of_another_kind_is_refused(tmp_path, metric: str, field: str, allowed: str) -> None:
+    from runtime.config.load import presets_dir
+    from runtime.errors import ConfigError
+    from runtime.presets import load_preset
+
+    text = (presets_dir() / "collocated-pi.yaml").read_text()
+    path = tmp_path / "p.yaml"
+    path.write_text(text.replace("lesson:\n", f"lesson:\n  - {metric}\n", 1))
+    with pytest.raises(ConfigError) as info:
+        load_preset(path, "sim-paper")
+    line = next(p for p in info.value.problems if "lesson.0" in p)
+    assert f"lesson.0.{field}: Extra inputs are not permitted" in line and allowed in line, line
+
+
+def test_a_signal_metric_needs_its_signal(tmp_path) -> None:
+    from runtime.config.load import presets_dir
+    from runtime.errors import ConfigError
+    from runtime.presets import load_preset
+
+    text = (presets_dir() / "collocated-pi.yaml").read_text()
+    path = tmp_path / "p.yaml"
+    path.write_text(text.replace("lesson:\n", "lesson:\n  - {name: m, type: rms}\n", 1))
+    with pytest.raises(ConfigError) as info:
+        load_preset(path, "sim-paper")
+    assert any("lesson.0.signal: Field required" in p for p in info.value.problems), info.value.problems
