@@ -30,14 +30,20 @@ from scipy.optimize import curve_fit
 from scipy.signal import butter, sosfiltfilt
 
 from runtime.config.load import Experiment
-from runtime.config.schema import LessonMetric
+from runtime.config.schema import SignalMetric
 
 if TYPE_CHECKING:
     from runtime.blocks.statefeedback import DesignModel
 
 
-def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(t, x) over the window; a vibration_rms with above_rad_s is high-passed over the
+# metrics that judge the oscillation above `above_rad_s` alone: the signal is high-passed
+# there first, or the fit of a damped sine would also have to explain the rigid-body motion
+# (the step, the drift) that dominates the raw signal and biases the damping it finds
+HIGH_PASSED = frozenset({"vibration_rms", "decay_damping", "natural_frequency"})
+
+
+def _window(metric: SignalMetric, signals: dict[str, np.ndarray], duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(t, x) over the window; a vibration metric with above_rad_s is high-passed over the
     whole run first, so that the window's edges leak nothing into the band."""
     t = signals["time_s"]
     to_s = metric.to_s if metric.to_s is not None else duration_s
@@ -45,7 +51,7 @@ def _window(metric: LessonMetric, signals: dict[str, np.ndarray], duration_s: fl
     x = signals[metric.signal]
     if metric.minus is not None:
         x = x - signals[metric.minus]
-    if metric.type == "vibration_rms":
+    if metric.type in HIGH_PASSED:
         x = highpass(t, x, metric.above_rad_s)
     return t[keep], x[keep]
 
@@ -119,7 +125,7 @@ def decay_damping(t: np.ndarray, x: np.ndarray, above_rad_s: float = 0.0) -> flo
     return fit_damped_oscillation(t, x, above_rad_s)[1]
 
 
-def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
+def _signal_metric(metric: SignalMetric, t: np.ndarray, x: np.ndarray) -> float:
     if len(x) == 0:
         return math.nan
     kind = metric.type
@@ -141,7 +147,7 @@ def _signal_metric(metric: LessonMetric, t: np.ndarray, x: np.ndarray) -> float:
     return decay_damping(t, x, metric.above_rad_s)
 
 
-def _model_metric(metric: LessonMetric, experiment: Experiment) -> float:
+def _model_metric(metric: object, experiment: Experiment) -> float:
     from runtime.course import loopmodel  # python-control: only when a preset asks
 
     plant, dt = experiment.rig.plant, experiment.rig.period_s
@@ -173,10 +179,10 @@ def lesson_metrics(experiment: Experiment, signals: dict[str, np.ndarray]) -> di
     duration = experiment.preset.duration_s
     for metric in experiment.preset.lesson:
         if metric.type in ("trial_rms", "trial_improvement"):
-            rms = trial_rms(experiment, signals, metric.signal or "error.position_rad")
+            rms = trial_rms(experiment, signals, metric.signal or "error.position_rad")  # a TrialMetric
             out[metric.name] = rms if metric.type == "trial_rms" else (rms[0] / rms[-1] if len(rms) > 1 and rms[-1] > 0 else None)
             continue
-        if metric.signal is not None:
+        if isinstance(metric, SignalMetric):
             value = _signal_metric(metric, *_window(metric, signals, duration))
         else:
             value = _model_metric(metric, experiment)
@@ -185,9 +191,16 @@ def lesson_metrics(experiment: Experiment, signals: dict[str, np.ndarray]) -> di
 
 
 def _state_feedback_damping(experiment: Experiment) -> float:
-    """The smallest damping of the oscillatory regulator and observer poles of the design."""
+    """The smallest damping of the oscillatory regulator and observer poles of the design;
+    with `state_feedback: null` (the preset's PI baseline) that of the PI loop's modes, so
+    the two runs compare the same figure."""
     from runtime.blocks.statefeedback import closed_loop_poles, damping_of
+    from runtime.course import loopmodel
     from runtime.course.stages import design_state_feedback
+
+    if experiment.preset.state_feedback is None:
+        rig = experiment.rig
+        return loopmodel.min_damping(rig.plant, loopmodel.loop_spec(experiment.preset, rig.period_s), rig.period_s)
 
     model, k, l = design_state_feedback(experiment)
     modes = damping_of(closed_loop_poles(model, k, l) if l.shape[0] == 7 else _reduced_poles(model, k, l),
