@@ -66,8 +66,9 @@ def rebuild_experiment(run: RunData) -> Experiment:
         raise RecordingError(f"{run.path}: its preset or rig does not validate with this version: "
                              f"{str(exc).splitlines()[0]}") from None
     overrides = tuple(_overrides(run).items())
-    return Experiment(preset, rig, Path(props["preset"].get("file", "")), Path(props["rig"].get("file", "")),
-                      props["preset"].get("yaml", ""), rig_yaml, overrides)
+    preset_props, rig_props = props.get("preset", {}), props["rig"]
+    return Experiment(preset, rig, Path(preset_props.get("file", "")), Path(rig_props.get("file", "")),
+                      preset_props.get("yaml", ""), rig_yaml, overrides)
 
 
 def _overrides(run: RunData) -> dict[str, str]:
@@ -103,8 +104,7 @@ def labels(runs: list[RunData]) -> list[str]:
     """Legend names: the file stem, with the --set values when stems would not tell runs apart."""
     out = []
     for run in runs:
-        overrides = {k: v for k, v in run.properties.get("parameters", {}).items() if k != "values"}
-        extra = ", ".join(f"{k}={v}" for k, v in overrides.items())
+        extra = ", ".join(f"{k}={v}" for k, v in _overrides(run).items())
         out.append(run.path.stem + (f" ({extra})" if extra else ""))
     return out
 
