@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 from runtime.backends.sim_plant import TwoMassPlant, compile_function, linear_sum
 from runtime.config.load import Experiment
-from runtime.telemetry.ring import SignalRing
+from runtime.telemetry.ring import _I_WRITE, SignalRing
 
 
 def _plant_rows(plant: TwoMassPlant) -> dict[str, str]:
@@ -86,6 +86,7 @@ def factory():
         off = (written & {mask!r}) * {width!r}
         data[off:off + {width!r}] = row                                 # as SignalRing.push copies
         written += 1
+        hdr[{write_slot!r}] = written                                   # and publishes
         pm, pl, wm, wl, tm, tl, um_o, ul_o = pm_, pl_, wm_, wl_, tm_, tl_, um, ul
         cycle += 1
 
@@ -106,6 +107,6 @@ def make_reference_cycle(experiment: Experiment, ring: SignalRing) -> Callable[[
         "saturation_cycles": round(rig.limits.torque_saturation_trip_s / dt),
         "ref_at": preset.reference.at_s, "ref_value": preset.reference.value,
         "load_at": preset.load_torque.at_s, "load_value": preset.load_torque.value,
-        "mask": ring._mask, "width": len(ring.channels)}  # noqa: SLF001 - writes the ring as push does
-    namespace = {"row": ring.new_row(), "data": ring._data}  # noqa: SLF001
+        "mask": ring._mask, "width": len(ring.channels), "write_slot": _I_WRITE}  # noqa: SLF001
+    namespace = {"row": ring.new_row(), "data": ring._data, "hdr": ring._hdr}  # noqa: SLF001 - as push
     return compile_function(_SOURCE.format(**values), "factory", namespace)()
