@@ -18,6 +18,7 @@ from textual.css.query import NoMatches
 from textual.driver import Driver
 from textual.widgets import ContentSwitcher, Footer, Input
 
+from console.collector import IdleCollector, freeze_startup_objects
 from console.keys import INPUT_ACTIONS, QuitConfirm
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, StatusUpdate
@@ -92,6 +93,7 @@ class ConsoleApp(App[None]):
         self.quit_confirm = QuitConfirm()
         self.presence: OperatorPresence | None = None  # set on a real terminal (console.driver)
         self._withheld: str | None = None
+        self.collector = IdleCollector()
         self.link = Link(self.socket_path, self._on_status) if link else None
 
     def get_driver_class(self) -> type[Driver]:
@@ -127,6 +129,7 @@ class ConsoleApp(App[None]):
         self._start_presence()
         if self.link is not None:
             self.link.start()
+        self.call_after_refresh(freeze_startup_objects)
 
     def _start_presence(self) -> None:
         """On a real terminal, heartbeats go out only while it answers (console.presence);
@@ -156,6 +159,7 @@ class ConsoleApp(App[None]):
         if self.presence is not None:
             self.presence.detach_policy = self.view.on_console_detach
         self._note_withheld()
+        self.collector.tick(bench_moving=self.view.state in ("running", "stopping") or self.view.torque_on)
         try:
             self._draw_statebar()
             self._draw_tab(self.active_tab)
