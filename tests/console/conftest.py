@@ -25,7 +25,7 @@ flow test must not trip on that. The heartbeat-loss policy itself is tested end 
 end (test_tmux.py) and in tests/runtime/test_serve.py."""
 
 
-STARTUP_TIMEOUT_S = 60.0
+STARTUP_TIMEOUT_S = 180.0
 """How long a runtime server may take to listen: generous, it is a deadline on an
 event (the socket answers), not a sleep; a loaded 2-core machine needs it."""
 
