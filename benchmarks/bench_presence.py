@@ -5,15 +5,18 @@ console's round trips (tests/console/pty_terminal.py), attached to a runtime on 
 default rig (heartbeat_timeout_s 0.5): none may trip. Then one run whose terminal
 stops reading: it must trip within heartbeat_timeout_s + 0.5 s of run time.
 
-Run it under the load the suite is checked with:
+Run it under the load the suite is checked with (`--load` starts benchmarks/load.py once
+the runtime and the console are up, and stops it at the end; a runtime started under
+that load may take longer than its 30 s to bring its loop up on a 2-core machine):
 
-    python benchmarks/load.py &  python benchmarks/bench_presence.py --runs 10 --seconds 30;  kill %1
+    python benchmarks/bench_presence.py --runs 10 --seconds 30 --load
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -67,12 +70,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=30.0)
+    parser.add_argument("--load", action="store_true", help="run under benchmarks/load.py")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         runtime = RuntimeProcess(Path(folder), rig=RIG)
-        terminal = None
+        terminal = load = None
         try:
             terminal = console(runtime, Path(folder), args.seconds)
+            if args.load:
+                load = subprocess.Popen([sys.executable, str(Path(__file__).with_name("load.py"))])
             print(f"{'run':>4} {'length s':>9} {'tripped':>8}  trip   (floor: no trip)")
             spurious = 0
             for index in range(args.runs):
@@ -86,8 +92,11 @@ def main() -> None:
             print(f"\nspurious trips: {spurious} of {args.runs} runs (floor 0)")
             print(f"terminal stops reading: trip {result['trip'] and result['trip']['interlock']} "
                   f"{delay_s:.2f} s of run time after the freeze (floor <= {TIMEOUT_S + 0.5:.2f} s); "
-                  f"load average {os.getloadavg()[0]:.1f}")
+                  f"load average {os.getloadavg()[0]:.1f}{' with load.py' if load else ''}")
         finally:
+            if load is not None:
+                load.terminate()
+                load.wait(10)
             if terminal is not None:
                 terminal.close()
             runtime.close()

@@ -19,7 +19,8 @@ sends one only while it has proof that its terminal is reachable:
 The query goes out through Textual's writer thread, in order with the frames (never
 inside one of their escape sequences), and the answer is taken in Textual's input
 thread, so neither waits for the UI's event loop: a busy UI is not an absent operator.
-The console's presence threads ask for a raised priority where the machine allows.
+The whole console asks for a raised priority where the machine allows (console.cli; its
+presence threads ask again, for a console started some other way).
 """
 
 from __future__ import annotations
