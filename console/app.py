@@ -18,6 +18,7 @@ from textual.css.query import NoMatches
 from textual.driver import Driver
 from textual.widgets import ContentSwitcher, Footer, Input
 
+from console.collector import IdleCollector, freeze_startup_objects
 from console.keys import INPUT_ACTIONS, QuitConfirm
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, DemoList, StatusUpdate
@@ -95,6 +96,7 @@ class ConsoleApp(App[None]):
         self.quit_confirm = QuitConfirm()
         self.presence: OperatorPresence | None = None  # set on a real terminal (console.driver)
         self._withheld: str | None = None
+        self.collector = IdleCollector()
         self.link = Link(self.socket_path, self._on_status) if link else None
         self.demo_on_start = (demo, demo_rounds)  # `motionbench demo NAME`: played once attached
 
@@ -136,6 +138,7 @@ class ConsoleApp(App[None]):
             if name is not None:
                 self._demo_action("start", name, rounds)
                 self.action_tab("demo")
+        self.call_after_refresh(freeze_startup_objects)
 
     def _start_presence(self) -> None:
         """On a real terminal, heartbeats go out only while it answers (console.presence);
@@ -165,6 +168,7 @@ class ConsoleApp(App[None]):
         if self.presence is not None:
             self.presence.detach_policy = self.view.on_console_detach
         self._note_withheld()
+        self.collector.tick(bench_moving=self.view.state in ("running", "stopping") or self.view.torque_on)
         try:
             self._draw_statebar()
             self._draw_tab(self.active_tab)
