@@ -41,6 +41,6 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
         print(f"started a runtime (pid {attached.spawned_pid}, log {attached.log_path})", file=sys.stderr)
     save_dir = None if args.no_save else (args.save_dir or DEFAULT_SAVE_DIR)
     if save_dir is not None:
-        save_dir.mkdir(parents=True, exist_ok=True)
+        save_dir.mkdir(parents=True, exist_ok=True, mode=0o700)  # recordings are the operator's alone
     ConsoleApp(attached.socket_path, save_dir=save_dir, start_overrides=overrides, load_preset=load_preset).run()
     return 0

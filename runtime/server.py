@@ -151,20 +151,6 @@ class Runtime:
             raise CommandRefused(result)
         return result
 
-    def estop(self, reason: str, timeout_s: float = 1.0) -> dict[str, Any]:
-        """Send the E-stop now, past any ordinary command in flight, and wait for the latch.
-
-        Raises:
-            MotionbenchError: the loop process is gone or did not answer within `timeout_s`.
-        """
-        try:
-            ok, result = self.send_estop(reason).result(timeout=timeout_s)
-        except FutureTimeout:
-            raise MotionbenchError(f"the loop process did not answer 'estop' within {timeout_s:g} s") from None
-        if not ok:
-            raise CommandRefused(result)
-        return result
-
     def send_estop(self, reason: str, block: bool = True) -> Future[tuple[bool, Any]] | None:
         """Send the E-stop without waiting for `call`'s lock (a start may hold it for
         seconds): the loop reads it at its next poll, behind at most the one ordinary
