@@ -171,17 +171,23 @@ class CommandHandler:
             self.shutdown.set()
             return {}
         if cmd == "start":
-            return await self._start(**args)
+            try:
+                return await self._start(**args)
+            finally:
+                self._status_cache.forget()
         if cmd == "connect_viewer":
             return await self._connect_viewer(**args)
         if cmd == "disconnect_viewer":
             return await self._disconnect_viewer()
         if cmd == "presets":
             return await self._outside.run("presets", PRESET_LIST_TIMEOUT_S, _preset_list)
+        if cmd == "status":
+            return await self._in_loop_pool(self._status)
         if cmd in _LOOP_CALLS:
-            if cmd != "status":
+            try:
+                return await self._in_loop_pool(getattr(self, f"_{cmd}"), **args)
+            finally:
                 self._status_cache.forget()  # the next status shows what this command did
-            return await self._in_loop_pool(getattr(self, f"_{cmd}"), **args)
         raise CommandRefused(f"command {cmd!r} is not served by this runtime")
 
     async def _in_loop_pool(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
@@ -199,7 +205,6 @@ class CommandHandler:
             MotionbenchError: the loop is gone or did not answer within ESTOP_REPLY_TIMEOUT_S.
         """
         received_s = time.monotonic()
-        self._status_cache.forget()
         # sent from here when the pipe is free (no thread hop, no wait for the GIL); only
         # while another message is going down the pipe does the E-stop thread wait its turn
         reply = self.runtime.send_estop(reason, block=False)
@@ -211,6 +216,7 @@ class CommandHandler:
         except TimeoutError:
             raise MotionbenchError(f"the loop process did not answer the E-stop within "
                                    f"{ESTOP_REPLY_TIMEOUT_S:g} s; use the hardware E-stop") from None
+        self._status_cache.forget()
         if not ok:
             raise CommandRefused(result)
         self.last_estop = {"reason": reason, "received_s": received_s, **result}
