@@ -29,11 +29,16 @@ def served(tmp_path: Path) -> Iterator[tuple[RuntimeClient, subprocess.Popen, Pa
     sock = tmp_path / "rt.sock"
     proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 30
-    while not sock.exists():
-        assert proc.poll() is None, proc.stdout.read()
-        assert time.monotonic() < deadline, "runtime server did not come up"
-        time.sleep(0.05)
+    try:  # a server that does not come up is stopped too, not left running
+        deadline = time.monotonic() + 120  # a loaded machine: imports and the loop's set-up
+        while not sock.exists():
+            assert proc.poll() is None, proc.stdout.read()
+            assert time.monotonic() < deadline, "runtime server did not come up"
+            time.sleep(0.05)
+    except BaseException:
+        proc.kill()
+        proc.wait(15)
+        raise
     client = RuntimeClient(sock, timeout_s=10.0)
     client.connect()
     try:

@@ -162,7 +162,7 @@ def operator_runtime(home: Path) -> Iterator[tuple[Path, subprocess.Popen]]:
     proc = subprocess.Popen([sys.executable, "-m", "runtime", "serve", "--socket", str(sock)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120  # imports take tens of seconds on a loaded machine
         while not sock.exists():
             assert proc.poll() is None, proc.stdout.read()
             assert time.monotonic() < deadline, "the runtime did not come up"
