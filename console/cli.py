@@ -42,7 +42,7 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
         print(f"started a runtime (pid {attached.spawned_pid}, log {attached.log_path})", file=sys.stderr)
     save_dir = None if args.no_save else (args.save_dir or DEFAULT_SAVE_DIR)
     if save_dir is not None:
-        save_dir.mkdir(parents=True, exist_ok=True)
+        save_dir.mkdir(parents=True, exist_ok=True, mode=0o700)  # recordings are the operator's alone
     # the whole console, not only its presence threads: they share one interpreter lock, and
     # a UI thread left at a lower priority would hold it, and them, up on a busy machine.
     # After the spawn (a runtime it started keeps its own priority), before any thread starts.
