@@ -31,6 +31,7 @@ from typing import Any
 
 import yaml
 from yaml.composer import ComposerError
+from yaml.scanner import ScannerError
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from runtime.errors import ConfigError
@@ -75,6 +76,21 @@ class Yaml12Loader(yaml.SafeLoader):
     def __init__(self, stream: str) -> None:
         super().__init__(stream)
         self._depth = 0
+
+    # the scanner's cost grows with the square of the flow nesting ([[[... or {a: {a: ...):
+    # 5000 levels took 2 s, 20 s on a loaded machine; refused as it opens, before that
+    def fetch_flow_sequence_start(self) -> None:
+        self._check_flow_depth()
+        super().fetch_flow_sequence_start()
+
+    def fetch_flow_mapping_start(self) -> None:
+        self._check_flow_depth()
+        super().fetch_flow_mapping_start()
+
+    def _check_flow_depth(self) -> None:
+        if self.flow_level >= MAX_DEPTH:
+            raise ScannerError(None, None, f"nested more than {MAX_DEPTH} levels deep; allowed: at most "
+                               f"{MAX_DEPTH} levels", self.get_mark())
 
     def compose_node(self, parent: Node | None, index: Any) -> Node:
         event = self.peek_event()

@@ -104,8 +104,11 @@ def refusal(call: Callable[[], Any]) -> list[str]:
     return caught.value.problems
 
 
-def test_deeply_nested_yaml_is_refused_not_a_recursion_error(tmp_path: Path) -> None:
-    path = preset_file(tmp_path, "notes: " + "[" * 5000 + "]" * 5000 + "\n")
+@pytest.mark.parametrize(("opener", "closer"), [("[", "]"), ("{a: ", "}"), ("- ", "")],
+                         ids=["flow-list", "flow-mapping", "block-list"])
+def test_deeply_nested_yaml_is_refused_not_a_recursion_error(tmp_path: Path, opener: str, closer: str) -> None:
+    # flow nesting also cost the scanner the square of its depth: 20000 levels, seconds
+    path = preset_file(tmp_path, "notes:\n  " + opener * 20000 + "1" + closer * 20000 + "\n")
     (line,) = refusal(lambda: read_experiment(path))
     assert line.startswith(str(path)) and "nested more than 32 levels" in line
 
