@@ -38,5 +38,5 @@ def test_bad_inject_option_starts_nothing(tmp_path: Path, bad: str, words: str) 
     rrd = tmp_path / "never.rrd"
     done = motionbench("run", "velocity-pi", "--headless", "--as-fast-as-possible", "--save", str(rrd),
                        "--inject", bad)
-    assert done.returncode == 1 and words in done.stderr
+    assert done.returncode == 2 and words in done.stderr  # 2: a run that could not start (issue 18)
     assert "Traceback" not in done.stderr and not rrd.exists()
