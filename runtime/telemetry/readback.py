@@ -98,6 +98,8 @@ def read_recording(path: str | Path) -> Recording:
     try:
         return _read_rrd(path, path)
     except RuntimeError as exc:  # rerun's reader: e.g. "Message payload ... exceeds file size"
+        if not path.is_file():
+            raise ValueError(f"{path}: no such recording file") from None
         size = path.stat().st_size
         whole = whole_messages_bytes(path)
         if whole is None or whole >= size:
