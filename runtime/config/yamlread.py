@@ -31,8 +31,8 @@ from typing import Any
 
 import yaml
 from yaml.composer import ComposerError
-from yaml.scanner import ScannerError
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+from yaml.scanner import ScannerError
 
 from runtime.errors import ConfigError
 
