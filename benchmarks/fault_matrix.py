@@ -18,7 +18,21 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "safety"))
 
-from fault_matrix_cases import cases, run_case, table  # noqa: E402
+from fault_matrix_cases import Case, Outcome, cases, run_case, table  # noqa: E402
+
+from runtime.errors import MotionbenchError  # noqa: E402
+
+
+def _run_retrying_start(case: Case) -> Outcome:
+    """A case, tried once more if its loop process did not come up (a machine so loaded
+    that spawning took longer than the start timeout); any other failure stops the table."""
+    try:
+        return run_case(case)
+    except MotionbenchError as error:
+        if "did not come up" not in str(error):
+            raise
+        print(f"{case.id}: {error}; once more", file=sys.stderr, flush=True)
+        return run_case(case)
 
 
 def main() -> None:
@@ -30,7 +44,7 @@ def main() -> None:
     selected = [c for afap in paces for c in cases(afap) if not args.kind or c.kind in args.kind]
     outcomes = []
     for case in selected:
-        outcomes.append(run_case(case))
+        outcomes.append(_run_retrying_start(case))
         print(f"{case.id}: done", file=sys.stderr, flush=True)
     print(table(outcomes))
 
