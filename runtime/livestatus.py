@@ -84,6 +84,11 @@ class LiveStatus:
                 if path in self._tunable:
                     self._tunable[path]["value"] = float(event.data["value"])
 
+    def latest(self) -> dict[str, float | None]:
+        """The run's latest row of `LIVE_CHANNELS` (the interlock table's live values)."""
+        with self._lock:
+            return dict(self._latest)
+
     def as_status(self) -> dict[str, Any]:
         """The `signals`, `timing` and `tunable` fields of the status reply."""
         with self._lock:

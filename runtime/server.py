@@ -27,7 +27,9 @@ from runtime.config.schema import Rig
 from runtime.config.schema import console_detach_policy
 from runtime.errors import BackendError, CommandRefused, MotionbenchError
 from runtime.experiment import build_chain
+from runtime.interlock_table import TableInputs, interlock_rows, trip_words
 from runtime.livestatus import LiveStatus
+from runtime.safety.supervisor import EffectiveLimits
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
 from runtime.rowstore import RowStore
@@ -49,6 +51,12 @@ READY_TIMEOUT_S = 120.0
 # the longest the end of a run may take to complete its recording after the loop's "ended"
 # (the forwarder drains the ring and flushes the file)
 FINISH_TIMEOUT_S = 120.0
+
+
+_SNAPSHOT_CHANNELS = {"motor_position_rad": "motor.position_rad", "motor_velocity_rad_s": "motor.velocity_rad_s",
+                      "load_position_rad": "load.position_rad", "load_velocity_rad_s": "load.velocity_rad_s",
+                      "twist_rad": "shaft.twist_rad"}
+"""The loop's live snapshot slots as channels: the interlock table's values between runs."""
 
 
 @dataclass
@@ -115,6 +123,8 @@ class Runtime:
         self._exited = threading.Event()  # the pipe reader is done (the loop process has gone)
         self.heartbeats_blocked = False  # fault injection: console heartbeats are not relayed
         self.console_present = False  # a console heartbeats; when it leaves, see console_left
+        self.wall_clock = not as_fast_as_possible  # heartbeat and loop timing are judged (interlock table)
+        self.latched_trips: dict[str, dict[str, Any]] = {}  # trip events since the last reset, by interlock
 
     # -- lifecycle ---------------------------------------------------------------
 
@@ -359,7 +369,26 @@ class Runtime:
         status["runtime_heartbeat"] = {"loop_cycle": int(snap["loop_cycle"]),
                                        "age_s": max(0.0, time.monotonic() - snap["alive_s"]) if snap["alive_s"] else None,
                                        "loop_alive": alive}
+        status.update(self._interlock_status(snap, state))
         return status
+
+    def _interlock_status(self, snap: dict[str, float], state: str) -> dict[str, Any]:
+        """`interlocks` (every one of docs/safety.md, runtime.interlock_table) and `trips`
+        (this latch's, first first, with words and units) for the status reply."""
+        run = self.run
+        exp = run.experiment if run is not None else None
+        limits = EffectiveLimits.of(exp.rig.limits, exp.preset.safety) if exp else EffectiveLimits.of(self.rig.limits)
+        tripped = dict(self.latched_trips) if state == "tripped" else {}
+        if run is not None and run.ended.is_set() and state == "tripped":
+            tripped.update({t["interlock"]: t for t in run.info.get("trips") or () if isinstance(t, dict)})
+        live = run.live.latest() if run is not None and run.live is not None else {}
+        signals = {**{ch: snap.get(slot) for slot, ch in _SNAPSHOT_CHANNELS.items()}, **live}
+        age = time.monotonic() - snap["heartbeat_s"] if snap.get("heartbeat_required") else None
+        table = TableInputs(limits, exp.preset.kind if exp else None, signals, tripped, age,
+                            self.wall_clock, self.rig.period_s)
+        trips = sorted(tripped.values(), key=lambda t: (t.get("cycle", 0), t.get("time_s", 0.0)))
+        return {"interlocks": interlock_rows(table),
+                "trips": [{**t, "words": trip_words(t)} for t in trips]}
 
     def inject(self, kind: str, axis: str = "motor", value: float | None = None, at_s: float | None = None,
                duration_s: float | None = None) -> dict[str, Any]:
@@ -507,6 +536,11 @@ class Runtime:
         return forwarder
 
     def _log_events(self, events: list[Event]) -> None:
+        for e in events:  # the latch's trips for the interlock table; a reset clears the latch
+            if e.kind == "reset":
+                self.latched_trips.clear()
+            elif e.kind in ("trip", "estop") and e.data.get("interlock"):  # an E-stop at rest latches with no trip event
+                self.latched_trips.setdefault(str(e.data["interlock"]), dict(e.data))
         self.log.extend(e.text for e in events)
         self.history.extend((e.kind, e.text) for e in events)
         del self.log[:-200]  # the status shows the last 20; the server keeps a bounded tail
