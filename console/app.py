@@ -28,6 +28,8 @@ from console.screens.presets import PresetLoader, PresetsView
 from console.screens.run import RunView, state_line
 from console.screens.tune import TuneView
 from console.status import disconnected, parse_status
+from console.terminal import monochrome
+from console.widgets.banner import Banner
 from console.widgets.line import Line
 from runtime.config.load import read_preset
 from runtime.errors import IpcError
@@ -113,6 +115,7 @@ class ConsoleApp(App[None]):
 
     def compose(self) -> ComposeResult:
         yield Line(id="statebar")
+        yield Banner(id="banner")
         yield Line(tab_bar("presets"), id="tabbar")
         with ContentSwitcher(initial="presets-view", id="tabs"):
             yield PresetsView(self.presets_folder, self.load_preset)
@@ -128,6 +131,8 @@ class ConsoleApp(App[None]):
         return (self.query_one(ContentSwitcher).current or "presets-view").removesuffix("-view")
 
     def on_mount(self) -> None:
+        if monochrome(os.environ, self.no_color):
+            self.add_class("-mono")  # the banner as black on white: grey on grey is unreadable
         self._draw_statebar()
         self._start_presence()
         if self.link is not None:
@@ -167,6 +172,7 @@ class ConsoleApp(App[None]):
         self._note_withheld()
         try:
             self._draw_statebar()
+            self.query_one(Banner).show(self.view)
             self._draw_tab(self.active_tab)
         except NoMatches:  # a status that arrived while the app is closing: nothing to draw on
             pass

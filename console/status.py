@@ -26,6 +26,12 @@ class InterlockRow:
     name: str
     state: str
     detail: str = ""
+    value: float | None = None  # the live value, in `unit` (None: not measured outside the loop)
+    limit: float | None = None
+    margin: float | None = None  # limit - value; negative beyond
+    unit: str = ""
+    time_s: float | None = None  # run time of its trip
+    words: str = ""  # its trip in words with units
 
 
 @dataclass(frozen=True)
@@ -65,6 +71,14 @@ class StatusView:
     viewer_url: str | None = None
     on_console_detach: str = "safe_stop"  # the run's policy when its tmux/screen session has no client
     demo: dict[str, Any] | None = None  # the runtime's demo, as runtime/demo/runner.py reports it
+    trips: tuple[dict[str, Any], ...] = ()  # this latch's trips, first first (runtime/interlock_table.py)
+
+    @property
+    def trip_reason(self) -> str | None:
+        """The first fault in words with units (the runtime's), else the older text."""
+        if self.trips and self.trips[0].get("words"):
+            return str(self.trips[0]["words"])
+        return self.first_fault
 
     @property
     def progress(self) -> float:
@@ -100,7 +114,12 @@ def parse_status(status: dict[str, Any]) -> StatusView:
         tunables=_tunables(status.get("tunable")), save=recording.get("save", run.get("save")),
         viewer_url=recording.get("viewer_url"),
         on_console_detach="continue" if status.get("on_console_detach") == "continue" else "safe_stop",
-        demo=status.get("demo") if isinstance(status.get("demo"), dict) else None)
+        demo=status.get("demo") if isinstance(status.get("demo"), dict) else None,
+        trips=tuple(t for t in status.get("trips") or () if isinstance(t, dict)))
+
+
+def _maybe_num(value: Any) -> float | None:
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
 
 def _num(value: Any, default: float = 0.0) -> float:
@@ -138,9 +157,12 @@ def _interlock_row(item: dict[str, Any]) -> InterlockRow:
     if state is None and "ok" in item:
         state = "ok" if item["ok"] else "TRIPPED"
     shown = ("enabled" if state else "disabled") if isinstance(state, bool) else str(state or "?")
-    skip = {"name", "interlock", "state", "tripped", "ok"}
-    detail = ", ".join(f"{k}={_short(v)}" for k, v in item.items() if k not in skip)
-    return InterlockRow(name, shown, detail)
+    numbers = ("value", "limit", "margin", "time_s")
+    skip = {"name", "interlock", "state", "tripped", "ok", "unit", "words", *numbers}
+    detail = ", ".join(f"{k}={_short(v)}" for k, v in item.items() if k not in skip and v is not None)
+    value, limit, margin, time_s = (_maybe_num(item.get(k)) for k in numbers)
+    return InterlockRow(name, shown, detail, value, limit, margin, str(item.get("unit") or ""), time_s,
+                        str(item.get("words") or ""))
 
 
 def _short(value: Any) -> str:

@@ -53,3 +53,13 @@ def prepare_colors(environ: MutableMapping[str, str] = os.environ) -> None:
     override = color_system_override(environ, os.getpid())
     if override is not None:
         environ["TEXTUAL_COLOR_SYSTEM"] = override
+
+
+MONOCHROME_TERMS = ("vt100", "vt102", "vt220", "dumb")
+"""Terminals without colour: the console draws what matters in bold and reverse there."""
+
+
+def monochrome(environ: Mapping[str, str], no_color: bool = False) -> bool:
+    """True under NO_COLOR (Textual took it out of the environment: `no_color`) or a
+    terminal without colour (TERM vt100 and relatives)."""
+    return no_color or "NO_COLOR" in environ or environ.get("TERM", "").split("-")[0] in MONOCHROME_TERMS

@@ -9,23 +9,47 @@ from textual.app import ComposeResult
 from textual.containers import Vertical, VerticalScroll
 from textual.widgets import Input, Static
 
-from console.status import StatusView
+from console.status import InterlockRow, StatusView
 
 
 def _us(value: Any) -> str:
     return f"{value:.1f} us" if isinstance(value, (int, float)) else "-"
 
 
+STATE_WORDS = {"armed": "armed", "tripped": "TRIPPED", "not applicable": "n/a"}
+
+
+def _cell(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4g}"
+
+
+def interlock_row(row: InterlockRow) -> str:
+    """One interlock in columns: name, state, live value, limit, margin, unit (or older
+    runtimes' free detail)."""
+    state = STATE_WORDS.get(row.state, row.state)
+    if row.limit is None and row.value is None and row.detail:
+        return f"  {row.name:<26} {state:<8} {row.detail}"
+    return (f"  {row.name:<26} {state:<8} {_cell(row.value):>9} {_cell(row.limit):>9} "
+            f"{_cell(row.margin):>9} {row.unit}" + (f"  at {row.time_s:.2f} s" if row.time_s is not None else ""))
+
+
 def interlock_text(view: StatusView) -> str:
-    """The interlocks the status carries (whatever they are), and the first fault."""
+    """Every interlock the runtime reports (value, limit, margin), then the first fault and
+    the later ones with their run times."""
     if view.interlocks:
-        rows = [f"  {i.name:<22} {i.state:<10} {i.detail}" for i in view.interlocks]
+        head = f"  {'interlock':<26} {'state':<8} {'value':>9} {'limit':>9} {'margin':>9} unit"
+        rows = [head] + [interlock_row(i) for i in view.interlocks]
         lines = "\n".join(r.replace("[", r"\[") for r in rows)
     else:
         lines = "  (this runtime reports no per-interlock list; trips show below)"
-    fault = view.first_fault.replace("[", r"\[") if view.first_fault else "none"
     style = "b red" if view.tripped else "b"
-    return f"[b]interlocks[/b] state {view.state}\n{lines}\n[{style}]first fault:[/] {fault}"
+    faults = [f"[{style}]first fault:[/] {_escaped(view.trip_reason or 'none')}"]
+    faults += [f"[b]later fault:[/] {_escaped(str(t.get('words') or t.get('text') or t))}" for t in view.trips[1:]]
+    return f"[b]interlocks[/b] state {view.state}\n{lines}\n" + "\n".join(faults)
+
+
+def _escaped(text: str) -> str:
+    return text.replace("[", r"\[")
 
 
 def timing_text(view: StatusView) -> str:

@@ -56,8 +56,8 @@ class RunView(Vertical):
         """Draw `view`; the plots when a new sample came, or always with `redraw` (the tab
         has just come on screen: what it shows must be now, not when it was last seen)."""
         self.query_one("#run-state", Line).show(state_line(view))
-        trip = f"[b red]first fault: {view.first_fault}[/]  (R resets)" if view.tripped and view.first_fault else ""
-        self.query_one("#run-trip", Line).show(trip)
+        reason = view.trip_reason if view.tripped else None
+        self.query_one("#run-trip", Line).show(Text(f"first fault: {reason}", style="b red") if reason else "")
         self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
         added = view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals)
         current, self.current = self.current, dict(view.signals) if view.connected else {}

@@ -149,7 +149,7 @@ def run_estop_kill_and_reattach(term: Any, press: Callable[..., None], keys: dic
                   and "plots (p)" in s, "the run in the run view")
     press("first", keys["ctrl_e"])
     term.wait_for("first", lambda s: "TRIPPED" in s, "the trip")
-    term.wait_for("first", lambda s: "first fault: estop" in s and "torque off" in s, "the latched E-stop")
+    term.wait_for("first", lambda s: "first fault: E-stop pressed" in s and "torque off" in s, "the latched E-stop")
     press("first", "R")
     term.wait_for("first", lambda s: "IDLE" in s, "idle after the reset")
 

@@ -137,7 +137,9 @@ async def test_estop_during_a_run_trips_latches_and_reset_is_deliberate(make_app
         await pilot.pause(0.3)
         assert app.view.state == "tripped"  # latched until the reset
         await pilot.press("2")
-        assert "first fault: estop" in str(app.query_one("#run-trip").render())
+        assert "first fault: E-stop pressed" in str(app.query_one("#run-trip").render())
+        banner = app.query_one("#banner")
+        assert banner.display and "TRIPPED" in banner.text and "R resets once the bench stands still" in banner.text
         await pilot.press("R")
         await until(pilot, lambda: app.view.state == "idle", what="idle after the reset")
         assert logged(app, "reset: latch cleared")

@@ -35,7 +35,7 @@ def test_run_progress_signals_and_first_trip() -> None:
 @pytest.mark.parametrize("interlocks, rows", [
     ([{"name": "overspeed_motor", "state": "ok", "threshold": 345.0},
       {"name": "shaft_twist", "tripped": True, "value": 0.0612}],
-     [("overspeed_motor", "ok", "threshold=345"), ("shaft_twist", "TRIPPED", "value=0.0612")]),
+     [("overspeed_motor", "ok", "threshold=345"), ("shaft_twist", "TRIPPED", "")]),
     ({"estop": "armed", "following_error": {"enabled": False, "ok": True}},
      [("estop", "armed", ""), ("following_error", "ok", "enabled=False")]),
     ([{"interlock": "ethercat_wkc", "ok": False}], [("ethercat_wkc", "TRIPPED", "")]),

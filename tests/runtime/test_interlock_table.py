@@ -69,7 +69,7 @@ def test_a_tripped_interlock_says_when_and_why_in_words_with_units() -> None:
     trip = {"interlock": "overspeed_motor", "value": 350.25, "threshold": 345.0, "time_s": 3.2, "cycle": 3200}
     row = {r["name"]: r for r in interlock_rows(inputs(tripped={"overspeed_motor": trip}))}["overspeed_motor"]
     assert row["state"] == "tripped" and row["time_s"] == 3.2
-    assert row["words"] == "motor speed 350.2 rad/s beyond 345 rad/s at 3.20 s (overspeed_motor)"
+    assert row["words"] == "overspeed_motor: motor speed 350.2 rad/s beyond 345 rad/s at 3.20 s"
     assert trip_words({"interlock": "estop", "value": 1.0, "threshold": 0.0, "time_s": 24.9}) == \
         "E-stop pressed at 24.90 s"
 
