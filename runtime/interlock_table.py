@@ -64,10 +64,10 @@ def trip_words(trip: dict[str, Any]) -> str:
         return f"E-stop pressed at {t:.2f} s"
     if name.startswith("drive_fault") or name.startswith("non_finite") or name in ("server_lost", "internal_fault"):
         text = str(trip.get("text") or name)  # a fault code in words (0x2310 continuous overcurrent)
-        return f"{SPECS[name].quantity if name in SPECS else name}: {text}"
+        return text if text.startswith(name) else f"{name}: {text}"
     spec = SPECS.get(name, InterlockSpec(name, name, ""))
     unit = f" {spec.unit}" if spec.unit else ""
-    return f"{spec.quantity} {value:.4g}{unit} beyond {limit:.4g}{unit} at {t:.2f} s ({name})"
+    return f"{name}: {spec.quantity} {value:.4g}{unit} beyond {limit:.4g}{unit} at {t:.2f} s"
 
 
 @dataclass(frozen=True)

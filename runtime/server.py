@@ -8,6 +8,7 @@ process; this side only relays commands, heartbeats and status.
 from __future__ import annotations
 
 import collections
+import json
 import contextlib
 import multiprocessing as mp
 import os
@@ -73,6 +74,7 @@ class RunRecord:
     end_info: dict[str, Any] | None = field(default=None, repr=False)  # the loop's account, once it came
     forwarder: Forwarder | None = field(default=None, repr=False)
     finishing: bool = field(default=False, repr=False)  # claimed by the one thread that ends it
+    result: dict[str, Any] | None = field(default=None, repr=False)  # the run's summary, once computed
 
     def signals(self) -> dict[str, np.ndarray]:
         """Every channel's column (read-only, backed by the run's row file)."""
@@ -124,6 +126,7 @@ class Runtime:
         self.heartbeats_blocked = False  # fault injection: console heartbeats are not relayed
         self.console_present = False  # a console heartbeats; when it leaves, see console_left
         self.wall_clock = not as_fast_as_possible  # heartbeat and loop timing are judged (interlock table)
+        self.result_on_end = not exit_when_idle  # a served run's result for the console (headless: its summary)
         self.latched_trips: dict[str, dict[str, Any]] = {}  # trip events since the last reset, by interlock
 
     # -- lifecycle ---------------------------------------------------------------
@@ -357,6 +360,8 @@ class Runtime:
             status["run"] = {"preset": run.experiment.preset.name, "ended": run.ended.is_set(),
                              "save": str(run.save_path) if run.save_path else None, "notes": run.notes,
                              **run.info}
+            if run.ended.is_set() and self.result_on_end:  # the summary's numbers, computed after the end
+                status["run"]["result"] = run.result or {"computing": True}
             if run.live is not None:
                 status.update(run.live.as_status())
         forwarder = self.forwarder
@@ -518,6 +523,19 @@ class Runtime:
         if not self.console_present and not self.heartbeats_blocked:
             self.release_console()  # the console left during the run: nobody to watch now
         run.ended.set()
+        if self.result_on_end:  # metrics read the whole run from disk: not in the pipe reader
+            threading.Thread(target=self._compute_result, args=(run,), name="run-result", daemon=True).start()
+
+    def _compute_result(self, run: RunRecord) -> None:
+        """The run's summary (runtime.headless.build_summary: step metrics, lesson numbers,
+        trips, recording) for the console's Run screen, as plain JSON values."""
+        from runtime.headless import build_summary  # headless builds on this module
+
+        try:
+            summary = build_summary(run.experiment, run, self.realtime_report)
+            run.result = json.loads(json.dumps(summary, default=float))
+        except (MotionbenchError, ArithmeticError, LookupError, ValueError, TypeError, OSError) as exc:
+            run.result = {"error": f"the run's result could not be computed ({type(exc).__name__}: {exc})"}
 
     def drain_events(self) -> None:
         """Take the loop's events that no run records (between runs) into log and history.

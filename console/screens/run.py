@@ -7,6 +7,7 @@ from textual.containers import Vertical
 from rich.text import Text
 from textual.widgets import ProgressBar, Static
 
+from console.screens.result import result_lines
 from console.status import StatusView
 from console.widgets.line import Line
 from console.widgets.plots import PLOT_SETS, PlotRow, SignalHistory
@@ -32,11 +33,13 @@ class RunView(Vertical):
         self.plot_set = "velocity"
         self.history = SignalHistory()
         self.current: dict[str, float] = {}  # the latest status's values, shown beside the plots
+        self._result: list[str] = []  # the ended run's result lines, as shown
 
     def compose(self) -> ComposeResult:
         yield Line(id="run-state")
         yield Line(id="run-trip")
         yield ProgressBar(total=1.0, show_eta=False, id="run-progress")
+        yield Static("", id="run-result")
         yield Line(id="plot-set")
         for i in range(4):
             yield PlotRow(i)
@@ -59,10 +62,21 @@ class RunView(Vertical):
         reason = view.trip_reason if view.tripped else None
         self.query_one("#run-trip", Line).show(Text(f"first fault: {reason}", style="b red") if reason else "")
         self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
+        self._show_result(result_lines(view))
         added = view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals)
         current, self.current = self.current, dict(view.signals) if view.connected else {}
         if added or redraw or current != self.current:
             self._draw_plots()
+
+    def _show_result(self, lines: list[str]) -> None:
+        """The ended run's result above the plots; a new start clears it."""
+        if lines == self._result:
+            return
+        self._result = lines
+        panel = self.query_one("#run-result", Static)
+        panel.display = bool(lines)
+        text = Text(lines[0] if lines else "", style="b red" if lines and lines[0].startswith("TRIPPED") else "b")
+        panel.update(text.append("".join("\n" + line for line in lines[1:]), style="not b"))
 
     def keep(self, view: StatusView) -> None:
         """Off screen: only record the sample for the plots."""

@@ -1,0 +1,60 @@
+"""The run's result on the Run screen once it has ended: finished or tripped, the step
+metrics, the lesson's numbers, and where the recording is with the command to open it.
+The numbers are the runtime's (status `run.result`, runtime.headless.build_summary)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from console.status import StatusView
+
+
+def _fmt(value: Any, unit: str = "") -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return "-"
+    return f"{value:.4g}{' ' + unit if unit else ''}"
+
+
+def _lesson_value(value: Any) -> str:
+    if isinstance(value, list):
+        return ", ".join(_lesson_value(v) for v in value[:6]) + (" ..." if len(value) > 6 else "")
+    if isinstance(value, dict):
+        return "(" + " ".join(f"{k}={_fmt(v)}" for k, v in value.items()) + ")"
+    return _fmt(value)
+
+
+def _unit_of(name: str) -> str:
+    """The unit a lesson metric's name ends with (motor_steady_error_rad_s -> rad/s)."""
+    for suffix, unit in (("_rad_s", "rad/s"), ("_rad", "rad"), ("_nm", "N*m"), ("_s", "s"), ("_pct", "%"),
+                         ("_hz", "Hz"), ("_db", "dB")):
+        if name.endswith(suffix):
+            return unit
+    return ""
+
+
+def result_lines(view: StatusView) -> list[str]:
+    """The result in lines, or [] while a run goes on (or none was started here)."""
+    result = view.result
+    if not view.connected or view.preset is None or not view.run_ended or result is None:
+        return []
+    if result.get("computing"):
+        return [f"{view.preset} ended: computing its result..."]
+    if result.get("error"):
+        return [f"{view.preset} ended: {result['error']}"]
+    trips = result.get("trips") or []
+    if result.get("tripped"):
+        why = trips[0].get("text") if trips and isinstance(trips[0], dict) else result.get("fault") or "a trip"
+        lines = [f"TRIPPED {view.preset} after {_fmt(result.get('duration_s'), 's')}: {why}"]
+    else:
+        lines = [f"FINISHED {view.preset}: {_fmt(result.get('duration_s'), 's')}, {result.get('cycles', 0)} cycles"]
+    for axis, m in (result.get("metrics") or {}).items():
+        if isinstance(m, dict):
+            lines.append(f"  {axis:<5} rise {_fmt(m.get('rise_time_s'), 's')}  overshoot "
+                         f"{_fmt(m.get('overshoot_pct'), '%')}  settling {_fmt(m.get('settling_time_s'), 's')}  "
+                         f"rms error {_fmt(m.get('rms_error'))}")
+    for name, value in (result.get("lesson") or {}).items():
+        lines.append(f"  lesson {name}: {_lesson_value(value)} {_unit_of(name)}".rstrip())
+    recording = result.get("recording")
+    lines.append(f"  recording {recording}  (open it: rerun {recording})" if recording else
+                 "  not recorded (this console runs with --no-save)")
+    return lines
