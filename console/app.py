@@ -8,22 +8,25 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from rich.text import Text
 from textual import events, on
-from textual.app import App, ComposeResult
+from textual.app import App, ComposeResult, SystemCommand
+from textual.screen import Screen
 from textual.binding import Binding
 from textual.css.query import NoMatches
 from textual.driver import Driver
 from textual.widgets import ContentSwitcher, Footer, Input
 
 from console.keys import INPUT_ACTIONS, QuitConfirm
+from console.palette import palette_commands
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, DemoList, StatusUpdate
 from console.presence import OperatorPresence, SessionWatch
 from console.screens.demo import DemoView
 from console.screens.health import HealthView
+from console.screens.help import HelpScreen, help_text
 from console.screens.presets import PresetLoader, PresetsView
 from console.screens.run import RunView, state_line
 from console.screens.tune import TuneView
@@ -37,6 +40,18 @@ from runtime.errors import IpcError
 ESTOP_KEY = "ctrl+e"
 """E-stop: a control key passes unchanged through SSH, tmux and screen (their prefixes
 are ctrl+b and ctrl+a), works with an input focused, and is far from q and s."""
+
+
+LOG_LINES = 100
+"""Event log lines kept (console and runtime, with their times)."""
+
+
+def new_lines(before: tuple[str, ...], now: tuple[str, ...]) -> tuple[str, ...]:
+    """The lines of `now`, a sliding tail of a log, that were not in `before`'s tail."""
+    for overlap in range(min(len(before), len(now)), 0, -1):
+        if before[-overlap:] == now[:overlap]:
+            return now[overlap:]
+    return now
 
 
 TABS = {"presets": "1 Presets", "run": "2 Run", "tune": "3 Tune", "health": "4 Health", "demo": "5 Demo"}
@@ -63,7 +78,7 @@ class ConsoleApp(App[None]):
 
     CSS_PATH = "app.tcss"
     TITLE = "motionbench"
-    ENABLE_COMMAND_PALETTE = False  # its ctrl+p hint would crowd the footer at 80 columns
+    ENABLE_COMMAND_PALETTE = True  # every action by name (ctrl+p); its hint is in the help, not the footer
     BINDINGS = [
         Binding(ESTOP_KEY, "estop", "E-STOP", priority=True),
         Binding("1", "tab('presets')", "Presets", show=False),  # the tab titles show 1-4
@@ -80,6 +95,7 @@ class ConsoleApp(App[None]):
         Binding("V", "disconnect_viewer", "Viewer off", show=False),
         Binding("q", "quit", "Quit"),
         Binding("escape", "leave_input", "Leave input", show=False),
+        Binding("question_mark,f1", "help", "Help"),
     ]
 
     def __init__(self, socket_path: Path, presets_folder: Path | None = None, save_dir: Path | None = None,
@@ -123,7 +139,7 @@ class ConsoleApp(App[None]):
             yield TuneView()
             yield HealthView()
             yield DemoView()
-        yield Footer()
+        yield Footer(show_command_palette=False)
 
     @property
     def active_tab(self) -> str:
@@ -166,6 +182,7 @@ class ConsoleApp(App[None]):
         self.post_message(StatusUpdate(view))
 
     def on_status_update(self, message: StatusUpdate) -> None:
+        self._log_runtime_lines(self.view.log, message.view.log)
         self.view = message.view
         if self.presence is not None:
             self.presence.detach_policy = self.view.on_console_detach
@@ -176,6 +193,13 @@ class ConsoleApp(App[None]):
             self._draw_tab(self.active_tab)
         except NoMatches:  # a status that arrived while the app is closing: nothing to draw on
             pass
+
+    def _log_runtime_lines(self, before: tuple[str, ...], now: tuple[str, ...]) -> None:
+        """The runtime's new log lines into the event log, stamped when they arrived (the
+        runtime keeps a sliding tail of them, with no wall-clock time)."""
+        for line in new_lines(before, now):
+            self.console_log.append(f"{time.strftime('%H:%M:%S')} runtime: {line}")
+        del self.console_log[:-LOG_LINES]
 
     def _note_withheld(self) -> None:
         """Log when the heartbeat is held back for an absent operator, and when it resumes."""
@@ -243,7 +267,7 @@ class ConsoleApp(App[None]):
 
     def say(self, text: str, error: bool = False) -> None:
         self.console_log.append(f"{time.strftime('%H:%M:%S')} {text}")
-        del self.console_log[:-50]
+        del self.console_log[:-LOG_LINES]
         self.query_one(RunView).message(("[b red]" if error else "[green]") + text.replace("[", r"\[") + "[/]")
         if error:
             self.notify(text, severity="error", timeout=6)
@@ -258,6 +282,16 @@ class ConsoleApp(App[None]):
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """While an input has focus only the E-stop and Escape act (console.keys)."""
         return action in INPUT_ACTIONS or not isinstance(self.focused, Input)
+
+    def action_help(self) -> None:
+        if not isinstance(self.screen, HelpScreen):
+            self.push_screen(HelpScreen(help_text(self.BINDINGS, {"5 Demo": DemoView.BINDINGS})))
+
+    def get_system_commands(self, screen: Screen[Any]) -> Iterable[SystemCommand]:
+        """The command palette: Textual's own commands and every action of the console."""
+        yield from super().get_system_commands(screen)
+        for command in palette_commands(self):
+            yield command
 
     def action_leave_input(self) -> None:
         if isinstance(self.focused, Input):

@@ -16,6 +16,9 @@ def _us(value: Any) -> str:
     return f"{value:.1f} us" if isinstance(value, (int, float)) else "-"
 
 
+LOG_SHOWN = 5
+"""Event log lines on Health, newest first."""
+
 STATE_WORDS = {"armed": "armed", "tripped": "TRIPPED", "not applicable": "n/a"}
 
 
@@ -82,19 +85,19 @@ class HealthView(Vertical):
 
     def compose(self) -> ComposeResult:
         with VerticalScroll(id="health-scroll"):
+            yield Static("[b]event log[/b] (newest first)", id="health-log-title")
+            yield Static("", id="health-log")
             yield Static("", id="health-interlocks")
             yield Static("", id="health-timing")
             yield Static("", id="health-recording")
             yield Input(placeholder="viewer URL (empty: the local viewer)", id="viewer-url")
-            yield Static("[b]event log[/b]", id="health-log-title")
-            yield Static("", id="health-log")
 
     def update_view(self, view: StatusView, console_log: list[str]) -> None:
         if view.connected:
             self.query_one("#health-interlocks", Static).update(interlock_text(view))
             self.query_one("#health-timing", Static).update(timing_text(view))
             self.query_one("#health-recording", Static).update(recording_text(view))
-        lines = [f"runtime: {line}" for line in view.log[-12:]] + [f"console: {line}" for line in console_log[-6:]]
+        lines = console_log[::-1][:LOG_SHOWN]  # newest first: visible without scrolling at 80x24
         self.query_one("#health-log", Static).update("\n".join(lines).replace("[", r"\[") or "(empty)")
 
     @property

@@ -12,6 +12,22 @@ from console.status import StatusView, Tunable
 from console.tuning import TuneRefused, check_value
 
 
+UNITS = {"controller.velocity.kp": "N*m*s/rad", "controller.velocity.ki": "N*m/rad",
+         "controller.velocity.kd": "N*m*s^2/rad", "controller.position.kp": "1/s", "controller.position.ki": "1/s^2"}
+"""Units of the gains, whose names carry none (SI, as the preset schema reads them)."""
+
+
+def unit_of(path: str) -> str:
+    """The unit of a tunable parameter: a gain's from `UNITS`, else from its name's suffix."""
+    if path in UNITS:
+        return UNITS[path]
+    for suffix, unit in (("_rad_s", "rad/s"), ("_rad", "rad"), ("_nm", "N*m"), ("_hz", "Hz"), ("_s", "s"),
+                         ("_band", "share")):
+        if path.endswith(suffix):
+            return unit
+    return "-"
+
+
 class TuneView(Vertical):
     """Table of tunables; Enter edits the highlighted one in the input below."""
 
@@ -36,7 +52,7 @@ class TuneView(Vertical):
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
-        table.add_columns("parameter", "value", "min", "max")
+        table.add_columns("parameter", "value", "min", "max", "unit")
 
     def update_view(self, view: StatusView) -> None:
         title = f"tunable parameters of {view.preset}" if view.preset else "no run: start a preset (1, then s)"
@@ -54,7 +70,7 @@ class TuneView(Vertical):
         table.clear()
         for t in self.tunables:
             value = "-" if t.value is None else f"{t.value:g}"
-            table.add_row(t.path, value, f"{t.min:g}", f"{t.max:g}", key=t.path)
+            table.add_row(t.path, value, f"{t.min:g}", f"{t.max:g}", unit_of(t.path), key=t.path)
         if self.tunables:
             table.move_cursor(row=min(row, len(self.tunables) - 1))
 
@@ -75,7 +91,7 @@ class TuneView(Vertical):
         field = self.query_one("#tune-input", Input)
         field.disabled = False
         field.value = "" if tunable.value is None else f"{tunable.value:g}"
-        field.placeholder = f"{tunable.path} in [{tunable.min:g}, {tunable.max:g}]"
+        field.placeholder = f"{tunable.path} in [{tunable.min:g}, {tunable.max:g}] {unit_of(tunable.path)}"
         field.focus()
 
     def end_edit(self) -> None:

@@ -1,0 +1,112 @@
+"""Help and conventions (issue 13.5): every key in the help, a Pilot test per key there,
+the command palette with every action, Escape leaving any field, units on Tune bounds."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import pytest
+from textual.command import CommandPalette
+from textual.widgets import Input
+
+from console.app import ConsoleApp, new_lines
+from console.palette import COMMANDS
+from console.screens.demo import DemoView
+from console.screens.help import HelpScreen, help_text, key_name
+from console.screens.tune import unit_of
+from tests.console.pilot import logged
+
+
+def help_words() -> str:
+    return help_text(ConsoleApp.BINDINGS, {"5 Demo": DemoView.BINDINGS}).plain
+
+
+def test_every_binding_is_in_the_help_with_its_description() -> None:
+    words = help_words()
+    for binding in ConsoleApp.BINDINGS + DemoView.BINDINGS:
+        assert f"{key_name(binding):<12} {binding.description}" in words, binding
+
+
+def test_the_palette_has_every_action_of_a_binding() -> None:
+    bound = {b.action for b in ConsoleApp.BINDINGS} - {"leave_input"}  # Escape: a key, not a command
+    assert {action for _, _, action in COMMANDS} == bound
+
+
+def sent(cmd: str) -> Callable[[ConsoleApp], bool]:
+    return lambda app: logged(app, f"{cmd}: no runtime link")
+
+
+KEY_EFFECTS: dict[str, Callable[[ConsoleApp], bool]] = {
+    "ctrl+e": sent("estop"), "s": sent("start"), "x": sent("stop"), "a": sent("abort"), "R": sent("reset"),
+    "V": sent("disconnect_viewer"), "p": lambda app: logged(app, "plots: position"),
+    "1": lambda app: app.active_tab == "presets", "2": lambda app: app.active_tab == "run",
+    "3": lambda app: app.active_tab == "tune", "4": lambda app: app.active_tab == "health",
+    "5": lambda app: app.active_tab == "demo",
+    "v": lambda app: app.active_tab == "health" and app.focused is app.query_one("#viewer-url"),
+    "question_mark": lambda app: isinstance(app.screen, HelpScreen),
+    "f1": lambda app: isinstance(app.screen, HelpScreen),
+    "ctrl+p": lambda app: isinstance(app.screen, CommandPalette),
+    "q": lambda app: app._exit,
+}
+"""What each key of the help does, seen on a console with no runtime (commands say so)."""
+
+
+def test_every_key_of_the_app_has_a_pilot_test() -> None:
+    keys = {k.strip() for b in ConsoleApp.BINDINGS for k in b.key.split(",")} - {"escape"}  # escape: below
+    assert keys | {"ctrl+p"} == set(KEY_EFFECTS)
+
+
+@pytest.mark.parametrize("key", list(KEY_EFFECTS))
+async def test_each_key_does_what_the_help_says(key: str) -> None:
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("2" if key == "p" else "1")
+        await pilot.press(key)
+        await pilot.pause()
+        assert KEY_EFFECTS[key](app), (key, app.console_log, app.screen, app.focused)
+
+
+@pytest.mark.parametrize("key", ["space", "n", "X"])
+async def test_the_demo_keys(key: str) -> None:
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("5", key)
+        await pilot.pause()
+        assert logged(app, "demo: no runtime link")
+
+
+async def test_escape_leaves_the_viewer_field_and_the_help() -> None:
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("v")
+        assert isinstance(app.focused, Input)
+        await pilot.press("s", "escape")  # s is text there; Escape leaves the field
+        assert app.query_one("#viewer-url", Input).value == "s" and app.focused is None
+        await pilot.press("question_mark")
+        assert isinstance(app.screen, HelpScreen)
+        await pilot.press("escape")
+        assert not isinstance(app.screen, HelpScreen)
+
+
+async def test_the_palette_runs_an_action() -> None:
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("ctrl+p")
+        await pilot.press(*"Tab: Health")
+        await pilot.pause(0.5)
+        await pilot.press("enter")
+        await pilot.pause(0.3)
+        assert app.active_tab == "health"
+
+
+def test_the_runtime_log_comes_in_once_and_in_order() -> None:
+    assert new_lines((), ("a", "b")) == ("a", "b")
+    assert new_lines(("a", "b", "c"), ("b", "c", "d", "e")) == ("d", "e")
+    assert new_lines(("a", "b"), ("a", "b")) == ()
+    assert new_lines(("x",), ("y",)) == ("y",)
+
+
+@pytest.mark.parametrize("path, unit", [("controller.velocity.kp", "N*m*s/rad"), ("controller.position.kp", "1/s"),
+                                        ("reference.to_s", "s"), ("metrics.settle_band", "share")])
+def test_tune_bounds_have_units(path: str, unit: str) -> None:
+    assert unit_of(path) == unit
