@@ -71,6 +71,7 @@ class StatusView:
     viewer_url: str | None = None
     on_console_detach: str = "safe_stop"  # the run's policy when its tmux/screen session has no client
     demo: dict[str, Any] | None = None  # the runtime's demo, as runtime/demo/runner.py reports it
+    envelope: dict[str, Any] | None = None  # min/max per bucket of run time (runtime/envelope.py)
     result: dict[str, Any] | None = None  # the ended run's summary (status run.result)
     trips: tuple[dict[str, Any], ...] = ()  # this latch's trips, first first (runtime/interlock_table.py)
 
@@ -117,6 +118,7 @@ def parse_status(status: dict[str, Any]) -> StatusView:
         on_console_detach="continue" if status.get("on_console_detach") == "continue" else "safe_stop",
         demo=status.get("demo") if isinstance(status.get("demo"), dict) else None,
         trips=tuple(t for t in status.get("trips") or () if isinstance(t, dict)),
+        envelope=status.get("envelope") if isinstance(status.get("envelope"), dict) else None,
         result=run.get("result") if isinstance(run.get("result"), dict) else None)
 
 

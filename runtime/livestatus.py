@@ -19,6 +19,7 @@ import numpy as np
 
 from runtime.channels import INDEX
 from runtime.config.load import Experiment, get_path
+from runtime.envelope import Envelope
 from runtime.telemetry.events import Event
 
 LIVE_CHANNELS: tuple[str, ...] = (
@@ -61,6 +62,7 @@ class LiveStatus:
         self._compute_us: deque[float] = deque(maxlen=TIMING_WINDOW)
         self._overruns = 0
         self._rows = 0
+        self._envelope = Envelope()  # peak-detect per bucket of run time, for the plots
         preset = experiment.preset
         self._tunable = {path: {"min": b.min, "max": b.max, "value": float(get_path(preset, path))}
                          for path, b in preset.tunable.items()}
@@ -75,6 +77,7 @@ class LiveStatus:
             self._compute_us.extend(rows[:, INDEX["timing.compute_us"]].tolist())
             self._overruns = int(last[INDEX["timing.overruns"]])
             self._rows += len(rows)
+            self._envelope.on_rows(rows)
 
     def on_events(self, events: list[Event]) -> None:
         """Events from the forwarder: follow parameter changes (applied by the loop)."""
@@ -98,7 +101,7 @@ class LiveStatus:
                       "lateness_p50_us": _percentile(lateness, 50), "lateness_p99_us": _percentile(lateness, 99),
                       "lateness_max_us": _finite(lateness.max()) if len(lateness) else None,
                       "compute_p99_us": _percentile(compute, 99)}
-            return {"signals": dict(self._latest), "timing": timing,
+            return {"signals": dict(self._latest), "timing": timing, "envelope": self._envelope.as_status(),
                     "tunable": {path: dict(spec) for path, spec in self._tunable.items()}}
 
 

@@ -63,7 +63,7 @@ class RunView(Vertical):
         self.query_one("#run-trip", Line).show(Text(f"first fault: {reason}", style="b red") if reason else "")
         self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
         self._show_result(result_lines(view))
-        added = view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals)
+        added = self.keep(view)
         current, self.current = self.current, dict(view.signals) if view.connected else {}
         if added or redraw or current != self.current:
             self._draw_plots()
@@ -78,16 +78,23 @@ class RunView(Vertical):
         text = Text(lines[0] if lines else "", style="b red" if lines and lines[0].startswith("TRIPPED") else "b")
         panel.update(text.append("".join("\n" + line for line in lines[1:]), style="not b"))
 
-    def keep(self, view: StatusView) -> None:
-        """Off screen: only record the sample for the plots."""
-        if view.connected and view.signals.get("time_s") is not None:
-            self.history.add(view.signals)
+    def keep(self, view: StatusView) -> bool:
+        """Record the status's envelope and sample for the plots (also off screen); True
+        if a new column was closed."""
+        if not view.connected or view.signals.get("time_s") is None:
+            return False
+        self.history.add_envelope(view.envelope)
+        return self.history.add(view.signals)
 
     def _draw_plots(self) -> None:
         names = " ".join(f"[reverse]{n}[/]" if n == self.plot_set else n for n in PLOT_SETS)
         self.query_one("#plot-set", Line).show(f"plots (p): {names}")
-        for row, (channel, label) in zip(self.query(PlotRow), PLOT_SETS[self.plot_set]):
-            row.show(channel, label, self.history.of(channel), self.current.get(channel))
+        plots = PLOT_SETS[self.plot_set]
+        with_data = {channel for channel, _ in plots if self.history.of(channel)}
+        times = list(self.history.times)
+        for row, (channel, label) in zip(self.query(PlotRow), plots):
+            row.display = channel in with_data or not with_data  # no empty plot (ref pos of a velocity run)
+            row.show(channel, label, self.history.of(channel), self.current.get(channel), times)
 
     def message(self, text: str) -> None:
         self.query_one("#run-message", Static).update(text)

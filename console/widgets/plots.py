@@ -1,116 +1,186 @@
-"""Live plots from decimated status: one sparkline per signal, its value and range.
+"""Live plots with peak-detect: each column is the min/max envelope of every cycle since
+the last column (the runtime's buckets, runtime/envelope.py), drawn as a band over the
+rows the terminal has, so an oscillation faster than the 10 Hz refresh shows as a band.
 
-The history holds one sample per status poll (about 10 Hz), never full-rate data.
+The history holds one column per status poll (about 10 Hz), never full-rate data.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from typing import Any
 
 from rich.text import Text
 from textual.widget import Widget
 
-HISTORY_SAMPLES = 120
-"""Samples kept per signal: 12 s at the console's 10 Hz refresh."""
+HISTORY_SAMPLES = 240
+"""Columns kept per signal: 24 s at the console's 10 Hz refresh (wider than any terminal's plot)."""
 
 PLOT_SETS: dict[str, tuple[tuple[str, str], ...]] = {
-    "velocity": (("reference.velocity_rad_s", "ref vel  rad/s"), ("motor.velocity_rad_s", "motor vel rad/s"),
-                 ("load.velocity_rad_s", "load vel  rad/s"), ("shaft.twist_rad", "twist    rad")),
-    "position": (("reference.position_rad", "ref pos  rad"), ("motor.position_rad", "motor pos rad"),
-                 ("load.position_rad", "load pos  rad"), ("shaft.twist_rad", "twist    rad")),
+    "velocity": (("reference.velocity_rad_s", "ref vel   rad/s"), ("motor.velocity_rad_s", "motor vel rad/s"),
+                 ("load.velocity_rad_s", "load vel  rad/s"), ("shaft.twist_rad", "twist     rad")),
+    "position": (("reference.position_rad", "ref pos   rad"), ("motor.position_rad", "motor pos rad"),
+                 ("load.position_rad", "load pos  rad"), ("shaft.twist_rad", "twist     rad")),
     "torque": (("motor.torque_cmd_nm", "motor cmd N*m"), ("load.torque_cmd_nm", "load cmd  N*m"),
-               ("controller.torque_nm", "ctrl out  N*m"), ("error.velocity_rad_s", "vel err  rad/s")),
+               ("controller.torque_nm", "ctrl out  N*m"), ("error.velocity_rad_s", "vel err   rad/s")),
 }
 """The signal groups the run view cycles through (channel, label with unit)."""
 
+Band = tuple[float, float]  # (min, max) of one column
+
 
 class SignalHistory:
-    """The last `HISTORY_SAMPLES` values of every channel, one per new run sample."""
+    """The last `samples` columns of every channel: (min, max) of all cycles in each.
+
+    `add_envelope` takes the runtime's buckets of a status; `add` closes a column with the
+    status's latest row. A bucket is folded once, except the newest, which may still grow."""
 
     def __init__(self, samples: int = HISTORY_SAMPLES) -> None:
         self.samples = samples
-        self.values: dict[str, deque[float]] = {}
+        self.bands: dict[str, deque[Band]] = {}
+        self.times: deque[float] = deque(maxlen=samples)
         self._last_time_s: float | None = None
+        self._pending: dict[str, Band] = {}
+        self._newest_bucket = -1
 
     def clear(self) -> None:
-        self.values.clear()
+        self.bands.clear()
+        self.times.clear()
         self._last_time_s = None
+        self._pending.clear()
+        self._newest_bucket = -1
+
+    def add_envelope(self, envelope: dict[str, Any] | None) -> None:
+        """Fold the buckets not yet folded (and the newest again) into the open column."""
+        if not isinstance(envelope, dict):
+            return
+        buckets = envelope.get("buckets") or []
+        if buckets and buckets[-1] < self._newest_bucket:  # a new run's buckets
+            self._newest_bucket = -1
+        for channel, lows in (envelope.get("min") or {}).items():
+            highs = (envelope.get("max") or {}).get(channel) or []
+            for bucket, low, high in zip(buckets, lows, highs):
+                if bucket >= self._newest_bucket and low is not None and high is not None:
+                    self._widen(channel, low, high)
+        if buckets:
+            self._newest_bucket = max(self._newest_bucket, buckets[-1])
+
+    def _widen(self, channel: str, low: float, high: float) -> None:
+        old = self._pending.get(channel)
+        self._pending[channel] = (low, high) if old is None else (min(old[0], low), max(old[1], high))
 
     def add(self, signals: dict[str, float]) -> bool:
-        """Append one sample if the run has moved on since the last; True if appended."""
+        """Close one column if the run has moved on since the last; True if it did."""
         t = signals.get("time_s")
         if t is None or t == self._last_time_s:
             return False
         if self._last_time_s is not None and t < self._last_time_s:
+            pending = self._pending
             self.clear()  # a new run started
+            self._pending = pending
         self._last_time_s = t
+        self.times.append(t)
         for name, value in signals.items():
-            self.values.setdefault(name, deque(maxlen=self.samples)).append(value)
+            self._widen(name, value, value)
+        for name, band in self._pending.items():
+            self.bands.setdefault(name, deque(maxlen=self.samples)).append(band)
+        self._pending = {}
         return True
 
-    def of(self, channel: str) -> list[float]:
-        return list(self.values.get(channel, ()))
+    def of(self, channel: str) -> list[Band]:
+        return list(self.bands.get(channel, ()))
 
 
 BLOCKS = " ▁▂▃▄▅▆▇█"
-"""Eighth blocks: two rows of them give 16 levels per column."""
+"""Eighth blocks, filled from the bottom of a cell."""
+ASCII_BLOCKS = " ..::||##"
+"""The same levels in ASCII, for a terminal without a UTF-8 locale."""
 
 
-def strip_chart(data: list[float], width: int) -> tuple[str, str]:
-    """A two-row strip chart of the last `width` samples, one column per sample, the
-    newest on the right; scaled to the samples' own range (a flat signal sits low).
+def band_chart(bands: list[Band], width: int, rows: int, ascii_only: bool = False) -> list[str]:
+    """A strip chart of the last `width` columns, `rows` high, the newest on the right: each
+    column filled from its min to its max (a thin line where they meet), scaled to the
+    shown range (a flat signal sits low).
 
     Returns:
-        (top row, bottom row), each exactly `width` characters.
+        `rows` lines, top first, each exactly `width` characters.
     """
-    shown = data[-width:] if width > 0 else []
-    if not shown:
-        return " " * width, " " * width
-    low, high = min(shown), max(shown)
-    span = high - low
-    top, bottom = [], []
-    for value in shown:
-        level = 1 + round(15 * (value - low) / span) if span > 0 else 1
-        bottom.append(BLOCKS[min(level, 8)])
-        top.append(BLOCKS[max(level - 8, 0)])
+    blocks = ASCII_BLOCKS if ascii_only else BLOCKS
+    shown = bands[-width:] if width > 0 else []
+    if not shown or rows <= 0:
+        return [" " * width] * max(rows, 0)
+    low, high = min(b[0] for b in shown), max(b[1] for b in shown)
+    span = high - low if high - low > 1e-12 * max(1.0, abs(high)) else 0.0
+    grid = [[" "] * len(shown) for _ in range(rows)]
+    for x, (lo, hi) in enumerate(shown):
+        a, b = ((lo - low) / span * rows, (hi - low) / span * rows) if span else (0.0, 0.0)
+        for r in range(rows):  # r = 0: the bottom row
+            grid[r][x] = _cell(a - r, b - r, blocks)
     pad = " " * (width - len(shown))
-    return pad + "".join(top), pad + "".join(bottom)
+    return [pad + "".join(grid[r]) for r in reversed(range(rows))]
+
+
+def _cell(a: float, b: float, blocks: str) -> str:
+    """One cell spanning [0, 1) of a band [a, b] in cell units: full, partly, or empty."""
+    if b < 0 or a >= 1:
+        return " "
+    if a <= 0 and b >= 1:
+        return blocks[8]
+    return blocks[max(1, min(8, round(min(b, 1.0) * 8)))]
+
+
+def nice(value: float) -> str:
+    """A number for a plot's head: 4 significant digits, no exponent soup for a float
+    rounding error (-8.661e-12 reads 0)."""
+    if abs(value) < 1e-9:
+        value = 0.0
+    text = f"{value:+.4g}"
+    return text
 
 
 class PlotRow(Widget):
-    """One signal in three lines: name, latest value and range; a two-row strip chart.
+    """One signal: a head line (name, latest value, range, time span), then a band chart
+    over the rest of its height.
 
     Drawn as plain text of one style, refreshed without a layout pass: at 10 Hz with
     four of these the console stays well inside its CPU budget (Textual's Sparkline
     styles every cell and cost several times more)."""
 
     DEFAULT_CSS = """
-    PlotRow { height: 3; }
+    PlotRow { height: 1fr; min-height: 3; }
     """
 
     def __init__(self, index: int) -> None:
         super().__init__(id=f"plot-{index}")
         self.channel = ""
         self.label = ""
-        self.data: list[float] = []
+        self.bands: list[Band] = []
         self.current: float | None = None
+        self.times: list[float] = []
+        self.ascii_only = False
 
-    def show(self, channel: str, label: str, data: list[float], current: float | None = None) -> None:
-        """Plot `data`; the value shown is `current` (the bench now) or else the newest sample."""
-        self.channel, self.label, self.data, self.current = channel, label, data, current
+    def show(self, channel: str, label: str, bands: list[Band], current: float | None = None,
+             times: list[float] | None = None) -> None:
+        """Plot `bands` (their columns' run times `times`); the value shown is `current`
+        (the bench now) or else the newest column's top."""
+        self.channel, self.label, self.bands, self.current = channel, label, bands, current
+        self.times = times or []
         self.refresh()
+
+    def _head(self, width: int) -> str:
+        value = self.current if self.current is not None else (self.bands[-1][1] if self.bands else None)
+        head = f"{self.label:<16}{nice(value) if value is not None else '-':>11}"
+        shown = self.bands[-width:]
+        if shown:
+            head += f"  range [{nice(min(b[0] for b in shown))}, {nice(max(b[1] for b in shown))}]"
+        times = self.times[-len(shown):] if shown else []
+        if len(times) > 1:  # the time axis: how much run time the chart's width holds
+            head += f"  last {times[-1] - times[0]:.1f} s"
+        return head
 
     def render(self) -> Text:
         width = self.size.width
-        value = self.current if self.current is not None else (self.data[-1] if self.data else None)
-        if self.data:
-            head = (f"{self.label:<16}{value:>+10.4f}   "
-                    f"range [{min(self.data):+.4g}, {max(self.data):+.4g}]")
-        elif value is not None:
-            head = f"{self.label:<16}{value:>+10.4f}"
-        else:
-            head = f"{self.label:<16}{'-':>10}"
-        top, bottom = strip_chart(self.data, width)
-        text = Text(head + "\n", style="bold")
-        text.append(f"{top}\n{bottom}", style="green")
+        lines = band_chart(self.bands, width, self.size.height - 1, self.ascii_only)
+        text = Text(self._head(width) + "\n", style="bold")
+        text.append("\n".join(lines), style="green")
         return text

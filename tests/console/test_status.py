@@ -77,23 +77,24 @@ def test_tuning_out_of_bounds_or_non_finite_is_refused(text: str, words: str) ->
         check_value(text, KP)
 
 
-def test_history_keeps_one_sample_per_new_run_time_and_restarts_with_a_run() -> None:
+def test_history_keeps_one_column_per_new_run_time_and_restarts_with_a_run() -> None:
     history = SignalHistory(samples=3)
     for t in (0.1, 0.1, 0.2, 0.3, 0.4):
         history.add({"time_s": t, "x": t * 10})
-    assert history.of("x") == [2.0, 3.0, 4.0]
+    assert history.of("x") == [(2.0, 2.0), (3.0, 3.0), (4.0, 4.0)]
     assert history.add({"time_s": 0.05, "x": -1.0})  # time went back: a new run
-    assert history.of("x") == [-1.0] and not math.isnan(history.of("x")[0])
+    assert history.of("x") == [(-1.0, -1.0)] and not math.isnan(history.of("x")[0][0])
 
 
-def test_strip_chart_one_column_per_sample_newest_right() -> None:
-    from console.widgets.plots import strip_chart
+def test_band_chart_one_column_per_sample_newest_right_over_the_rows_given() -> None:
+    from console.widgets.plots import band_chart
 
-    top, bottom = strip_chart([0.0, 1.0, 2.0], 5)
-    assert len(top) == len(bottom) == 5
-    assert (top, bottom) == ("   ▁█", "  ▁██")  # 16 levels over two rows; the highest fills both
-    assert strip_chart([3.0] * 10, 4) == ("    ", "▁▁▁▁")  # flat: one level, last 4 samples
-    assert strip_chart([], 3) == ("   ", "   ")
+    lines = band_chart([(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)], 5, 2)
+    assert len(lines) == 2 and all(len(line) == 5 for line in lines)
+    assert lines == ["    █", "  ▁██"]  # 16 levels over two rows; the highest fills both
+    assert band_chart([(3.0, 3.0)] * 10, 4, 2) == ["    ", "▁▁▁▁"]  # flat: one level, last 4 columns
+    assert band_chart([], 3, 2) == ["   ", "   "]
+    assert band_chart([(0.0, 0.0), (0.0, 8.0)], 2, 4, ascii_only=True) == [" #", " #", " #", ".#"]
 
 
 def test_the_console_refuses_a_position_gain_the_loop_cannot_realise() -> None:

@@ -54,3 +54,19 @@ def test_tunables_start_at_the_preset_and_follow_parameter_events() -> None:
                     Event(11, 0.011, "stop", "stop requested", {})])
     assert live.as_status()["tunable"]["controller.position.kp"]["value"] == 20.0
     assert live.as_status()["tunable"]["controller.velocity.kp"]["value"] == 0.04
+
+
+def test_the_envelope_keeps_min_and_max_of_every_cycle_per_bucket() -> None:
+    live = LiveStatus(load_preset("velocity-pi"))
+    block = rows(300)  # 0.3 s at 1 kHz: six buckets of 50 ms
+    t = block[:, INDEX["time_s"]]
+    block[:, INDEX["load.velocity_rad_s"]] = 100 + 5 * np.sin(2 * np.pi * 17 * t)
+    live.on_rows(block[:120])
+    live.on_rows(block[120:])  # a bucket split across two drained blocks
+    envelope = live.as_status()["envelope"]
+    assert envelope["buckets"] == [0, 1, 2, 3, 4, 5]
+    lows, highs = envelope["min"]["load.velocity_rad_s"], envelope["max"]["load.velocity_rad_s"]
+    for n in range(6):
+        part = block[50 * n:50 * (n + 1), INDEX["load.velocity_rad_s"]]
+        assert (lows[n], highs[n]) == (part.min(), part.max())
+    assert max(highs) - min(lows) > 9.5  # the 17 Hz swing, which a 10 Hz sample of the latest row aliases
