@@ -31,7 +31,7 @@ from console.screens.presets import PresetLoader, PresetsView
 from console.screens.run import RunView, state_line
 from console.screens.tune import TuneView
 from console.status import disconnected, parse_status
-from console.terminal import monochrome
+from console.terminal import LOCALE_HINT, ascii_only, monochrome, utf8_locale
 from console.widgets.banner import Banner
 from console.widgets.line import Line
 from runtime.config.load import read_preset
@@ -115,6 +115,7 @@ class ConsoleApp(App[None]):
         self._withheld: str | None = None
         self.link = Link(self.socket_path, self._on_status) if link else None
         self.demo_on_start = (demo, demo_rounds)  # `motionbench demo NAME`: played once attached
+        self.ascii_only = ascii_only(os.environ)  # no UTF-8 locale, or a vt100: plots and borders in ASCII
 
     def get_driver_class(self) -> type[Driver]:
         """Textual's driver; on Linux the one that takes the terminal's presence answers."""
@@ -149,6 +150,10 @@ class ConsoleApp(App[None]):
     def on_mount(self) -> None:
         if monochrome(os.environ, self.no_color):
             self.add_class("-mono")  # the banner as black on white: grey on grey is unreadable
+        if self.ascii_only:
+            self.add_class("-ascii")  # ASCII borders, no block-drawn progress bar (app.tcss)
+            if not utf8_locale(os.environ):
+                self.say(LOCALE_HINT, error=True)
         self._draw_statebar()
         self._start_presence()
         if self.link is not None:

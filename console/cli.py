@@ -6,13 +6,14 @@ one place the runtime's command line imports the console, lazily, to run it."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from console.link import ConsoleError, attach_or_spawn
 from console.presence import raise_thread_priority
-from console.terminal import prepare_colors
+from console.terminal import LOCALE_HINT, prepare_colors, utf8_locale
 from runtime.config.load import parse_assignment
 from runtime.errors import ConfigError
 
@@ -26,6 +27,8 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
     """Attach or spawn, then run the app until the operator quits; its preset browser
     checks each preset with `load_preset` (runtime.presets.load_preset)."""
     prepare_colors()  # before textual reads TEXTUAL_COLOR_SYSTEM at its import
+    if not utf8_locale(os.environ):
+        print(f"motionbench console: {LOCALE_HINT}", file=sys.stderr)
     from console.app import ConsoleApp  # textual only once the arguments are good
 
     try:

@@ -63,3 +63,24 @@ def monochrome(environ: Mapping[str, str], no_color: bool = False) -> bool:
     """True under NO_COLOR (Textual took it out of the environment: `no_color`) or a
     terminal without colour (TERM vt100 and relatives)."""
     return no_color or "NO_COLOR" in environ or environ.get("TERM", "").split("-")[0] in MONOCHROME_TERMS
+
+
+LOCALE_HINT = ("no UTF-8 locale (LANG/LC_ALL/LC_CTYPE): the console draws in ASCII; for its full "
+               "drawing start it as  LANG=C.UTF-8 motionbench console")
+"""What the console says at start without a UTF-8 locale."""
+
+
+def utf8_locale(environ: Mapping[str, str]) -> bool:
+    """True if the locale the terminal's programs see is UTF-8 (LC_ALL, then LC_CTYPE, then
+    LANG, as setlocale reads them; none set is the POSIX locale, ASCII)."""
+    for name in ("LC_ALL", "LC_CTYPE", "LANG"):
+        value = environ.get(name)
+        if value:
+            return value.lower().replace("-", "").endswith("utf8") or ".utf8@" in value.lower().replace("-", "")
+    return False
+
+
+def ascii_only(environ: Mapping[str, str]) -> bool:
+    """Draw in ASCII: no UTF-8 locale (a POSIX locale over SSH garbles borders and blocks),
+    or a vt100-style terminal."""
+    return not utf8_locale(environ) or environ.get("TERM", "").split("-")[0] in MONOCHROME_TERMS

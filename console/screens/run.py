@@ -92,7 +92,9 @@ class RunView(Vertical):
         plots = PLOT_SETS[self.plot_set]
         with_data = {channel for channel, _ in plots if self.history.of(channel)}
         times = list(self.history.times)
+        ascii_only = getattr(self.app, "ascii_only", False)
         for row, (channel, label) in zip(self.query(PlotRow), plots):
+            row.ascii_only = ascii_only
             row.display = channel in with_data or not with_data  # no empty plot (ref pos of a velocity run)
             row.show(channel, label, self.history.of(channel), self.current.get(channel), times)
 

@@ -112,8 +112,9 @@ def band_chart(bands: list[Band], width: int, rows: int, ascii_only: bool = Fals
     low, high = min(b[0] for b in shown), max(b[1] for b in shown)
     span = high - low if high - low > 1e-12 * max(1.0, abs(high)) else 0.0
     grid = [[" "] * len(shown) for _ in range(rows)]
+    top = rows - 1e-6  # the highest value lands in the top row, not just above it
     for x, (lo, hi) in enumerate(shown):
-        a, b = ((lo - low) / span * rows, (hi - low) / span * rows) if span else (0.0, 0.0)
+        a, b = (min((lo - low) / span * rows, top), min((hi - low) / span * rows, top)) if span else (0.0, 0.0)
         for r in range(rows):  # r = 0: the bottom row
             grid[r][x] = _cell(a - r, b - r, blocks)
     pad = " " * (width - len(shown))

@@ -91,7 +91,7 @@ def test_band_chart_one_column_per_sample_newest_right_over_the_rows_given() -> 
 
     lines = band_chart([(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)], 5, 2)
     assert len(lines) == 2 and all(len(line) == 5 for line in lines)
-    assert lines == ["    █", "  ▁██"]  # 16 levels over two rows; the highest fills both
+    assert lines == ["   ▁█", "  ▁  "]  # a line: the top of its block is the value, 16 levels over two rows
     assert band_chart([(3.0, 3.0)] * 10, 4, 2) == ["    ", "▁▁▁▁"]  # flat: one level, last 4 columns
     assert band_chart([], 3, 2) == ["   ", "   "]
     assert band_chart([(0.0, 0.0), (0.0, 8.0)], 2, 4, ascii_only=True) == [" #", " #", " #", ".#"]
