@@ -13,7 +13,10 @@ from pathlib import Path
 
 import pytest
 
+import console.app
 from console.app import ConsoleApp
+from console.link import Link
+from console.status import parse_status
 from runtime.config.load import presets_dir
 from runtime.presets import load_preset
 from tests.console.conftest import RuntimeProcess
@@ -33,6 +36,14 @@ def presets_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
+def steady(status: dict) -> dict:
+    """The status without what differs per machine and per poll: the real-time mode the
+    machine grants (root or not), the heartbeat's age at the moment of the poll."""
+    rows = [{**row, "value": None, "margin": None} if row.get("name") == "console_heartbeat" else row
+            for row in status.get("interlocks") or []]
+    return {**status, "interlocks": rows, "realtime": {"mode": "(this machine's)"}}
+
+
 @pytest.fixture(autouse=True)
 def plain_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
     """The same terminal on every machine: a UTF-8 locale, colour (the console draws in ASCII
@@ -41,6 +52,11 @@ def plain_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("LANG", "C.UTF-8")
     monkeypatch.setenv("TERM", "xterm-256color")
+    # what depends on the clock or the machine's load: the event log's times, and a
+    # heartbeat thread woken late on a busy machine (said in the log and a toast)
+    monkeypatch.setattr(console.app.time, "strftime", lambda fmt, *args: "12:00:00")
+    monkeypatch.setattr(console.app, "parse_status", lambda status: parse_status(steady(status)))
+    monkeypatch.setattr(Link, "starved", property(lambda self: None, lambda self, value: None), raising=False)
 
 
 @pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
