@@ -31,6 +31,7 @@ from pathlib import Path
 from console.app import ConsoleApp
 
 socket_path, seconds, out = Path(sys.argv[1]), float(sys.argv[2]), Path(sys.argv[3])
+size = (int(sys.argv[4]), int(sys.argv[5]))
 
 async def measure(pilot):
     app = pilot.app
@@ -45,7 +46,7 @@ async def measure(pilot):
     while True:                            # stay attached (heartbeating) until the bench ends us
         await pilot.pause(1.0)
 
-ConsoleApp(socket_path, save_dir=None).run(headless=True, size=(80, 24), auto_pilot=measure)
+ConsoleApp(socket_path, save_dir=None).run(headless=True, size=size, auto_pilot=measure)
 """
 
 
@@ -75,12 +76,17 @@ def run_once(client: RuntimeClient, save: Path, seconds: float) -> dict[str, flo
             "cycles": float(len(lateness)), "tripped": float(bool(status["run"].get("tripped")))}
 
 
-def with_console(client: RuntimeClient, sock: Path, folder: Path, seconds: float) -> tuple[dict, float]:
-    out = folder / "console_cpu.txt"
-    child = subprocess.Popen([sys.executable, "-c", CONSOLE_CHILD, str(sock), str(seconds - 3.0), str(out)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+SIZES = ((80, 24), (120, 40))
+"""Terminal sizes measured: the lab's SSH window, and a large one (its plots are taller)."""
+
+
+def with_console(client: RuntimeClient, sock: Path, folder: Path, seconds: float,
+                 size: tuple[int, int]) -> tuple[dict, float]:
+    out = folder / f"console_cpu_{size[0]}x{size[1]}.txt"
+    child = subprocess.Popen([sys.executable, "-c", CONSOLE_CHILD, str(sock), str(seconds - 3.0), str(out),
+                              str(size[0]), str(size[1])], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(2.0)  # the console attaches and heartbeats before the run starts
-    stats = run_once(client, folder / "with.rrd", seconds)
+    stats = run_once(client, folder / f"with-{size[0]}x{size[1]}.rrd", seconds)
     child.terminate()
     child.wait(30)
     cpu_s, wall_s = map(float, out.read_text().split())
@@ -97,20 +103,22 @@ def main() -> None:
         try:
             with RuntimeClient(sock, timeout_s=10.0) as client:
                 alone = run_once(client, folder / "alone.rrd", args.seconds)
-                attached, cpu_percent = with_console(client, sock, folder, args.seconds)
+                attached = {size: with_console(client, sock, folder, args.seconds, size) for size in SIZES}
         finally:
             proc.terminate()
             proc.wait(15)
     print(f"console benchmark on {os.cpu_count()} cores, {args.seconds:g} s runs of velocity-pi at 1 kHz\n")
     print("| case | cycles | lateness p50 us | p99 us | max us | overruns | tripped |")
     print("|---|---|---|---|---|---|---|")
-    for name, s in (("no console", alone), ("console attached", attached)):
+    cases = [("no console", alone)] + [(f"console at {w}x{h}", stats) for (w, h), (stats, _) in attached.items()]
+    for name, s in cases:
         print(f"| {name} | {s['cycles']:.0f} | {s['p50']:.1f} | {s['p99']:.1f} | {s['max']:.0f} | "
               f"{s['overruns']:.0f} | {bool(s['tripped'])} |")
-    change = 100.0 * (attached["p99"] / alone["p99"] - 1.0) if alone["p99"] > 0 else float("nan")
-    print(f"\n| budget | measured | limit |\n|---|---|---|\n"
-          f"| console CPU at 10 Hz refresh | {cpu_percent:.1f} % of a core | 15 % |\n"
-          f"| lateness p99 change with a console | {change:+.1f} % | +20 % |")
+    print("\n| budget | measured | limit |\n|---|---|---|")
+    for (w, h), (stats, cpu_percent) in attached.items():
+        change = 100.0 * (stats["p99"] / alone["p99"] - 1.0) if alone["p99"] > 0 else float("nan")
+        print(f"| console CPU at 10 Hz refresh, {w}x{h} | {cpu_percent:.1f} % of a core | 15 % |\n"
+              f"| lateness p99 change with a console, {w}x{h} | {change:+.1f} % | +20 % |")
 
 
 if __name__ == "__main__":

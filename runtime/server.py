@@ -128,6 +128,7 @@ class Runtime:
         self.wall_clock = not as_fast_as_possible  # heartbeat and loop timing are judged (interlock table)
         self.result_on_end = not exit_when_idle  # a served run's result for the console (headless: its summary)
         self.latched_trips: dict[str, dict[str, Any]] = {}  # trip events since the last reset, by interlock
+        self._trips_lock = threading.Lock()  # written by the drain thread, read by status calls
 
     # -- lifecycle ---------------------------------------------------------------
 
@@ -383,7 +384,8 @@ class Runtime:
         run = self.run
         exp = run.experiment if run is not None else None
         limits = EffectiveLimits.of(exp.rig.limits, exp.preset.safety) if exp else EffectiveLimits.of(self.rig.limits)
-        tripped = dict(self.latched_trips) if state == "tripped" else {}
+        with self._trips_lock:
+            tripped = dict(self.latched_trips) if state == "tripped" else {}
         if run is not None and run.ended.is_set() and state == "tripped":
             tripped.update({t["interlock"]: t for t in run.info.get("trips") or () if isinstance(t, dict)})
         live = run.live.latest() if run is not None and run.live is not None else {}
@@ -554,11 +556,12 @@ class Runtime:
         return forwarder
 
     def _log_events(self, events: list[Event]) -> None:
-        for e in events:  # the latch's trips for the interlock table; a reset clears the latch
-            if e.kind == "reset":
-                self.latched_trips.clear()
-            elif e.kind in ("trip", "estop") and e.data.get("interlock"):  # an E-stop at rest latches with no trip event
-                self.latched_trips.setdefault(str(e.data["interlock"]), dict(e.data))
+        with self._trips_lock:
+            for e in events:  # the latch's trips for the interlock table; a reset clears the latch
+                if e.kind == "reset":
+                    self.latched_trips.clear()
+                elif e.kind in ("trip", "estop") and e.data.get("interlock"):  # at rest an E-stop has no trip event
+                    self.latched_trips.setdefault(str(e.data["interlock"]), dict(e.data))
         self.log.extend(e.text for e in events)
         self.history.extend((e.kind, e.text) for e in events)
         del self.log[:-200]  # the status shows the last 20; the server keeps a bounded tail
