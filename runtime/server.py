@@ -8,6 +8,7 @@ process; this side only relays commands, heartbeats and status.
 from __future__ import annotations
 
 import collections
+import json
 import contextlib
 import multiprocessing as mp
 import os
@@ -27,7 +28,9 @@ from runtime.config.schema import Rig
 from runtime.config.schema import console_detach_policy
 from runtime.errors import BackendError, CommandRefused, MotionbenchError
 from runtime.experiment import build_chain
+from runtime.interlock_table import TableInputs, interlock_rows, trip_words
 from runtime.livestatus import LiveStatus
+from runtime.safety.supervisor import EffectiveLimits
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
 from runtime.rowstore import RowStore
@@ -51,6 +54,12 @@ READY_TIMEOUT_S = 120.0
 FINISH_TIMEOUT_S = 120.0
 
 
+_SNAPSHOT_CHANNELS = {"motor_position_rad": "motor.position_rad", "motor_velocity_rad_s": "motor.velocity_rad_s",
+                      "load_position_rad": "load.position_rad", "load_velocity_rad_s": "load.velocity_rad_s",
+                      "twist_rad": "shaft.twist_rad"}
+"""The loop's live snapshot slots as channels: the interlock table's values between runs."""
+
+
 @dataclass
 class RunRecord:
     """What a run left behind: the loop's account and its recorded rows (on disk)."""
@@ -65,6 +74,7 @@ class RunRecord:
     end_info: dict[str, Any] | None = field(default=None, repr=False)  # the loop's account, once it came
     forwarder: Forwarder | None = field(default=None, repr=False)
     finishing: bool = field(default=False, repr=False)  # claimed by the one thread that ends it
+    result: dict[str, Any] | None = field(default=None, repr=False)  # the run's summary, once computed
 
     def signals(self) -> dict[str, np.ndarray]:
         """Every channel's column (read-only, backed by the run's row file)."""
@@ -115,6 +125,10 @@ class Runtime:
         self._exited = threading.Event()  # the pipe reader is done (the loop process has gone)
         self.heartbeats_blocked = False  # fault injection: console heartbeats are not relayed
         self.console_present = False  # a console heartbeats; when it leaves, see console_left
+        self.wall_clock = not as_fast_as_possible  # heartbeat and loop timing are judged (interlock table)
+        self.result_on_end = not exit_when_idle  # a served run's result for the console (headless: its summary)
+        self.latched_trips: dict[str, dict[str, Any]] = {}  # trip events since the last reset, by interlock
+        self._trips_lock = threading.Lock()  # written by the drain thread, read by status calls
 
     # -- lifecycle ---------------------------------------------------------------
 
@@ -333,6 +347,8 @@ class Runtime:
             status["run"] = {"preset": run.experiment.preset.name, "ended": run.ended.is_set(),
                              "save": str(run.save_path) if run.save_path else None, "notes": run.notes,
                              **run.info}
+            if run.ended.is_set() and self.result_on_end:  # the summary's numbers, computed after the end
+                status["run"]["result"] = run.result or {"computing": True}
             if run.live is not None:
                 status.update(run.live.as_status())
         forwarder = self.forwarder
@@ -345,7 +361,27 @@ class Runtime:
         status["runtime_heartbeat"] = {"loop_cycle": int(snap["loop_cycle"]),
                                        "age_s": max(0.0, time.monotonic() - snap["alive_s"]) if snap["alive_s"] else None,
                                        "loop_alive": alive}
+        status.update(self._interlock_status(snap, state))
         return status
+
+    def _interlock_status(self, snap: dict[str, float], state: str) -> dict[str, Any]:
+        """`interlocks` (every one of docs/safety.md, runtime.interlock_table) and `trips`
+        (this latch's, first first, with words and units) for the status reply."""
+        run = self.run
+        exp = run.experiment if run is not None else None
+        limits = EffectiveLimits.of(exp.rig.limits, exp.preset.safety) if exp else EffectiveLimits.of(self.rig.limits)
+        with self._trips_lock:
+            tripped = dict(self.latched_trips) if state == "tripped" else {}
+        if run is not None and run.ended.is_set() and state == "tripped":
+            tripped.update({t["interlock"]: t for t in run.info.get("trips") or () if isinstance(t, dict)})
+        live = run.live.latest() if run is not None and run.live is not None else {}
+        signals = {**{ch: snap.get(slot) for slot, ch in _SNAPSHOT_CHANNELS.items()}, **live}
+        age = time.monotonic() - snap["heartbeat_s"] if snap.get("heartbeat_required") else None
+        table = TableInputs(limits, exp.preset.kind if exp else None, signals, tripped, age,
+                            self.wall_clock, self.rig.period_s)
+        trips = sorted(tripped.values(), key=lambda t: (t.get("cycle", 0), t.get("time_s", 0.0)))
+        return {"interlocks": interlock_rows(table),
+                "trips": [{**t, "words": trip_words(t)} for t in trips]}
 
     def inject(self, kind: str, axis: str = "motor", value: float | None = None, at_s: float | None = None,
                duration_s: float | None = None) -> dict[str, Any]:
@@ -475,6 +511,19 @@ class Runtime:
         if not self.console_present and not self.heartbeats_blocked:
             self.release_console()  # the console left during the run: nobody to watch now
         run.ended.set()
+        if self.result_on_end:  # metrics read the whole run from disk: not in the pipe reader
+            threading.Thread(target=self._compute_result, args=(run,), name="run-result", daemon=True).start()
+
+    def _compute_result(self, run: RunRecord) -> None:
+        """The run's summary (runtime.headless.build_summary: step metrics, lesson numbers,
+        trips, recording) for the console's Run screen, as plain JSON values."""
+        from runtime.headless import build_summary  # headless builds on this module
+
+        try:
+            summary = build_summary(run.experiment, run, self.realtime_report)
+            run.result = json.loads(json.dumps(summary, default=float))
+        except (MotionbenchError, ArithmeticError, LookupError, ValueError, TypeError, OSError) as exc:
+            run.result = {"error": f"the run's result could not be computed ({type(exc).__name__}: {exc})"}
 
     def drain_events(self) -> None:
         """Take the loop's events that no run records (between runs) into log and history.
@@ -493,6 +542,12 @@ class Runtime:
         return forwarder
 
     def _log_events(self, events: list[Event]) -> None:
+        with self._trips_lock:
+            for e in events:  # the latch's trips for the interlock table; a reset clears the latch
+                if e.kind == "reset":
+                    self.latched_trips.clear()
+                elif e.kind in ("trip", "estop") and e.data.get("interlock"):  # at rest an E-stop has no trip event
+                    self.latched_trips.setdefault(str(e.data["interlock"]), dict(e.data))
         self.log.extend(e.text for e in events)
         self.history.extend((e.kind, e.text) for e in events)
         del self.log[:-200]  # the status shows the last 20; the server keeps a bounded tail

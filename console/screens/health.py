@@ -9,23 +9,50 @@ from textual.app import ComposeResult
 from textual.containers import Vertical, VerticalScroll
 from textual.widgets import Input, Static
 
-from console.status import StatusView
+from console.status import InterlockRow, StatusView
 
 
 def _us(value: Any) -> str:
     return f"{value:.1f} us" if isinstance(value, (int, float)) else "-"
 
 
+LOG_SHOWN = 5
+"""Event log lines on Health, newest first."""
+
+STATE_WORDS = {"armed": "armed", "tripped": "TRIPPED", "not applicable": "n/a"}
+
+
+def _cell(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4g}"
+
+
+def interlock_row(row: InterlockRow) -> str:
+    """One interlock in columns: name, state, live value, limit, margin, unit (or older
+    runtimes' free detail)."""
+    state = STATE_WORDS.get(row.state, row.state)
+    if row.limit is None and row.value is None and row.detail:
+        return f"  {row.name:<26} {state:<8} {row.detail}"
+    return (f"  {row.name:<26} {state:<8} {_cell(row.value):>9} {_cell(row.limit):>9} "
+            f"{_cell(row.margin):>9} {row.unit}" + (f"  at {row.time_s:.2f} s" if row.time_s is not None else ""))
+
+
 def interlock_text(view: StatusView) -> str:
-    """The interlocks the status carries (whatever they are), and the first fault."""
+    """Every interlock the runtime reports (value, limit, margin), then the first fault and
+    the later ones with their run times."""
     if view.interlocks:
-        rows = [f"  {i.name:<22} {i.state:<10} {i.detail}" for i in view.interlocks]
+        head = f"  {'interlock':<26} {'state':<8} {'value':>9} {'limit':>9} {'margin':>9} unit"
+        rows = [head] + [interlock_row(i) for i in view.interlocks]
         lines = "\n".join(r.replace("[", r"\[") for r in rows)
     else:
         lines = "  (this runtime reports no per-interlock list; trips show below)"
-    fault = view.first_fault.replace("[", r"\[") if view.first_fault else "none"
     style = "b red" if view.tripped else "b"
-    return f"[b]interlocks[/b] state {view.state}\n{lines}\n[{style}]first fault:[/] {fault}"
+    faults = [f"[{style}]first fault:[/] {_escaped(view.trip_reason or 'none')}"]
+    faults += [f"[b]later fault:[/] {_escaped(str(t.get('words') or t.get('text') or t))}" for t in view.trips[1:]]
+    return f"[b]interlocks[/b] state {view.state}\n{lines}\n" + "\n".join(faults)
+
+
+def _escaped(text: str) -> str:
+    return text.replace("[", r"\[")
 
 
 def timing_text(view: StatusView) -> str:
@@ -58,19 +85,19 @@ class HealthView(Vertical):
 
     def compose(self) -> ComposeResult:
         with VerticalScroll(id="health-scroll"):
+            yield Static("[b]event log[/b] (newest first)", id="health-log-title")
+            yield Static("", id="health-log")
             yield Static("", id="health-interlocks")
             yield Static("", id="health-timing")
             yield Static("", id="health-recording")
             yield Input(placeholder="viewer URL (empty: the local viewer)", id="viewer-url")
-            yield Static("[b]event log[/b]", id="health-log-title")
-            yield Static("", id="health-log")
 
     def update_view(self, view: StatusView, console_log: list[str]) -> None:
         if view.connected:
             self.query_one("#health-interlocks", Static).update(interlock_text(view))
             self.query_one("#health-timing", Static).update(timing_text(view))
             self.query_one("#health-recording", Static).update(recording_text(view))
-        lines = [f"runtime: {line}" for line in view.log[-12:]] + [f"console: {line}" for line in console_log[-6:]]
+        lines = console_log[::-1][:LOG_SHOWN]  # newest first: visible without scrolling at 80x24
         self.query_one("#health-log", Static).update("\n".join(lines).replace("[", r"\[") or "(empty)")
 
     @property

@@ -7,6 +7,7 @@ from textual.containers import Vertical
 from rich.text import Text
 from textual.widgets import ProgressBar, Static
 
+from console.screens.result import result_lines
 from console.status import StatusView
 from console.widgets.line import Line
 from console.widgets.plots import PLOT_SETS, PlotRow, SignalHistory
@@ -32,11 +33,13 @@ class RunView(Vertical):
         self.plot_set = "velocity"
         self.history = SignalHistory()
         self.current: dict[str, float] = {}  # the latest status's values, shown beside the plots
+        self._result: list[str] = []  # the ended run's result lines, as shown
 
     def compose(self) -> ComposeResult:
         yield Line(id="run-state")
         yield Line(id="run-trip")
         yield ProgressBar(total=1.0, show_eta=False, id="run-progress")
+        yield Static("", id="run-result")
         yield Line(id="plot-set")
         for i in range(4):
             yield PlotRow(i)
@@ -56,24 +59,44 @@ class RunView(Vertical):
         """Draw `view`; the plots when a new sample came, or always with `redraw` (the tab
         has just come on screen: what it shows must be now, not when it was last seen)."""
         self.query_one("#run-state", Line).show(state_line(view))
-        trip = f"[b red]first fault: {view.first_fault}[/]  (R resets)" if view.tripped and view.first_fault else ""
-        self.query_one("#run-trip", Line).show(trip)
+        reason = view.trip_reason if view.tripped else None
+        self.query_one("#run-trip", Line).show(Text(f"first fault: {reason}", style="b red") if reason else "")
         self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
-        added = view.connected and view.signals.get("time_s") is not None and self.history.add(view.signals)
+        self._show_result(result_lines(view))
+        added = self.keep(view)
         current, self.current = self.current, dict(view.signals) if view.connected else {}
         if added or redraw or current != self.current:
             self._draw_plots()
 
-    def keep(self, view: StatusView) -> None:
-        """Off screen: only record the sample for the plots."""
-        if view.connected and view.signals.get("time_s") is not None:
-            self.history.add(view.signals)
+    def _show_result(self, lines: list[str]) -> None:
+        """The ended run's result above the plots; a new start clears it."""
+        if lines == self._result:
+            return
+        self._result = lines
+        panel = self.query_one("#run-result", Static)
+        panel.display = bool(lines)
+        text = Text(lines[0] if lines else "", style="b red" if lines and lines[0].startswith("TRIPPED") else "b")
+        panel.update(text.append("".join("\n" + line for line in lines[1:]), style="not b"))
+
+    def keep(self, view: StatusView) -> bool:
+        """Record the status's envelope and sample for the plots (also off screen); True
+        if a new column was closed."""
+        if not view.connected or view.signals.get("time_s") is None:
+            return False
+        self.history.add_envelope(view.envelope)
+        return self.history.add(view.signals)
 
     def _draw_plots(self) -> None:
         names = " ".join(f"[reverse]{n}[/]" if n == self.plot_set else n for n in PLOT_SETS)
         self.query_one("#plot-set", Line).show(f"plots (p): {names}")
-        for row, (channel, label) in zip(self.query(PlotRow), PLOT_SETS[self.plot_set]):
-            row.show(channel, label, self.history.of(channel), self.current.get(channel))
+        plots = PLOT_SETS[self.plot_set]
+        with_data = {channel for channel, _ in plots if self.history.of(channel)}
+        times = list(self.history.times)
+        ascii_only = getattr(self.app, "ascii_only", False)
+        for row, (channel, label) in zip(self.query(PlotRow), plots):
+            row.ascii_only = ascii_only
+            row.display = channel in with_data or not with_data  # no empty plot (ref pos of a velocity run)
+            row.show(channel, label, self.history.of(channel), self.current.get(channel), times)
 
     def message(self, text: str) -> None:
         self.query_one("#run-message", Static).update(text)
