@@ -192,3 +192,22 @@ def test_a_synthesis_at_start_does_not_starve_the_drives(rig_on_pair, start_driv
     start_drives(rig)
     code, summary = run_headless("hinf-mixed", rig=rig_file(rig, tmp_path), overrides=("duration_s=1",))
     assert code == 0 and not summary["tripped"], summary["trips"]
+
+
+def test_a_demo_plays_unattended_on_the_virtual_drives(self_starting_rig: str, tmp_path: Path, veth_pair) -> None:  # noqa: ANN001
+    """A playlist through the real pysoem path (issue 16): each step a run on the drives,
+    recorded, the socket served for a second session's E-stop, the drives stopped after."""
+    from runtime.demo.headless import run_demo_headless
+
+    demo = tmp_path / "d.yaml"
+    demo.write_text("name: d\ndescription: two steps on the drives\nunattended: true\nrest_s: 0.5\nsteps:\n"
+                    "  - preset: velocity-pi\n    set: {duration_s: 1.0}\n"
+                    "  - preset: position-cascade\n    set: {duration_s: 1.0}\n")
+    code = run_demo_headless(str(demo), rig=self_starting_rig, save_dir=tmp_path / "rec",
+                             socket_path=tmp_path / "s" / "rt.sock")
+    assert code == 0
+    assert sorted(p.name for p in (tmp_path / "rec").glob("*.rrd")) == ["d-r001-s01-velocity-pi.rrd",
+                                                                         "d-r001-s02-position-cascade.rrd"]
+    moved = read_recording(tmp_path / "rec" / "d-r001-s02-position-cascade.rrd").signals["motor.position_rad"]
+    assert np.max(np.abs(moved)) > 1.0  # the move happened on the drives
+    assert not control.running(veth_pair[1])
