@@ -35,6 +35,7 @@ from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
 from runtime.rowstore import RowStore
 from runtime.safety.supervisor import STATE_NAMES
+from runtime.telemetry.blueprint import warm_up_layout
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
 from runtime.telemetry.ring import SignalRing
@@ -141,6 +142,11 @@ class Runtime:
         # then the backend's bring-up (EtherCAT: seconds), so that a bus that does not come
         # up is this call's error, not a later start that waits behind it
         self._expect("opened", timeout_s, "open its plant backend")
+        # the first recording's layout imports what rerun's converters use (pandas among
+        # them: a second on a busy machine); done now, so that it never falls between a
+        # start the loop has accepted and its reply, while the bench moves and a console
+        # that waits for the reply cannot heartbeat
+        warm_up_layout(CHANNELS)
         self._reader = threading.Thread(target=self._read_pipe, name="loop-pipe", daemon=True)
         self._reader.start()
 

@@ -49,6 +49,11 @@ def plot_channels(channels: Iterable[str]) -> dict[str, list[str]]:
     return out
 
 
+def warm_up_layout(channels: Sequence[str]) -> None:
+    """Build and encode a layout once, so that rerun's lazy imports are done before a run."""
+    default_blueprint(channels).to_blueprint()
+
+
 def default_blueprint(channels: Sequence[str]) -> rrb.Blueprint:
     """The default layout for a recording with these channels."""
     plots = [
