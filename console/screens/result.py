@@ -44,6 +44,7 @@ def result_lines(view: StatusView) -> list[str]:
     trips = result.get("trips") or []
     if result.get("tripped"):
         why = trips[0].get("text") if trips and isinstance(trips[0], dict) else result.get("fault") or "a trip"
+        why = view.trip_reason if view.trips else why  # the latch's words, with units
         lines = [f"TRIPPED {view.preset} after {_fmt(result.get('duration_s'), 's')}: {why}"]
     else:
         lines = [f"FINISHED {view.preset}: {_fmt(result.get('duration_s'), 's')}, {result.get('cycles', 0)} cycles"]

@@ -150,6 +150,9 @@ def run_estop_kill_and_reattach(term: Any, press: Callable[..., None], keys: dic
     press("first", keys["ctrl_e"])
     term.wait_for("first", lambda s: "TRIPPED" in s, "the trip")
     term.wait_for("first", lambda s: "first fault: E-stop pressed" in s and "torque off" in s, "the latched E-stop")
+    # the banner and first fault show at the trip; R resets once the bench stands still,
+    # which the run's result (shown once the run has ended, at rest) says
+    term.wait_for("first", lambda s: "TRIPPED velocity-pi after" in s, "the tripped run's result, at rest")
     press("first", "R")
     term.wait_for("first", lambda s: "IDLE" in s, "idle after the reset")
 
