@@ -40,6 +40,6 @@ async def test_recording_destination_shown_and_viewer_forwarding_on_and_off(make
             await until(pilot, lambda: app.view.viewer_url == url, what="forwarding to the viewer")
             assert url in str(app.query_one("#health-recording").render())
             await until(pilot, lambda: received_rows(received) > 100, timeout_s=30, what="rows in the viewer")
-            await pilot.press("V")
+            await pilot.press("escape", "V")  # the field keeps the focus after Enter: V would be text there
             await until(pilot, lambda: app.view.viewer_url is None, what="forwarding stopped")
             assert app.view.save and Path(app.view.save).parent == tmp_path / "runs"
