@@ -129,6 +129,7 @@ class Runtime:
         self.result_on_end = not exit_when_idle  # a served run's result for the console (headless: its summary)
         self.latched_trips: dict[str, dict[str, Any]] = {}  # trip events since the last reset, by interlock
         self._trips_lock = threading.Lock()  # written by the drain thread, read by status calls
+        self._result_lock = threading.Lock()  # one status call computes an ended run's result
 
     # -- lifecycle ---------------------------------------------------------------
 
@@ -362,7 +363,7 @@ class Runtime:
                              "save": str(run.save_path) if run.save_path else None, "notes": run.notes,
                              **run.info}
             if run.ended.is_set() and self.result_on_end:  # the summary's numbers, computed after the end
-                status["run"]["result"] = run.result or {"computing": True}
+                status["run"]["result"] = self._result_of(run)
             if run.live is not None:
                 status.update(run.live.as_status())
         forwarder = self.forwarder
@@ -525,8 +526,14 @@ class Runtime:
         if not self.console_present and not self.heartbeats_blocked:
             self.release_console()  # the console left during the run: nobody to watch now
         run.ended.set()
-        if self.result_on_end:  # metrics read the whole run from disk: not in the pipe reader
-            threading.Thread(target=self._compute_result, args=(run,), name="run-result", daemon=True).start()
+
+    def _result_of(self, run: RunRecord) -> dict[str, Any]:
+        """The ended run's result, computed at the first status that asks (once; a thread
+        of its own started at the run's end starved the server's other threads)."""
+        with self._result_lock:
+            if run.result is None:
+                self._compute_result(run)
+        return run.result or {}
 
     def _compute_result(self, run: RunRecord) -> None:
         """The run's summary (runtime.headless.build_summary: step metrics, lesson numbers,
