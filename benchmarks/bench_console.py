@@ -85,10 +85,12 @@ def with_console(client: RuntimeClient, sock: Path, folder: Path, seconds: float
     out = folder / f"console_cpu_{size[0]}x{size[1]}.txt"
     child = subprocess.Popen([sys.executable, "-c", CONSOLE_CHILD, str(sock), str(seconds - 3.0), str(out),
                               str(size[0]), str(size[1])], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(2.0)  # the console attaches and heartbeats before the run starts
-    stats = run_once(client, folder / f"with-{size[0]}x{size[1]}.rrd", seconds)
-    child.terminate()
-    child.wait(30)
+    try:
+        time.sleep(2.0)  # the console attaches and heartbeats before the run starts
+        stats = run_once(client, folder / f"with-{size[0]}x{size[1]}.rrd", seconds)
+    finally:  # a failed run must not leave the console behind
+        child.terminate()
+        child.wait(30)
     cpu_s, wall_s = map(float, out.read_text().split())
     return stats, 100.0 * cpu_s / wall_s
 
