@@ -8,6 +8,7 @@ import json
 import math
 from typing import Any
 
+from runtime.config.schema import SignalMetric
 from runtime.report import figures
 from runtime.report.content import PREDICTED, RunReport
 
@@ -104,7 +105,7 @@ def _signal_plots(reports: list[RunReport]) -> str:
     preset = reports[0].preset
     seen = set()
     for m in (preset.lesson if preset else []):
-        if m.signal is None or (m.signal, m.minus, m.from_s, m.to_s) in seen:
+        if not isinstance(m, SignalMetric) or (m.signal, m.minus, m.from_s, m.to_s) in seen:
             continue
         seen.add((m.signal, m.minus, m.from_s, m.to_s))
         window = (m.from_s, m.to_s if m.to_s is not None else preset.duration_s)
