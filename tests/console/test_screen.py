@@ -21,7 +21,7 @@ from typing import Callable, Iterator
 
 import pytest
 
-from runtime.ipc.client import runtime_running
+from runtime.ipc.client import RuntimeClient, runtime_running
 from tests.console.conftest import make_test_rig
 from tests.console.pty_terminal import FakeTerminal
 from tests.console.terminal import (Tmux, console_command, console_env, run_estop_kill_and_reattach, serve_pids,
@@ -141,6 +141,13 @@ def environ_of(pid: int) -> dict[str, str]:
 
 @pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux, the outer terminal that shows what screen draws, "
                     "is not installed (.ci/run installs it)")
+def _heartbeat_age_s(sock: Path) -> float | None:
+    """How old the console's last heartbeat is, as the runtime sees it (None: none yet)."""
+    with RuntimeClient(sock, timeout_s=5.0) as client:
+        live = client.call("status")["live"]
+    return time.monotonic() - live["heartbeat_s"] if live["heartbeat_required"] else None
+
+
 def test_console_through_a_screen_display_renders_and_takes_ctrl_e(screen: tuple[Screen, Path],
                                                                      tmp_path: Path) -> None:
     """What screen draws, seen from an 80x24 tmux pane attached to the session (`screen -x`):
@@ -159,6 +166,10 @@ def test_console_through_a_screen_display_renders_and_takes_ctrl_e(screen: tuple
         text = outer.wait_for("first", lambda s: "IDLE" in s and "tunable live" in s and "E-STOP  s Start" in s,
                               "the console through screen, down to its footer")
         styled = outer.run("capture-pane", "-e", "-p", "-t", "e2e:first")
+        # the console starts nothing while its session has no display: it checks every 0.25 s,
+        # so wait until its heartbeat shows it has seen this one attach
+        wait_for_screen(lambda: str(_heartbeat_age_s(sock)), lambda age: age != "None" and float(age) < 0.3,
+                        "the console's heartbeat once the display attached")
         outer.keys("first", "1", "Home", "Down", "s")
         outer.wait_for("first", lambda s: "RUNNING" in s and "velocity-pi" in s, "the run started at the display")
         outer.keys("first", "C-e")
