@@ -7,6 +7,7 @@ from __future__ import annotations
 import pytest
 
 from console.app import ConsoleApp
+from console.widgets.plots import nice
 from tests.console.conftest import RuntimeProcess
 from tests.console.pilot import logged, start, until
 
@@ -91,5 +92,5 @@ async def test_the_run_view_shows_the_bench_now_after_any_tab_switch(make_app, r
         await pilot.press("2")
         head = str(motor.render()).splitlines()[0]
         now = app.view.signals["motor.velocity_rad_s"]
-        assert f"{now:+.4f}" in head and "+10.0" not in head.split("range")[0], head
+        assert nice(now) in head and "+10.0" not in head.split("range")[0], head  # the plot's own number format
         assert "TRIPPED" in str(app.query_one("#run-state").render())
