@@ -1,6 +1,6 @@
 """Identification's borders: the loop process plays the excitation but never imports the
 estimation, the fits, matplotlib or rerun; only the figure modules (the identification's,
-the lab report's) import matplotlib."""
+the lab report's, the loop analysis') import matplotlib."""
 
 from __future__ import annotations
 
@@ -27,4 +27,5 @@ def test_only_the_figure_module_imports_matplotlib() -> None:
         names = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
         names |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
         if any(n.split(".")[0] == "matplotlib" for n in names):
-            assert path in (ROOT / "runtime" / "ident" / "figure.py", ROOT / "runtime" / "report" / "figures.py"), path
+            assert path in (ROOT / "runtime" / "ident" / "figure.py", ROOT / "runtime" / "report" / "figures.py",
+                            ROOT / "runtime" / "course" / "analysis_figure.py"), path
