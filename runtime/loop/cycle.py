@@ -86,14 +86,14 @@ class Loop(SafetyCommands):
         """Start `experiment` with its chain as the server built it (`build_chain`), or
         built here when none is given; either way before anything moves."""
         self.previous_wake_ns = None  # receiving or building a chain takes its time: not a stall
-        if self.recording:  # a run that ended its braking but still coasts to rest
-            raise CommandRefused("the previous run is still recording while the bench coasts to rest; "
-                                 "start again when it has ended")
         # a refusal changes nothing: checked before a chain is built or a limit replaced, and
         # the supervisor takes the new limits only together with its acceptance (arm_with)
         refusal = self.supervisor.start_refusal()
         if refusal:
             raise CommandRefused(refusal)
+        if self.recording:  # a run that ended its braking but still coasts to rest
+            raise CommandRefused("the previous run is still recording while the bench coasts to rest; "
+                                 "start again when it has ended")
         if chain is None:
             chain = build_chain(experiment)
         self.backend.read(self.sensors)

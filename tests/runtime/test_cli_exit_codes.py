@@ -28,7 +28,7 @@ def motionbench(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     (("--inject", "encoder_jump:colour=red"), "is not one of axis=, value=, at_s=, duration_s="),
     (("--rig", "ethercat-virtual", "--as-fast-as-possible"), "as fast as possible needs a simulated rig"),
     (("--save", "{tmp}"), "is a folder; give a file name"),
-    (("--save", "/proc/motionbench-test/run.rrd"), "cannot write"),
+    (("--save", "/proc/motionbench-test/run.rrd"), "cannot create its folder"),
     (("--summary", "{tmp}/no/such/folder/s.json"), "no such folder"),
     (("--connect", "bogus://x"), "not a rerun viewer URL"),
     (("--rig", "no-such-rig"), "no such rig file"),

@@ -83,7 +83,7 @@ def test_the_served_status_reports_the_table_and_an_estop_at_rest() -> None:
         status = runtime.status()
         assert [r["name"] for r in status["interlocks"]] == documented_interlocks()
         assert all(r["state"] != "tripped" for r in status["interlocks"]) and status["trips"] == []
-        runtime.estop("test")
+        runtime.call("estop", "test")
         deadline = time.monotonic() + 30
         while not (status := runtime.status())["trips"]:
             assert time.monotonic() < deadline, status
