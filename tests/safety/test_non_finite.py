@@ -74,7 +74,7 @@ def test_the_loop_trips_on_a_nan_from_the_plant_and_ends_the_run(tmp_path: Path,
         bench.start()
         bench.step(300)
         setattr(bench.backend.inner.plant, attribute, math.nan)
-        bench.run_until_ended(1.0)
+        bench.run_until_ended(3.0)  # a NaN speed never reads as rest: the coasting limit (2 s) ends it
         assert bench.tripped() and not bench.supervisor.torque_on
         assert bench.supervisor.first_trip.interlock == "non_finite_sensor"
         assert [e.data["interlock"] for e in bench.trip_events()] == ["non_finite_sensor"]
