@@ -246,7 +246,8 @@ def test_a_recording_is_never_written_through_a_planted_symlink(intruder: Intrud
     result = subprocess.run([sys.executable, "-m", "runtime", "run", "velocity-pi", "--headless",
                              "--as-fast-as-possible", "--set", "duration_s=0.1", "--save", str(planted)],
                             capture_output=True, text=True, timeout=300)
-    assert result.returncode != 0 and "symbolic link" in result.stderr, result.stderr
+    # refused, or recorded beside it under a new name: never written through the link
+    assert ("symbolic link" in result.stderr and result.returncode != 0) or "recording to" in result.stderr, result.stderr
     assert precious.read_text() == "precious\n"
 
 
