@@ -38,6 +38,7 @@ from runtime.safety.supervisor import STATE_NAMES
 from runtime.telemetry.blueprint import warm_up_layout
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
+from runtime.telemetry.private_files import make_private_folders
 from runtime.telemetry.ring import SignalRing
 
 if TYPE_CHECKING:
@@ -572,7 +573,7 @@ def _check_save_folder(save_path: Path | None) -> None:
         return
     folder = save_path.parent
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        make_private_folders(folder)  # 0700: recordings are the operator's alone
     except OSError as exc:
         raise CommandRefused(f"save {save_path}: cannot create its folder ({exc.strerror})") from None
     if not os.access(folder, os.W_OK | os.X_OK):
