@@ -146,6 +146,26 @@ def forwarder_cost(laps: int = 12, rows_per_lap: int = 1000) -> tuple[float, flo
     return statistics.median(walls), cpu / laps
 
 
+def ring_push_cost(windows: int = 7) -> tuple[float, float]:
+    """SignalRing.push of one row of every channel, and its floor: the same row copied
+    into the same shared memory by one bare memoryview slice assignment (no index, no
+    publish); least of `windows`."""
+    import timeit
+
+    ring = SignalRing.create(CHANNELS, 1 << 14)
+    try:
+        row = ring.new_row()
+        data, width = ring._data, len(CHANNELS)  # noqa: SLF001 - the memory push writes
+        n = ring.capacity // 4
+        names = {"push": ring.push, "row": row, "data": data, "width": width}
+        push = min(timeit.repeat("push(row)", number=n, repeat=windows, globals=names)) / n
+        floor = min(timeit.repeat("data[0:width] = row", number=n, repeat=windows, globals=names)) / n
+        return push, floor
+    finally:
+        ring.close()
+        ring.unlink()
+
+
 def _bare_loop(period_ns: int, spin_ns: int, cycles: int, conn) -> None:  # noqa: ANN001
     """In a spawned process: the loop process's real-time set-up and sleep, and nothing else."""
     from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
@@ -249,6 +269,9 @@ def main() -> None:
     for name, cost in costs.items():
         print(f"{'full cycle, in process, ' + name:58s} {cost:10.2f} us   <= 3 us, {cost / floor:4.2f}x the floor")
         print(f"{'  real-time factor at 1 kHz':58s} {1000.0 / cost:13.0f}x  >= 300x")
+    push, push_floor = ring_push_cost()
+    print(f"{f'ring push, one row of {len(CHANNELS)} channels':58s} {push * 1e6:10.2f} us   "
+          f"{push / push_floor:4.2f}x a bare slice copy ({push_floor * 1e6:.2f} us)")
     if args.only == "cycle":
         return
     factor, wall = headless_factor("velocity-pi", args.afap_seconds)

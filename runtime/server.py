@@ -576,6 +576,8 @@ def _check_save_folder(save_path: Path | None) -> None:
         make_private_folders(folder)  # 0700: recordings are the operator's alone
     except OSError as exc:
         raise CommandRefused(f"save {save_path}: cannot create its folder ({exc.strerror})") from None
+    if not folder.is_dir():  # a file (or a link to one) of the folder's name is in the way
+        raise CommandRefused(f"save {save_path}: cannot create its folder: {folder} is a file, not a folder")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise CommandRefused(f"save {save_path}: the folder {folder} is not writable")
 

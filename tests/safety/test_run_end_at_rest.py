@@ -44,13 +44,28 @@ def coasting_bench(tmp_path: Path) -> Bench:
     return bench
 
 
+def limits_of(bench: Bench) -> float:
+    return bench.exp.rig.limits.standstill_rad_s * 0.9  # below the threshold, on the plant's own speed
+
+
 def test_a_run_records_while_the_bench_coasts_after_torque_off(tmp_path: Path) -> None:
     bench = coasting_bench(tmp_path)
     try:
         assert bench.loop.recording  # before: the recording ended the cycle torque went off
+        with pytest.raises(CommandRefused, match=r"tripped \(bus_frame_loss.*reset first"):
+            bench.command("start", bench.exp)  # the latch is said first: it is what holds the bench
+        with pytest.raises(CommandRefused, match="not at standstill"):
+            bench.command("reset")
+        bench.command("clear_faults")  # the frames arrive again: fresh readings show the bench slow down
+        plant = bench.backend.inner.plant
+        for _ in range(5000):  # the first cycle below standstill: reset, while the rest dwell runs
+            bench.step(1)
+            if max(abs(plant.motor_velocity_rad_s), abs(plant.load_velocity_rad_s)) < limits_of(bench):
+                break
+        bench.command("reset")
+        assert bench.loop.recording and not bench.tripped()
         with pytest.raises(CommandRefused, match="still recording while the bench coasts"):
             bench.command("start", bench.exp)
-        bench.command("clear_faults")  # the frames arrive again: fresh readings show the bench slow down
         bench.run_until_ended(max_s=5.0)
         sig = bench.signals()
         limits = bench.exp.rig.limits
@@ -61,7 +76,6 @@ def test_a_run_records_while_the_bench_coasts_after_torque_off(tmp_path: Path) -
         moving = np.abs(sig["motor.velocity_rad_s"]) > limits.standstill_rad_s
         assert moving[sig["time_s"] > 1.1].any()  # the coast is in the recording
         assert np.all(sig["motor.torque_cmd_nm"][sig["time_s"] > 1.01] == 0.0)
-        bench.command("reset")  # at rest: the reset goes through, and a new run may start
-        bench.start()
+        bench.start()  # at rest and ended: a new run may start
     finally:
         bench.close()

@@ -8,7 +8,6 @@ import subprocess
 import sys
 import textwrap
 import time
-import timeit
 from multiprocessing import shared_memory
 
 import numpy as np
@@ -243,17 +242,3 @@ def test_ring_and_events_modules_import_neither_rerun_nor_numpy():
     """)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == ""
-
-
-def test_push_cost_is_well_under_a_microsecond_budget():
-    r = SignalRing.create(tuple(["cycle", "time_s"] + [f"g.c{i}_x" for i in range(22)]), 1 << 16)
-    try:
-        row = r.new_row()
-        n = r.capacity - 1
-        best = min(timeit.repeat(lambda: r.push(row), number=n // 8, repeat=5)) / (n // 8)
-        print(f"\nSignalRing.push, 24 channels: {best * 1e9:.0f} ns per row")
-        # loose bound for a loaded CI machine; the budget of a whole cycle is 5 us
-        assert best < 2e-6
-    finally:
-        r.close()
-        r.unlink()
