@@ -33,7 +33,6 @@ A drive fault (0x6041 bit 3) shows as `Sensors.drive_fault_code` /
 
 from __future__ import annotations
 
-import math
 import struct
 import subprocess
 import sys
@@ -46,7 +45,7 @@ import pysoem
 from runtime.backends import pdo
 from runtime.backends.base import BackendStatus, Sensors
 from runtime.backends.cia402 import error_text
-from runtime.backends.ethercat_axis import DriveAxis
+from runtime.backends.ethercat_axis import DriveAxis, exchange
 from runtime.backends.ethercat_setup import map_cst, set_sm_watchdog
 from runtime.config.schema import EthercatDrive, EthercatOptions, Rig
 from runtime.errors import BackendError
@@ -70,6 +69,19 @@ def state_name(state: int) -> str:
     return text + (" + ERROR" if state & pysoem.STATE_ERROR else "")
 
 
+def cyclic_calls(master: pysoem.CdefMaster, motor: pysoem.CdefSlave, load: pysoem.CdefSlave,
+                 receive_timeout_us: int) -> tuple:
+    """What one exchange calls, bound once (`ethercat_axis.exchange`): set both drives'
+    outputs, send, receive, get both drives' inputs, and the receive timeout. The setters
+    and getters of pysoem's `output` / `input` properties, taken from the properties
+    themselves: one call each per cycle instead of a property lookup first."""
+    kind = type(motor)
+    bind = lambda function, slave: function.__get__(slave, kind)  # noqa: E731
+    return (bind(kind.output.fset, motor), bind(kind.output.fset, load), master.send_processdata,
+            master.receive_processdata, bind(kind.input.fget, motor), bind(kind.input.fget, load),
+            receive_timeout_us)
+
+
 class EtherCatBackend:
     """Two drives on EtherCAT (implements `runtime.backends.base.PlantBackend`)."""
 
@@ -90,6 +102,7 @@ class EtherCatBackend:
         self.mapping_access: dict[str, str] = {}  # per axis: how its PDO mapping was written
         self.watchdog_setting: dict[str, str] = {}  # per axis: the SM watchdog as set
         self._state_checked_at = 0  # cycle of the last AL state read
+        self._state_read_overdue = 2 * self.bus.state_check_every  # `write` reads it itself from here on
 
     # -- lifecycle -------------------------------------------------------------------
 
@@ -137,7 +150,7 @@ class EtherCatBackend:
         self._require_state(master, pysoem.SAFEOP_STATE, "after the PDO mapping")
         self.expected_wkc = master.expected_wkc
         self._cyclic_slaves = (master.slaves[self.bus.motor.position - 1], master.slaves[self.bus.load.position - 1])
-        self._receive_timeout_us = self.bus.receive_timeout_us
+        self._io = cyclic_calls(master, *self._cyclic_slaves, self.bus.receive_timeout_us)
         self._exchange(0.0, 0.0)  # first process data: zero torque, drives not enabled
         self._go_op(master)
 
@@ -257,11 +270,15 @@ class EtherCatBackend:
         """Send both torques and receive the inputs: one process-data exchange."""
         if not self._opened:
             raise BackendError("cannot write to the EtherCAT drives: the bus is not open (call open() first)")
-        if not (math.isfinite(motor_torque_nm) and math.isfinite(load_torque_nm)):
+        if (motor_torque_nm - motor_torque_nm) or (load_torque_nm - load_torque_nm):  # inf - inf, nan - nan: nan
             raise BackendError(f"torque command is not finite: motor {motor_torque_nm!r}, load {load_torque_nm!r} N*m")
-        self._exchange(motor_torque_nm, load_torque_nm)
+        wkc = exchange(self._io, self.motor, self.load, motor_torque_nm, load_torque_nm, self.expected_wkc)
+        if wkc != self.expected_wkc:
+            self._missed(wkc)
+        else:
+            self.misses_in_row = 0
         self.cycles += 1
-        if self.cycles - self._state_checked_at >= 2 * self.bus.state_check_every:
+        if self.cycles >= self._state_read_overdue:
             self.between_cycles()  # nobody called it: the state read must not be skipped
 
     def between_cycles(self) -> None:
@@ -269,25 +286,24 @@ class EtherCatBackend:
         the AL state read (a slow FPRD round trip) every `state_check_every` cycles."""
         if self._opened and self.cycles - self._state_checked_at >= self.bus.state_check_every:
             self._state_checked_at = self.cycles
+            self._state_read_overdue = self.cycles + 2 * self.bus.state_check_every
             self._check_al_state()
 
     def _exchange(self, motor_torque_nm: float, load_torque_nm: float) -> None:
-        master = self.master
-        motor_slave, load_slave = self._cyclic_slaves
-        motor_slave.output = self.motor.outputs(motor_torque_nm)
-        load_slave.output = self.load.outputs(load_torque_nm)
-        master.send_processdata()
-        wkc = master.receive_processdata(self._receive_timeout_us)
+        """An exchange outside the loop's cycle (bring-up, shutdown)."""
+        wkc = exchange(self._io, self.motor, self.load, motor_torque_nm, load_torque_nm, self.expected_wkc)
         if wkc != self.expected_wkc:
-            self.misses_in_row += 1
-            self.misses_total += 1
-            if self.misses_in_row >= self.bus.wkc_trip_misses and not self.bus_error:
-                self._lose_bus(f"working counter {wkc} instead of {self.expected_wkc} "
-                               f"for {self.misses_in_row} cycles in a row")
-            return
-        self.misses_in_row = 0
-        self.motor.take_inputs(motor_slave.input)
-        self.load.take_inputs(load_slave.input)
+            self._missed(wkc)
+        else:
+            self.misses_in_row = 0
+
+    def _missed(self, wkc: int) -> None:
+        """A cycle whose working counter is not the expected one: the last inputs are held."""
+        self.misses_in_row += 1
+        self.misses_total += 1
+        if self.misses_in_row >= self.bus.wkc_trip_misses and not self.bus_error:
+            self._lose_bus(f"working counter {wkc} instead of {self.expected_wkc} "
+                           f"for {self.misses_in_row} cycles in a row")
 
     def _check_al_state(self) -> None:
         master = self.master

@@ -14,30 +14,52 @@ from __future__ import annotations
 
 from runtime.backends import cia402, pdo
 from runtime.backends.cia402 import DriveState
+from runtime.backends.pdo import INT16_MAX, INT16_MIN
 
 GENERIC_FAULT = 0x1000  # reported when bit 3 is set but 0x603F holds 0
+# the cycle's struct calls as module globals: one lookup each per cycle, not two
+_pack_rx, _unpack_tx, _MODE_CST = pdo.pack_rx_fields, pdo.unpack_tx_fields, pdo.MODE_CST
 
 
 class DriveAxis:
     """The master's view of one drive.
 
-    Per cycle only struct calls and arithmetic: the state, the controlword to send and the
-    unit factors are derived once, when the statusword changes or at construction (the
-    exchange budget, benchmarks/bench_ethercat.py).
+    Per cycle only one struct call and a few float operations each way: the state, the
+    controlword, the whole RxPDO while no torque is wanted and the unit factors are derived
+    once, when the statusword or `enabled` changes (the exchange budget: on a shared machine
+    every attribute and call of the cycle runs with cold caches after the loop's sleep,
+    benchmarks/bench_ethercat.py).
     """
+
+    __slots__ = ("name", "scaling", "statusword", "state", "error_code", "position_rad", "velocity_rad_s",
+                 "torque_nm", "_word", "_enabled", "_on", "_still", "_enable_word", "_idle_word",
+                 "_reset_cycles", "_rad_per_count", "_rad_s_per_unit", "_nm_per_permille", "_signed_1000",
+                 "_rated_nm")
 
     def __init__(self, name: str, scaling: pdo.Scaling) -> None:
         self.name, self.scaling = name, scaling
-        self.enabled = False  # the loop wants torque on this axis
+        self._enabled = False  # the loop wants torque on this axis
         self.statusword = -1  # nothing received yet
         self.error_code = 0
         self.position_rad = self.velocity_rad_s = self.torque_nm = 0.0
         self._reset_cycles = 0  # cycles left of a fault-reset pulse (bit 7 high, then low)
-        self.controlword = cia402.CW_SHUTDOWN
         self._rad_per_count = scaling.position_rad(1)
         self._rad_s_per_unit = scaling.velocity_rad_s(1)
         self._nm_per_permille = scaling.torque_nm(1)
+        # Scaling.torque_permille's arithmetic, inline: direction * nm * 1000 / rated
+        self._signed_1000, self._rated_nm = scaling.direction * 1000.0, scaling.rated_torque_nm
         self._status_changed(0)
+
+    @property
+    def enabled(self) -> bool:
+        """The loop wants torque on this axis; a drive in fault is not enabled (only a new
+        enable after the operator's reset)."""
+        return self._enabled
+
+    @enabled.setter
+    def enabled(self, on: bool) -> None:
+        self._enabled = on and not self.statusword & cia402.SW_FAULT
+        self._refresh()
 
     def _status_changed(self, statusword: int) -> None:
         was_enabled = self.statusword >= 0 and self.state is DriveState.OPERATION_ENABLED
@@ -45,7 +67,16 @@ class DriveAxis:
         self.state = cia402.decode_state(statusword)
         self._enable_word, self._idle_word = cia402.enable_step(statusword), cia402.idle_step(statusword)
         if was_enabled and self.state is not DriveState.OPERATION_ENABLED:
-            self.enabled = False  # the drive stopped by itself (quick stop, ...): no automatic re-enable
+            self._enabled = False  # the drive stopped by itself (quick stop, ...): no automatic re-enable
+        if statusword & cia402.SW_FAULT:
+            self._enabled = False  # a fault ends this enable: only a new enable() after a reset
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """What `outputs` sends, derived again after a change of statusword or `enabled`."""
+        self._word = self._enable_word if self._enabled else self._idle_word  # the controlword, outside a reset
+        self._on = self._enabled and self.state is DriveState.OPERATION_ENABLED
+        self._still = pdo.pack_rx_fields(self._word, 0, 0, pdo.MODE_CST)  # the RxPDO at zero torque
 
     @property
     def fault_code(self) -> int:
@@ -61,26 +92,71 @@ class DriveAxis:
     def outputs(self, torque_nm: float) -> bytes:
         """The RxPDO for this cycle; torque only while operation is enabled."""
         if self._reset_cycles:
-            self._reset_cycles -= 1
-            self.controlword = cia402.CW_FAULT_RESET if self._reset_cycles >= 2 else cia402.CW_DISABLE_VOLTAGE
-        elif not self.enabled:
-            self.controlword = self._idle_word
-        else:
-            self.controlword = self._enable_word
-        on = self.enabled and self.state is DriveState.OPERATION_ENABLED
-        permille = self.scaling.torque_permille(torque_nm) if on else 0
-        return pdo.pack_rx_fields(self.controlword, permille, 0, pdo.MODE_CST)
+            return self._reset_step()
+        if not self._on:
+            return self._still
+        permille = round(torque_nm * self._signed_1000 / self._rated_nm)
+        if permille > INT16_MAX:
+            permille = INT16_MAX
+        elif permille < INT16_MIN:
+            permille = INT16_MIN
+        return pdo.pack_rx_fields(self._word, permille, 0, pdo.MODE_CST)
+
+    def _reset_step(self) -> bytes:
+        """One cycle of the reset pulse, at zero torque: the drive is in fault."""
+        self._reset_cycles -= 1
+        word = cia402.CW_FAULT_RESET if self._reset_cycles >= 2 else cia402.CW_DISABLE_VOLTAGE
+        return pdo.pack_rx_fields(word, 0, 0, pdo.MODE_CST)
 
     def take_inputs(self, data: bytes) -> None:
         """Decode the TxPDO received this cycle."""
         statusword, counts, velocity, torque, self.error_code = pdo.unpack_tx_fields(data)
         if statusword != self.statusword:
-            self._status_changed(statusword)
-        if statusword & cia402.SW_FAULT:
-            self.enabled = False  # a fault ends this enable: only a new enable() after a reset
+            self._status_changed(statusword)  # a fault bit comes with a change of statusword
         self.position_rad = counts * self._rad_per_count
         self.velocity_rad_s = velocity * self._rad_s_per_unit
         self.torque_nm = torque * self._nm_per_permille
 
     def describe(self) -> str:
         return f"{self.name}: {cia402.describe(self.statusword, self.fault_code)}"
+
+
+def exchange(io: tuple, motor: DriveAxis, load: DriveAxis, motor_torque_nm: float, load_torque_nm: float,
+             expected_wkc: int) -> int:
+    """One process-data exchange of both drives; returns the working counter received.
+
+    `io` is the backend's bound calls (set motor and load outputs, send, receive, get
+    motor and load inputs) and the receive timeout, `ethercat.cyclic_calls`. `outputs` and
+    `take_inputs` written out in one frame for both axes: on a shared machine the cycle
+    runs with cold caches after the loop's sleep, where every Python call costs µs
+    (benchmarks/bench_ethercat.py); the rare paths (a reset pulse, a changed statusword)
+    stay the axes' methods. The inputs are taken only when `expected_wkc` came back.
+    """
+    set_motor, set_load, send, receive, get_motor, get_load, timeout_us = io
+    if motor._reset_cycles or not motor._on:
+        set_motor(motor.outputs(motor_torque_nm))
+    else:
+        permille = round(motor_torque_nm * motor._signed_1000 / motor._rated_nm)
+        set_motor(_pack_rx(motor._word, INT16_MAX if permille > INT16_MAX else INT16_MIN
+                                     if permille < INT16_MIN else permille, 0, _MODE_CST))
+    if load._reset_cycles or not load._on:
+        set_load(load.outputs(load_torque_nm))
+    else:
+        permille = round(load_torque_nm * load._signed_1000 / load._rated_nm)
+        set_load(_pack_rx(load._word, INT16_MAX if permille > INT16_MAX else INT16_MIN
+                                    if permille < INT16_MIN else permille, 0, _MODE_CST))
+    send()
+    wkc = receive(timeout_us)
+    if wkc != expected_wkc:
+        return wkc
+    statusword, counts, velocity, torque, motor.error_code = _unpack_tx(get_motor())
+    if statusword != motor.statusword:
+        motor._status_changed(statusword)
+    motor.position_rad, motor.velocity_rad_s, motor.torque_nm = (
+        counts * motor._rad_per_count, velocity * motor._rad_s_per_unit, torque * motor._nm_per_permille)
+    statusword, counts, velocity, torque, load.error_code = _unpack_tx(get_load())
+    if statusword != load.statusword:
+        load._status_changed(statusword)
+    load.position_rad, load.velocity_rad_s, load.torque_nm = (
+        counts * load._rad_per_count, velocity * load._rad_s_per_unit, torque * load._nm_per_permille)
+    return wkc
