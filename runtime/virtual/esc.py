@@ -312,7 +312,7 @@ class Esc:
         key = (kind, address, len(data))
         plan = self._logical_cache.get(key)
         if plan is None:
-            plan = self._logical_cache[key] = self._logical_plan(kind, address, len(data))
+            plan = self._logical_cache[key] = self.logical_plan(kind, address, len(data))
         mem = self.mem
         for frame, memory, size in plan:
             if kind == 2:
@@ -323,7 +323,7 @@ class Esc:
             self.outputs_seen, self.last_output_s = True, now_s
         return bool(plan)
 
-    def _logical_plan(self, kind: int, address: int, size: int) -> tuple[tuple[int, int, int], ...]:
+    def logical_plan(self, kind: int, address: int, size: int) -> tuple[tuple[int, int, int], ...]:
         """(frame offset, memory address, bytes) of each FMMU of `kind` a logical datagram hits;
         worked out once per datagram shape and FMMU configuration."""
         plan = []

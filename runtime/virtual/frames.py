@@ -109,12 +109,17 @@ def write_back(payload: bytearray, datagrams: list[Datagram]) -> None:
 
 
 def reply_ethernet_header(request: bytes) -> bytes:
-    """The Ethernet header of the returning frame.
+    """The Ethernet header of the returning frame (`mark_returning` on a copy)."""
+    header = bytearray(request[:ETH_HEADER])
+    mark_returning(header)
+    return bytes(header)
+
+
+def mark_returning(frame: bytearray) -> None:
+    """Mark a frame, in place, as returning towards the master.
 
     An ESC forwards the frame unchanged except that port 0 sets bit 1 of the first
     source address byte (locally administered) when the frame leaves towards the
     master; SOEM reads that word to tell the primary from the secondary port.
     """
-    source = bytearray(request[6:12])
-    source[0] |= 0x02
-    return bytes(request[0:6]) + bytes(source) + request[12:14]
+    frame[6] |= 0x02

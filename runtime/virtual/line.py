@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from runtime.backends.sim_plant import TwoMassPlant
 from runtime.config.schema import PlantParams
 from runtime.virtual import frames as f
+from runtime.virtual.cyclic import CyclicPlan
 from runtime.virtual.drive import VirtualDrive
 from runtime.virtual.esc import Esc
 
@@ -33,6 +34,10 @@ class Faults:
     zero_wkc_frames: int = 0  # answer the next n frames as if no slave had served them
     corrupt_frames: int = 0  # answer the next n frames with a damaged datagram index
     delay_s: float = 0.0  # wait this long before every reply
+
+    def armed(self) -> bool:
+        """Whether a frame-changing fault is pending (the cyclic plan does not inject any)."""
+        return bool(self.drop_frames or self.zero_wkc_frames or self.corrupt_frames)
 
 
 @dataclass
@@ -47,6 +52,7 @@ class Line:
     process_data_frames: int = 0
 
     def __post_init__(self) -> None:
+        self._plan: CyclicPlan | None = None  # the compiled cyclic frame, made by the general path
         self.plants = [TwoMassPlant(self.plant_params, self.period_s) for _ in range((len(self.drives) + 1) // 2)]
         for plant in self.plants:
             plant.reset()
@@ -58,28 +64,46 @@ class Line:
 
     def process(self, payload: bytes, now_s: float | None = None) -> bytes | None:
         """The EtherCAT payload to send back, or None to drop the frame."""
+        frame = bytearray(payload)
+        if not self.process_in_place(memoryview(frame), now_s):
+            return None
+        return bytes(frame[:f.ECAT_HEADER + (int.from_bytes(frame[:2], "little") & 0x07FF)])
+
+    def process_in_place(self, payload: memoryview, now_s: float | None = None) -> bool:
+        """Serve the EtherCAT payload in place, as the frame passes the slaves; False to drop it.
+
+        The cyclic frame takes its compiled plan (runtime/virtual/cyclic.py); any other
+        frame, or any frame while a fault injection is armed, the general path."""
         now_s = time.monotonic() if now_s is None else now_s
         self.frames_seen += 1
+        plan, faults = self._plan, self.faults
+        if plan is not None and plan.matches(payload) and not faults.armed():
+            plan.outputs(payload, now_s)
+            self.process_data_frames += 1
+            self.cycle()
+            plan.inputs(payload)
+            return True
         datagrams = f.parse_datagrams(payload)
-        if self.faults.drop_frames:
-            self.faults.drop_frames -= 1
-            return None
+        if faults.drop_frames:
+            faults.drop_frames -= 1
+            return False
         if any(d.cmd in f.LOGICAL for d in datagrams):
             self._process_data(datagrams, now_s)
+            if CyclicPlan.fits(payload):  # for the next frame of this shape
+                self._plan = CyclicPlan(payload, datagrams[0], [d.esc for d in self.drives])
         else:
             for drive in self.drives:
                 for d in datagrams:
                     serve(drive.esc, d, now_s)
-        if self.faults.zero_wkc_frames:
-            self.faults.zero_wkc_frames -= 1
+        if faults.zero_wkc_frames:
+            faults.zero_wkc_frames -= 1
             for d in datagrams:
                 d.wkc = 0
-        if self.faults.corrupt_frames:  # a frame damaged on the wire whose FCS still passed:
-            self.faults.corrupt_frames -= 1  # the master cannot match it to what it sent
+        if faults.corrupt_frames:  # a frame damaged on the wire whose FCS still passed:
+            faults.corrupt_frames -= 1  # the master cannot match it to what it sent
             datagrams[0].idx ^= 0xFF
-        reply = bytearray(payload[:f.ECAT_HEADER + (int.from_bytes(payload[:2], "little") & 0x07FF)])
-        f.write_back(reply, datagrams)
-        return bytes(reply)
+        f.write_back(payload, datagrams)
+        return True
 
     def _process_data(self, datagrams: list[f.Datagram], now_s: float) -> None:
         writes = [d for d in datagrams if d.cmd == f.LRW or d.cmd == f.LWR]

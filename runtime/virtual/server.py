@@ -85,7 +85,9 @@ class Server:
         self.path, self.quit = path, False
         self.wakeups = 0  # times the serving loop woke: idle drives must not wake on their own
         self.work_ns, self.frames_timed = array("q", bytes(8 * WORK_SAMPLES)), 0
+        self.cpu_ns = array("q", bytes(8 * WORK_SAMPLES))  # the same frames' CPU time (thread_time)
         self.buffer = bytearray(2048)
+        self.view = memoryview(self.buffer)
         # a signal's byte wakes select: Python restarts an interrupted select, so a handler
         # that only sets `quit` would otherwise wait for the next frame
         self.wakeup_read, self.wakeup_write = socket.socketpair()
@@ -129,23 +131,25 @@ class Server:
             self.line.check_watchdogs(time.monotonic())
 
     def _frame(self) -> None:
+        """One frame, served in the receive buffer itself (as it passes the slaves) and sent back."""
         size = self.raw.recv_into(self.buffer)
-        frame = bytes(self.buffer[:size])
-        if size < frames.ETH_HEADER + frames.ECAT_HEADER or frame[12:14] != b"\x88\xa4":
+        buffer = self.buffer
+        if size < frames.ETH_HEADER + frames.ECAT_HEADER or buffer[12] != 0x88 or buffer[13] != 0xA4:
             return
-        start_ns = time.perf_counter_ns()
+        start_ns, cpu_ns = time.perf_counter_ns(), time.thread_time_ns()
         try:
-            reply = self.line.process(frame[frames.ETH_HEADER:], time.monotonic())
+            served = self.line.process_in_place(self.view[frames.ETH_HEADER:size], time.monotonic())
         except frames.FrameError:
             return  # a real line would drop a malformed frame too
-        self.work_ns[self.frames_timed % WORK_SAMPLES] = time.perf_counter_ns() - start_ns
+        at = self.frames_timed % WORK_SAMPLES
+        self.cpu_ns[at], self.work_ns[at] = time.thread_time_ns() - cpu_ns, time.perf_counter_ns() - start_ns
         self.frames_timed += 1
-        if reply is None:
+        if not served:
             return
         if self.line.faults.delay_s:
             time.sleep(self.line.faults.delay_s)
-        padding = frame[frames.ETH_HEADER + len(reply):]  # keep the frame's length
-        self.raw.send(frames.reply_ethernet_header(frame) + reply + padding)
+        frames.mark_returning(buffer)
+        self.raw.send(self.view[:size])  # the frame's length kept, padding and all
 
     def _command(self) -> None:
         data, sender = self.control.recvfrom(65536)
@@ -182,12 +186,15 @@ class Server:
                 **line.describe()}
 
     def _work_us(self) -> dict[str, float]:
-        """p50 / p99 of the time spent on one frame (parse, slaves, plant, build), last frames."""
+        """p50 / p99 of the time spent on one frame (parse, slaves, plant, build), last frames:
+        wall time, and CPU time (`cpu_p50`, `cpu_p99`: without the time the process waited
+        for a core)."""
         count = min(self.frames_timed, WORK_SAMPLES)
         if not count:
             return {"frames": 0}
-        ordered = sorted(self.work_ns[:count])
-        return {"frames": count, "p50": ordered[count // 2] / 1000.0, "p99": ordered[(99 * count) // 100] / 1000.0}
+        wall, cpu = sorted(self.work_ns[:count]), sorted(self.cpu_ns[:count])
+        return {"frames": count, "p50": wall[count // 2] / 1000.0, "p99": wall[(99 * count) // 100] / 1000.0,
+                "cpu_p50": cpu[count // 2] / 1000.0, "cpu_p99": cpu[(99 * count) // 100] / 1000.0}
 
     def close(self) -> None:
         self.raw.close()
