@@ -40,6 +40,7 @@ from pathlib import Path
 
 from runtime.backends.base import Sensors
 from runtime.backends.ethercat import EtherCatBackend
+from runtime.backends.ethercat_axis import exchange
 from runtime.config.load import load_rig
 from runtime.headless import run_headless
 from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
@@ -74,25 +75,33 @@ def _us(start_ns: int) -> float:
 
 
 def exchanges(backend: EtherCatBackend, seconds: float) -> dict[str, list[float]]:
-    """µs per exchange, bare pysoem and the backend's, alternating at a 1 kHz pace."""
+    """µs per exchange, bare pysoem and the backend's, alternating at a 1 kHz pace; each as
+    wall time and as this thread's CPU time (`time.thread_time`: on a shared machine the
+    wall time also holds what the other processes and the drives' wake-up took)."""
     master, timeout_us = backend.master, backend.bus.receive_timeout_us
-    sensors, costs = Sensors(), {"bare": [], "backend": [], "between": []}
+    sensors = Sensors()
+    costs: dict[str, list[float]] = {k: [] for k in ("bare", "backend", "bare_cpu", "backend_cpu", "between")}
+    wall_ns, cpu_ns = time.perf_counter_ns, time.thread_time_ns
     backend.enable()
     deadline = now_ns()
     for n in range(int(seconds * 1000)):
         deadline += 1_000_000
         sleep_until(deadline)  # absolute deadlines, as the loop keeps them
         if n % 2:
-            start = time.perf_counter_ns()
+            start, cpu = wall_ns(), cpu_ns()
             master.send_processdata()
             master.receive_processdata(timeout_us)
-            costs["bare"].append(_us(start))
+            cpu_end, end = cpu_ns(), wall_ns()
+            costs["bare"].append((end - start) / 1000.0)
+            costs["bare_cpu"].append((cpu_end - cpu) / 1000.0)
             continue
         backend.read(sensors)
-        start = time.perf_counter_ns()
+        start, cpu = wall_ns(), cpu_ns()
         backend.write(0.01, 0.0)
-        costs["backend"].append(_us(start))
-        start = time.perf_counter_ns()
+        cpu_end, end = cpu_ns(), wall_ns()
+        costs["backend"].append((end - start) / 1000.0)
+        costs["backend_cpu"].append((cpu_end - cpu) / 1000.0)
+        start = wall_ns()
         backend.between_cycles()
         costs["between"].append(_us(start))
     print(f"  working-counter misses of the backend's exchanges: {backend.misses_total}")
@@ -101,16 +110,16 @@ def exchanges(backend: EtherCatBackend, seconds: float) -> dict[str, list[float]
 
 
 def own_work(backend: EtherCatBackend, n: int = 2000) -> list[float]:
-    """µs per exchange of what the backend adds around the round trip, without the I/O:
-    both drives' outputs packed into pysoem's buffers, inputs read out and decoded. Robust
-    to a loaded machine where the difference of two round-trip percentiles is not."""
-    (motor_slave, load_slave), costs = backend._cyclic_slaves, []
+    """µs per exchange of what the backend adds around the round trip, without the I/O and
+    hot (in a tight loop): `ethercat_axis.exchange` with pysoem's send and receive left
+    out, so both drives' outputs packed into pysoem's buffers, inputs read out and decoded."""
+    set_motor, set_load, _, _, get_motor, get_load, timeout_us = backend._io
+    expected = backend.expected_wkc
+    io = (set_motor, set_load, lambda: None, lambda _: expected, get_motor, get_load, timeout_us)
+    motor, load, costs = backend.motor, backend.load, []
     for _ in range(n):
         start = time.perf_counter_ns()
-        motor_slave.output = backend.motor.outputs(0.01)
-        load_slave.output = backend.load.outputs(0.0)
-        backend.motor.take_inputs(motor_slave.input)
-        backend.load.take_inputs(load_slave.input)
+        exchange(io, motor, load, 0.01, 0.0, expected)
         costs.append(_us(start))
     return costs
 
@@ -206,11 +215,17 @@ def main() -> None:
         costs, work, cpu_share = measure_exchange(Path(tmp), args.seconds, args.drives_poll_cpu)
         timing = None if args.no_headless else headless_lateness(Path(tmp))
     bare, ours = costs["bare"], costs["backend"]
+    bare_cpu, ours_cpu = costs["bare_cpu"], costs["backend_cpu"]
     rows = [("bare pysoem send+receive", statistics.median(bare), percentile(bare, 0.99), max(bare), ""),
             ("backend exchange (write)", statistics.median(ours), percentile(ours, 0.99), max(ours), ""),
             ("backend over bare pysoem", statistics.median(ours) - statistics.median(bare),
              percentile(ours, 0.99) - percentile(bare, 0.99), None, f"p99 <= {BACKEND_OVERHEAD_P99_US:g}"),
-            ("backend's own work per exchange, without the I/O", statistics.median(costs["own"]),
+            ("bare pysoem, CPU time (thread_time)", statistics.median(bare_cpu), percentile(bare_cpu, 0.99),
+             max(bare_cpu), ""),
+            ("backend exchange, CPU time", statistics.median(ours_cpu), percentile(ours_cpu, 0.99), max(ours_cpu), ""),
+            ("backend over bare pysoem, CPU time", statistics.median(ours_cpu) - statistics.median(bare_cpu),
+             percentile(ours_cpu, 0.99) - percentile(bare_cpu, 0.99), None, f"p99 <= {BACKEND_OVERHEAD_P99_US:g}"),
+            ("backend's own work per exchange, without the I/O (hot)", statistics.median(costs["own"]),
              percentile(costs["own"], 0.99), max(costs["own"]), f"p99 <= {BACKEND_OVERHEAD_P99_US:g}"),
             ("between_cycles (AL state read 1 in 100)", statistics.median(costs["between"]),
              percentile(costs["between"], 0.99), max(costs["between"]), "outside the exchange")]
