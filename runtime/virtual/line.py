@@ -50,6 +50,7 @@ class Line:
     faults: Faults = field(default_factory=Faults)
     frames_seen: int = 0
     process_data_frames: int = 0
+    planned_frames: int = 0  # process-data frames served by the compiled cyclic plan
 
     def __post_init__(self) -> None:
         self._plan: CyclicPlan | None = None  # the compiled cyclic frame, made by the general path
@@ -80,6 +81,7 @@ class Line:
         if plan is not None and plan.matches(payload) and not faults.armed():
             plan.outputs(payload, now_s)
             self.process_data_frames += 1
+            self.planned_frames += 1
             self.cycle()
             plan.inputs(payload)
             return True
@@ -157,7 +159,7 @@ class Line:
     def describe(self) -> dict[str, object]:
         plant = self.plants[0]
         return {"drives": [d.describe() for d in self.drives], "frames": self.frames_seen,
-                "process_data_frames": self.process_data_frames,
+                "process_data_frames": self.process_data_frames, "planned_frames": self.planned_frames,
                 "motor_position_rad": plant.motor_position_rad, "motor_velocity_rad_s": plant.motor_velocity_rad_s,
                 "load_position_rad": plant.load_position_rad, "load_velocity_rad_s": plant.load_velocity_rad_s}
 
