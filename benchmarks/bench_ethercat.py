@@ -7,20 +7,26 @@ as the loop process enters it):
 1. the exchange, two ways in the same run, alternating cycle by cycle at a 1 kHz pace:
    bare pysoem (`send_processdata` + `receive_processdata`, nothing else) and the
    backend's `write` (outputs packed, LRW, WKC checked, inputs decoded); p50 / p99 / max
-   in µs, the backend's overhead over bare pysoem and the ratio. Target: the backend adds
-   <= 20 µs at p99. The backend's `between_cycles` (the AL state read every
-   `state_check_every` cycles, outside the exchange) is timed apart;
-2. the virtual drives' own work per frame (parse, slaves, plant, reply), from their
-   status (wall time, so time the process waited for a core is in it), and the same
-   work in this process on a line brought to OP by register writes, as the median and
-   the best of 30 batches of 200 frames (the best batch: the work itself, without
-   preemption); target p50 <= 40 µs;
+   in µs, as wall time and as this thread's CPU time (`time.thread_time`), the backend's
+   overhead over bare pysoem and the ratio. Target: the backend adds <= 20 µs at p99.
+   The backend's `between_cycles` (the AL state read every `state_check_every` cycles,
+   outside the exchange) is timed apart;
+2. the virtual drives' own work per frame (the compiled cyclic frame, the drives'
+   firmware, the plant), from their status, as wall time (the time the process waited
+   for a core is in it) and CPU time; and the same work in this process on a line
+   brought to OP by register writes, as the median and the best of 30 batches of 200
+   frames (hot: the work itself, without preemption or cold caches); target p50 <= 40 µs;
 3. the loop's lateness on this backend: a headless velocity-pi run on the virtual rig
    in real-time mode, from its summary.
 
-`--drives-poll-cpu N` makes the drives spin on CPU N instead of sleeping between frames:
-no wake-up latency in the round trip, at the cost of that whole core (the CPU share the
-drives took is printed either way).
+On a shared machine the master sleeps 1 ms between exchanges while other processes use
+its core, so each exchange starts with cold caches: the Python part of the backend then
+costs several times its hot figure. `--spin-wait` makes the master wait for each
+deadline on its CPU instead (as on the bench's isolated core, where nothing else runs
+between cycles; it takes that core for the run). `--drives-poll-cpu N` makes the drives
+spin on CPU N instead of sleeping between frames: no wake-up latency in the round trip,
+and warm caches, at the cost of that whole core (the CPU share the drives took is
+printed either way). The load average is printed before and after.
 
 Needs root (veth pair, raw sockets). Run: python benchmarks/bench_ethercat.py [--seconds 10]
 """
@@ -64,6 +70,11 @@ def percentile(values: list[float], share: float) -> float:
     return ordered[min(len(ordered) - 1, round(share * (len(ordered) - 1)))]
 
 
+def load_average() -> str:
+    """The 1, 5 and 15 minute load averages, as `uptime` prints them."""
+    return ", ".join(f"{value:.2f}" for value in os.getloadavg())
+
+
 def cpu_seconds(pid: int) -> float:
     """User + system CPU time of a process (from /proc/PID/stat)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -74,7 +85,14 @@ def _us(start_ns: int) -> float:
     return (time.perf_counter_ns() - start_ns) / 1000.0
 
 
-def exchanges(backend: EtherCatBackend, seconds: float) -> dict[str, list[float]]:
+def spin_until(deadline_ns: int) -> None:
+    """Wait for the deadline on the CPU instead of sleeping: nothing else runs on the core
+    meanwhile, so the exchange finds its caches as on the bench's isolated core."""
+    while now_ns() < deadline_ns:
+        pass
+
+
+def exchanges(backend: EtherCatBackend, seconds: float, wait=sleep_until) -> dict[str, list[float]]:
     """µs per exchange, bare pysoem and the backend's, alternating at a 1 kHz pace; each as
     wall time and as this thread's CPU time (`time.thread_time`: on a shared machine the
     wall time also holds what the other processes and the drives' wake-up took)."""
@@ -86,7 +104,7 @@ def exchanges(backend: EtherCatBackend, seconds: float) -> dict[str, list[float]
     deadline = now_ns()
     for n in range(int(seconds * 1000)):
         deadline += 1_000_000
-        sleep_until(deadline)  # absolute deadlines, as the loop keeps them
+        wait(deadline)  # absolute deadlines, as the loop keeps them
         if n % 2:
             start, cpu = wall_ns(), cpu_ns()
             master.send_processdata()
@@ -137,7 +155,8 @@ def start_drives(rig_file: Path, poll_cpu: int | None) -> subprocess.Popen[bytes
     return process
 
 
-def measure_exchange(tmp: Path, seconds: float, poll_cpu: int | None) -> tuple[dict[str, list[float]], dict, float]:
+def measure_exchange(tmp: Path, seconds: float, poll_cpu: int | None,
+                     wait=sleep_until) -> tuple[dict[str, list[float]], dict, float]:
     rig = virtual_rig(start=False)
     rig_file = tmp / "drives-rig.json"
     rig_file.write_text(rig.model_dump_json(), encoding="utf-8")
@@ -148,7 +167,7 @@ def measure_exchange(tmp: Path, seconds: float, poll_cpu: int | None) -> tuple[d
         backend.open()
         try:
             cpu_before, wall_before = cpu_seconds(drives.pid), time.monotonic()
-            costs = exchanges(backend, seconds)
+            costs = exchanges(backend, seconds, wait)
             cpu_share = (cpu_seconds(drives.pid) - cpu_before) / (time.monotonic() - wall_before)
         finally:
             backend.close()
@@ -202,6 +221,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0, help="length of the exchange measurement")
     parser.add_argument("--drives-poll-cpu", type=int, default=None, help="let the drives spin on this CPU")
     parser.add_argument("--no-headless", action="store_true", help="skip the headless run")
+    parser.add_argument("--spin-wait", action="store_true",
+                        help="the master waits for each deadline on its CPU instead of sleeping (an isolated core)")
     args = parser.parse_args()
     reason = veth.unavailable_reason()
     if reason:
@@ -210,9 +231,12 @@ def main() -> None:
     print(f"# EtherCAT against two virtual drives ({platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}); master: {report.mode}, priority {report.priority}, CPU {report.cpu}")
     spinning = args.drives_poll_cpu is not None
-    print(f"  drives: {f'spinning on CPU {args.drives_poll_cpu}' if spinning else 'sleeping between frames'}")
+    print(f"  drives: {f'spinning on CPU {args.drives_poll_cpu}' if spinning else 'sleeping between frames'}; "
+          f"master: {'spinning until each deadline' if args.spin_wait else 'sleeping until each deadline'}")
+    print(f"  load average before: {load_average()}")
     with tempfile.TemporaryDirectory() as tmp:
-        costs, work, cpu_share = measure_exchange(Path(tmp), args.seconds, args.drives_poll_cpu)
+        costs, work, cpu_share = measure_exchange(Path(tmp), args.seconds, args.drives_poll_cpu,
+                                                  spin_until if args.spin_wait else sleep_until)
         timing = None if args.no_headless else headless_lateness(Path(tmp))
     bare, ours = costs["bare"], costs["backend"]
     bare_cpu, ours_cpu = costs["bare_cpu"], costs["backend_cpu"]
@@ -232,6 +256,8 @@ def main() -> None:
     if work.get("frames"):
         rows.append(("virtual drives' work per frame (in their process)", work["p50"], work["p99"], None,
                      f"p50 <= {DRIVE_WORK_P50_US:g}"))
+        rows.append(("the same, CPU time (thread_time)", work["cpu_p50"], work["cpu_p99"], None,
+                     f"p50 <= {DRIVE_WORK_P50_US:g}"))
     median, best = line_work_in_process()
     rows.append(("the same work in process: median / best batch", median, best, None, f"<= {DRIVE_WORK_P50_US:g}"))
     if timing is not None:
@@ -247,6 +273,7 @@ def main() -> None:
     ratio99 = percentile(ours, 0.99) / percentile(bare, 0.99)
     print(f"\nbackend / bare pysoem: {ratio:.2f} at p50, {ratio99:.2f} at p99; {len(bare)} + {len(ours)} exchanges; "
           f"the drives took {100 * cpu_share:.1f} % of a core")
+    print(f"load average after: {load_average()} ({os.cpu_count()} cores)")
     if timing is not None:
         print(f"loop overruns {timing['overruns']}; real-time: {timing['realtime_mode']}")
     assert not control.running(DRIVES)
