@@ -31,6 +31,7 @@ RPDO_TIMEOUT = 0x8250  # CiA 301: RPDO timeout, raised when the SM watchdog expi
 MODE_CST = 10  # 0x6060: cyclic synchronous torque
 INT16_MIN, INT16_MAX = -0x8000, 0x7FFF
 INT32_MIN, INT32_MAX = -0x80000000, 0x7FFFFFFF
+STEP_MEMORY = 256  # state machine answers remembered (state, controlword, previous, 0x605A)
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +107,7 @@ class VirtualDrive:
         self.error_code = 0
         self.torque_command_nm = 0.0
         self._compiled_version = self._compiled_generation = -1
+        self._steps: dict[tuple[str, int, int, int], str] = {}
         o = self.od.objects
         self._controlword, self._mode, self._mode_shown = o[0x6040][0], o[0x6060][0], o[0x6061][0]
         self._target, self._offset = o[0x6071][0], o[0x60B2][0]
@@ -153,25 +155,38 @@ class VirtualDrive:
 
     def take_outputs(self) -> None:
         """Read the RxPDO and step the state machine (in OP only)."""
-        if self.esc.state != esc_mod.OP:
+        esc = self.esc
+        if esc.mem[esc_mod.AL_STATUS] & 0x0F != esc_mod.OP:
             self.torque_command_nm = 0.0
             return
-        if self._compiled_version != self.od.mapping_version or self._compiled_generation != self.esc.generation:
+        if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
             self._compile()
         rx = self._rx
-        for entry, value in zip(rx.entries, rx.packer.unpack_from(self.esc.mem, self._rx_start)):
+        for entry, value in zip(rx.entries, rx.packer.unpack_from(esc.mem, self._rx_start)):
             entry.value = value
         controlword = self._controlword.value
         before = self.state
         commanded = controlword & ~sm.QUICK_STOP_BIT if self.quick_stop_held else controlword
-        self.state = sm.step(before, commanded, self.previous_controlword, self._quick_stop_option.value)
+        self.state = self._step(before, commanded, self.previous_controlword, self._quick_stop_option.value)
         if before == sm.FAULT and self.state != sm.FAULT:
             self.error_code = 0
         self.previous_controlword = controlword
         mode = self._mode_shown.value = self._mode.value
-        on = self.state == sm.OPERATION_ENABLED and mode == MODE_CST
-        permille = self._target.value + self._offset.value
-        self.torque_command_nm = self._torque_nm(permille) if on else 0.0
+        if self.state == sm.OPERATION_ENABLED and mode == MODE_CST:
+            self.torque_command_nm = self._torque_nm(self._target.value + self._offset.value)
+        else:
+            self.torque_command_nm = 0.0
+
+    def _step(self, state: str, controlword: int, previous: int, option: int) -> str:
+        """`statemachine.step`, remembered: a pure function the drive asks the same few
+        questions every cycle (bounded, so that a master's random controlwords cannot grow it)."""
+        key = (state, controlword, previous, option)
+        after = self._steps.get(key)
+        if after is None:
+            if len(self._steps) >= STEP_MEMORY:
+                self._steps.clear()
+            after = self._steps[key] = sm.step(state, controlword, previous, option)
+        return after
 
     def give_inputs(self, position_rad: float, velocity_rad_s: float, torque_nm: float) -> None:
         """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""

@@ -57,6 +57,8 @@ class Line:
         self.plants = [TwoMassPlant(self.plant_params, self.period_s) for _ in range((len(self.drives) + 1) // 2)]
         for plant in self.plants:
             plant.reset()
+        # (motor drive, load drive or None, plant) of each plant, for the cycle
+        self._axes = [(self.drives[2 * k], self._load_drive(k), plant) for k, plant in enumerate(self.plants)]
         for n, drive in enumerate(self.drives):
             drive.esc.last = n == len(self.drives) - 1
             drive.esc.power_on()
@@ -130,8 +132,7 @@ class Line:
         """The drives' firmware cycle: take outputs, advance the plants one period, give inputs."""
         for drive in self.drives:
             drive.take_outputs()
-        for k, plant in enumerate(self.plants):
-            motor, load = self.drives[2 * k], self._load_drive(k)
+        for motor, load, plant in self._axes:
             plant.step(motor.torque_command_nm, load.torque_command_nm if load else 0.0)
             motor.give_inputs(plant.motor_position_rad, plant.motor_velocity_rad_s, plant.motor_torque_nm)
             if load:
