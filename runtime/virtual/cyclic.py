@@ -60,8 +60,10 @@ class CyclicPlan:
         return cmd in f.LOGICAL and not flags & 0x8000
 
     def matches(self, payload: memoryview) -> bool:
-        """Whether this plan serves `payload`: same frame header, same ESC configurations."""
-        return _KEY.unpack_from(payload, 0) == self.key and [e.generation for e in self.escs] == self.generations
+        """Whether this plan serves `payload`: long enough for its datagram, same frame header,
+        same ESC configurations (a short or malformed frame is the general path's to refuse)."""
+        return (len(payload) >= self.wkc_at + 2 and _KEY.unpack_from(payload, 0) == self.key
+                and [e.generation for e in self.escs] == self.generations)
 
     def outputs(self, payload: memoryview, now_s: float) -> None:
         """The frame's outputs into every slave's memory, as the frame passes them."""

@@ -100,6 +100,15 @@ def test_a_new_fmmu_configuration_drops_the_plan() -> None:
     assert line.planned_frames == 0
 
 
+@pytest.mark.parametrize("cut", [2, 9, 40])
+def test_a_short_frame_after_the_plan_is_refused_as_malformed(cut: int) -> None:
+    line = line_at_op()
+    line.process(lrw(1), 0.0)
+    with pytest.raises(f.FrameError):
+        line.process(lrw(2)[:cut], 0.001)
+    assert line.process(lrw(3), 0.002)[-2:] == bytes([6, 0]) and line.planned_frames == 1
+
+
 def test_another_frame_shape_takes_the_general_path() -> None:
     line = line_at_op()
     line.process(lrw(1), 0.0)
