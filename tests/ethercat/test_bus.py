@@ -3,6 +3,7 @@ virtual drives in their own process. Needs root for the veth pair and raw socket
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -110,6 +111,11 @@ def test_enable_sequence_and_torque_moves_the_shaft(bus) -> None:  # noqa: ANN00
     assert 5.0 < s.motor_velocity_rad_s < 8.5
     assert s.motor_position_rad > 0.3 and s.bus_ok and s.drive_fault_code == 0
     assert s.motor_torque_nm == pytest.approx(0.05, abs=2e-4)  # 0x6077 per mille of 0.17 N*m
+    for bad in (math.nan, math.inf, -math.inf):  # refused before anything is sent
+        for torques in ((bad, 0.0), (0.0, bad)):
+            with pytest.raises(BackendError, match="not finite"):
+                backend.write(*torques)
+    assert backend.cycles == 208
 
 
 def test_one_missed_working_counter_is_held_several_trip(bus) -> None:  # noqa: ANN001
