@@ -9,6 +9,11 @@ inputs into the frame. So the inputs a master receives are the state at the end 
 the period its outputs were applied over, as the simulator's `read` after `write`
 gives them; the command-to-torque dead time is the plant's `network_delay_s`.
 
+The master's cyclic frame (one logical datagram, the same every cycle) is served by a
+plan compiled once per frame shape and SM/FMMU configuration (runtime/virtual/cyclic.py),
+in the same order; every other frame, or any frame while a fault injection is armed,
+by the general path, which parses it into datagrams.
+
 Drives 1 and 2 are the motor and the load side of one plant (3 and 4 of a second one,
 and so on); the rig's `sim` non-idealities are not emulated here.
 """

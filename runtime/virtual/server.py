@@ -1,7 +1,10 @@
 """The virtual drives' process: an AF_PACKET socket on one end of a veth pair.
 
 Frames of EtherType 0x88A4 arriving on the interface pass the `Line` and go back out
-of the same interface, as the last slave of a real line returns them to the master.
+of the same interface, as the last slave of a real line returns them to the master;
+each is served in the receive buffer itself (`Line.process_in_place`), as a frame is
+changed passing the slaves, and sent back from it with its length kept. The status
+reports each frame's work as wall time and as CPU time (the last 4096 frames).
 A Unix datagram socket (`runtime.virtual.control`) answers status requests and takes
 fault injection. Between frames the process sleeps in `select` until the next frame,
 command or signal, or until the earliest armed SM watchdog is due: idle drives cost
