@@ -169,8 +169,8 @@ def _check(args: argparse.Namespace) -> int:
 def _analyze(args: argparse.Namespace) -> int:
     import json
 
-    from runtime.course.analysis import analyze, format_analysis
-    from runtime.course.models import load_model
+    from runtime.design.analysis import analyze, format_analysis
+    from runtime.design.models import load_model
     from runtime.presets import load_preset
 
     experiment = load_preset(args.preset, args.rig, tuple(args.overrides))
@@ -178,7 +178,7 @@ def _analyze(args: argparse.Namespace) -> int:
     result = analyze(experiment, plant)
     print(json.dumps(result.as_dict(), indent=2) if args.json else format_analysis(result))
     if args.png is not None and result.covered:
-        from runtime.course.analysis_figure import save_figure
+        from runtime.design.analysis_figure import save_figure
 
         save_figure(result, args.png)
         print(f"figure: {args.png}")

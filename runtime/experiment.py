@@ -15,7 +15,7 @@ from runtime.blocks.cascade import build_cascade, build_velocity_loop
 from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.references import make_reference
 from runtime.config.load import LIVE_TUNABLE, Experiment
-from runtime.course.stages import CourseStages, uses_course
+from runtime.stages import CourseStages, uses_course
 from runtime.errors import CommandRefused
 from runtime.ident.player import ExcitationPlayer
 

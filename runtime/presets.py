@@ -1,7 +1,7 @@
 """The presets that may start: read and checked by every layer that has a say.
 
 runtime/config/ reads a preset and its rig and checks what the schema alone can show;
-the identification (runtime/ident/design.py) and the course (runtime/course/checks.py)
+the identification (runtime/ident/design.py) and the course (runtime/design/checks.py)
 build on config and add their own checks here, above all three, so that config never
 imports the layers that import it.
 """
@@ -14,7 +14,7 @@ from runtime.config.load import Experiment, read_experiment, rig_limit_problems
 from runtime.config.safety_rules import safety_problems
 from runtime.config.sampling_rules import sampling_problems
 from runtime.config.schema import Preset, Rig
-from runtime.course.checks import check_course
+from runtime.design.checks import check_course
 from runtime.errors import ConfigError
 from runtime.ident.design import excitation_problems
 

@@ -539,7 +539,7 @@ class ShaperSpec(Strict):
     """Zero-vibration input shaper of eq. (10) on the reference.
 
     Without frequency_hz the shaper is designed on the least damped flexible mode of the
-    preset's closed loop (runtime.course.loopmodel, the rig's plant or `model`)."""
+    preset's closed loop (runtime.design.loopmodel, the rig's plant or `model`)."""
 
     type: Literal["zv", "zvd", "ei"]
     frequency_hz: Annotated[float, Field(gt=0, le=1e4)] | None = None
@@ -573,7 +573,7 @@ class PoleSpec(Strict):
 
 
 class StateFeedbackSpec(Strict):
-    """State feedback from the motor encoder alone (runtime.blocks.statefeedback): LQR weights
+    """State feedback from the motor encoder alone (runtime.design.statefeedback): LQR weights
     on [twist, w_m - r, w_l - r, integral of w_m - r] and a steady-state Kalman observer.
     Replaces the velocity_pid of the preset, which stays as the baseline (--set state_feedback=null)."""
 
@@ -594,7 +594,7 @@ class StateFeedbackSpec(Strict):
 
 class RobustSpec(Strict):
     """Mixed-sensitivity H-infinity or H2 velocity controller on the motor velocity error
-    (runtime.blocks.robust): the weights of W1 (sensitivity), W2 (control effort), the
+    (runtime.design.robust): the weights of W1 (sensitivity), W2 (control effort), the
     load-torque input and the twist. Replaces the velocity_pid of the preset, which stays as
     the baseline (--set robust=null)."""
 
@@ -616,7 +616,7 @@ class IlcSpec(Strict):
     learning over trial_s; in rest_s the bench stands still under feedback alone, so that
     every trial starts from the same state. The reference must return to its start."""
 
-    type: Literal["pd", "model", "norm_optimal", "basis"]  # the last two: runtime.blocks.ilc_lifted
+    type: Literal["pd", "model", "norm_optimal", "basis"]  # the last two: runtime.design.ilc_lifted
     trials: Annotated[int, Field(ge=2, le=500)]
     trial_s: Annotated[float, Field(gt=0, le=60)]
     rest_s: Annotated[float, Field(ge=0, le=60)] = 0.3

@@ -9,7 +9,7 @@ Signal metrics, on x = signal - minus over [from_s, to_s]:
     decay_damping        damping ratio and
     natural_frequency    natural frequency [rad/s] of the dominant oscillation, from a least-squares
                          fit of c0 + c1 t + A exp(-sigma t) sin(wd t + p): zeta = sigma/wn, wn = hypot(wd, sigma)
-Model metrics (runtime.course.loopmodel, the rig's plant):
+Model metrics (runtime.design.loopmodel, the rig's plant):
     largest_stable_gain  velocity kp [N*m*s/rad] (ki/kp kept) at the stability limit
     best_damping         the best damping of the flexible mode over kp in (0, kp_max]
     closed_loop_damping, closed_loop_frequency   of the least damped flexible mode at the preset's gains
@@ -33,7 +33,7 @@ from runtime.config.load import Experiment
 from runtime.config.schema import SignalMetric
 
 if TYPE_CHECKING:
-    from runtime.blocks.statefeedback import DesignModel
+    from runtime.design.statefeedback import DesignModel
 
 
 # metrics that judge the oscillation above `above_rad_s` alone: the signal is high-passed
@@ -148,7 +148,7 @@ def _signal_metric(metric: SignalMetric, t: np.ndarray, x: np.ndarray) -> float:
 
 
 def _model_metric(metric: object, experiment: Experiment) -> float:
-    from runtime.course import loopmodel  # python-control: only when a preset asks
+    from runtime.design import loopmodel  # python-control: only when a preset asks
 
     plant, dt = experiment.rig.plant, experiment.rig.period_s
     spec = loopmodel.loop_spec(experiment.preset, dt)
@@ -194,9 +194,9 @@ def _state_feedback_damping(experiment: Experiment) -> float:
     """The smallest damping of the oscillatory regulator and observer poles of the design;
     with `state_feedback: null` (the preset's PI baseline) that of the PI loop's modes, so
     the two runs compare the same figure."""
-    from runtime.blocks.statefeedback import closed_loop_poles, damping_of
-    from runtime.course import loopmodel
-    from runtime.course.stages import design_state_feedback
+    from runtime.design.statefeedback import closed_loop_poles, damping_of
+    from runtime.design import loopmodel
+    from runtime.stages import design_state_feedback
 
     if experiment.preset.state_feedback is None:
         rig = experiment.rig
@@ -239,7 +239,7 @@ def periodic_rms(t: np.ndarray, x: np.ndarray, period_s: float | None) -> float:
 
 
 def _reduced_poles(model: DesignModel, k: np.ndarray, lr: np.ndarray) -> np.ndarray:
-    """Closed-loop poles with the reduced-order observer (runtime.blocks.reducedobserver)."""
-    from runtime.blocks.reducedobserver import reduced_closed_loop_poles
+    """Closed-loop poles with the reduced-order observer (runtime.design.reducedobserver)."""
+    from runtime.design.reducedobserver import reduced_closed_loop_poles
 
     return reduced_closed_loop_poles(model, k, lr)

@@ -1,4 +1,4 @@
-"""The preset's `robust` section: the H-infinity / H2 design of runtime.blocks.robust on the
+"""The preset's `robust` section: the H-infinity / H2 design of runtime.design.robust on the
 preset's design plant, run in the place of the velocity loop, and its lesson numbers."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 
-from runtime.blocks.robust import (RobustDesign, RobustWeights, StateSpaceController, discrete_closed_loop_poles,
+from runtime.design.robust import (RobustDesign, RobustWeights, StateSpaceController, discrete_closed_loop_poles,
                                    synthesise)
 from runtime.config.load import Experiment
-from runtime.course.models import design_plant
+from runtime.design.models import design_plant
 from runtime.errors import CommandRefused
 
 
@@ -72,7 +72,7 @@ def robust_metric(kind: str, experiment: Experiment) -> float:
 
 def sensitivity_peak(plant, design: RobustDesign, points: int = 4000) -> float:
     """max |1 / (1 + G K)| over (0, Nyquist] of the discrete loop on the exact plant."""
-    from runtime.course.loopmodel import plant_ss  # python-control: build time only
+    from runtime.design.loopmodel import plant_ss  # python-control: build time only
 
     dt = design.dt_s
     loop = plant_ss(plant, dt)[1, 0] * design.discrete

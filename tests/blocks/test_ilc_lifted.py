@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from runtime.blocks.ilc_lifted import (LiftedLearning, impulse_response_from, learning_matrix, lifted_matrix,
+from runtime.design.ilc_lifted import (LiftedLearning, impulse_response_from, learning_matrix, lifted_matrix,
                                        rbf_basis)
 
 DT = 0.001

@@ -7,9 +7,9 @@ import control
 import numpy as np
 import pytest
 
-from runtime.blocks.reducedobserver import (ReducedObserverStateFeedback, partition, reduced_closed_loop_poles,
+from runtime.design.reducedobserver import (ReducedObserverStateFeedback, partition, reduced_closed_loop_poles,
                                             reduced_estimator_poles, reduced_gain)
-from runtime.blocks.statefeedback import design_model, lqr_gain, regulator_model
+from runtime.design.statefeedback import design_model, lqr_gain, regulator_model
 from runtime.config.load import load_rig
 
 DT = 0.001

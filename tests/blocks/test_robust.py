@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
 
-from runtime.blocks.robust import (RobustDesignError, RobustWeights, StateSpaceController, discrete_closed_loop_poles,
+from runtime.design.robust import (RobustDesignError, RobustWeights, StateSpaceController, discrete_closed_loop_poles,
                                    drop_fast_modes, generalised_plant, synthesise)
 from runtime.config.load import load_rig
 

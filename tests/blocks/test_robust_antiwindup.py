@@ -1,4 +1,4 @@
-"""The anti-windup of the synthesised controller (runtime.blocks.robust.StateSpaceController,
+"""The anti-windup of the synthesised controller (runtime.design.robust.StateSpaceController,
 Hanus' conditioning in observer form): unclamped it is the linear controller, clamped its
 state stays bounded and follows the applied torque, and on the simulator's exact discrete
 plant it recovers from saturation better than the former state-hold."""
@@ -9,9 +9,9 @@ import control
 import numpy as np
 import pytest
 
-from runtime.blocks.robust import RobustWeights, StateSpaceController, anti_windup_gain, synthesise
+from runtime.design.robust import RobustWeights, StateSpaceController, anti_windup_gain, synthesise
 from runtime.config.load import load_rig
-from runtime.course.loopmodel import plant_ss
+from runtime.design.loopmodel import plant_ss
 
 RIG = load_rig("sim-paper")[0]
 DT = RIG.period_s

@@ -9,7 +9,7 @@ import pytest
 
 from runtime.backends.sim_plant import TwoMassPlant
 from runtime.blocks.dob import DisturbanceObserver
-from runtime.blocks.statefeedback import (ObserverStateFeedback, design_model, kalman_gain, lqr_gain, place_gain,
+from runtime.design.statefeedback import (ObserverStateFeedback, design_model, kalman_gain, lqr_gain, place_gain,
                                           regulator_model)
 from runtime.config.load import load_rig
 
@@ -84,7 +84,7 @@ def test_dob_estimates_a_load_torque_on_the_plant() -> None:
 
 def test_discrete_poles_from_frequency_and_damping() -> None:
     from runtime.config.schema import PoleSpec
-    from runtime.blocks.statefeedback import discrete_poles
+    from runtime.design.statefeedback import discrete_poles
 
     poles = discrete_poles([PoleSpec(frequency_hz=10.0, damping=0.5), PoleSpec(frequency_hz=20.0, damping=0.7),
                             PoleSpec(frequency_hz=50.0, damping=1.0), PoleSpec(frequency_hz=80.0, damping=2.0)], DT)

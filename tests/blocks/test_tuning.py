@@ -8,7 +8,7 @@ import control
 import numpy as np
 import pytest
 
-from runtime.blocks.tuning import modulus_optimum, small_time_constant_s, symmetrical_optimum, symmetrical_optimum_phase_margin_deg
+from runtime.design.tuning import modulus_optimum, small_time_constant_s, symmetrical_optimum, symmetrical_optimum_phase_margin_deg
 from runtime.config.load import load_rig
 
 J = 2.7846e-4 + 1.0817e-3

@@ -1,4 +1,4 @@
-"""Loop analysis (runtime.course.analysis) against hand-derived cases and python-control."""
+"""Loop analysis (runtime.design.analysis) against hand-derived cases and python-control."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from runtime.blocks.biquad import notch
-from runtime.course import loopmodel
-from runtime.course.analysis import analyze, loop_gain, margins
+from runtime.design import loopmodel
+from runtime.design.analysis import analyze, loop_gain, margins
 from runtime.presets import load_preset
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from runtime.config.schema import SignalMetric
-from runtime.course import loopmodel
+from runtime.design import loopmodel
 from runtime.course.lessons import _signal_metric, _window, lesson_metrics
 from runtime.headless import run_headless
 

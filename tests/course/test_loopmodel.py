@@ -13,7 +13,7 @@ from runtime.backends.sim_plant import TwoMassPlant
 from runtime.blocks.filters import LowPass1
 from runtime.config.load import load_rig
 from runtime.course.lessons import decay_damping, dominant_frequency_rad_s, fit_damped_oscillation, highpass
-from runtime.course.loopmodel import LoopSpec, closed_loop_poles, continuous_modes, flexible_mode, largest_stable_gain, plant_ss
+from runtime.design.loopmodel import LoopSpec, closed_loop_poles, continuous_modes, flexible_mode, largest_stable_gain, plant_ss
 
 DT = 0.001
 PLANT = load_rig("sim-paper")[0].plant

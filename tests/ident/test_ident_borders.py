@@ -28,4 +28,4 @@ def test_only_the_figure_module_imports_matplotlib() -> None:
         names |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module}
         if any(n.split(".")[0] == "matplotlib" for n in names):
             assert path in (ROOT / "runtime" / "ident" / "figure.py", ROOT / "runtime" / "report" / "figures.py",
-                            ROOT / "runtime" / "course" / "analysis_figure.py"), path
+                            ROOT / "runtime" / "design" / "analysis_figure.py"), path

@@ -22,12 +22,12 @@ from runtime.blocks.references import Reference
 from runtime.blocks.shapers import ShapedReference, design
 from runtime.config import schema
 from runtime.config.load import Experiment
-from runtime.course.models import design_plant
+from runtime.design.models import design_plant
 from runtime.blocks.dob import DisturbanceObserver
 from runtime.blocks.ilc import IterativeLearning
 from runtime.blocks.mimo import ModalTwoMotor
 from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
-from runtime.blocks.statefeedback import (DesignModel, ObserverStateFeedback, design_model, discrete_poles, kalman_gain,
+from runtime.design.statefeedback import (DesignModel, ObserverStateFeedback, design_model, discrete_poles, kalman_gain,
                                           lqr_gain, place_gain,
                                           regulator_model)
 from runtime.errors import CommandRefused
@@ -35,7 +35,7 @@ from runtime.errors import CommandRefused
 import numpy as np
 
 if TYPE_CHECKING:  # build-time modules, imported only where a preset needs them
-    from runtime.blocks.ilc_lifted import LiftedLearning
+    from runtime.design.ilc_lifted import LiftedLearning
     from runtime.course.robust import RobustLoop
 
 Filter = LowPass1 | LowPass2 | Biquad | Passthrough
@@ -51,7 +51,7 @@ def uses_course(preset: schema.Preset) -> bool:
 
 def shaper_impulses(experiment: Experiment) -> tuple[tuple[float, float], ...]:
     """The preset's shaper, designed on its given mode or on the closed loop's flexible mode."""
-    from runtime.course.loopmodel import flexible_mode, loop_spec  # python-control: build time only
+    from runtime.design.loopmodel import flexible_mode, loop_spec  # python-control: build time only
 
     spec, rig = experiment.preset.shaper, experiment.rig
     if spec.frequency_hz is not None:
@@ -215,7 +215,7 @@ def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarr
         k = lqr_gain(ac, bc, q, spec.r_torque)
     l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
     if spec.observer == "reduced":  # (6, 1): the reduced-order observer's gain instead
-        from runtime.blocks.reducedobserver import reduced_gain
+        from runtime.design.reducedobserver import reduced_gain
 
         l = reduced_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
     return model, k, l
@@ -233,7 +233,7 @@ class StateFeedbackLoop:
         model, k, l = design_state_feedback(experiment)
         self.block = ObserverStateFeedback(model, k, l, torque_limit_nm) if l.shape[0] == 7 else None
         if self.block is None:  # observer: reduced
-            from runtime.blocks.reducedobserver import ReducedObserverStateFeedback
+            from runtime.design.reducedobserver import ReducedObserverStateFeedback
 
             self.block = ReducedObserverStateFeedback(model, k, l, torque_limit_nm)
         self.position_rad = 0.0
@@ -264,7 +264,7 @@ def build_ilc(experiment: Experiment) -> IterativeLearning:
         return build_lifted_ilc(experiment, samples)
     sensitivity = None
     if spec.type == "model":
-        from runtime.course.loopmodel import loop_spec, reference_response
+        from runtime.design.loopmodel import loop_spec, reference_response
 
         plant = design_plant(spec.model, rig, experiment.preset_path)
         w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)  # the ILC's zero-padded FFT
@@ -292,7 +292,7 @@ def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicC
     dt = rig.period_s
     if spec.type == "plug_in":
         return RepetitiveController(int(round(spec.period_s / dt)), spec.gain, spec.lead_samples, dt)
-    from runtime.course.loopmodel import loop_spec, torque_to_velocity_response
+    from runtime.design.loopmodel import loop_spec, torque_to_velocity_response
 
     plant = design_plant(spec.model, rig, experiment.preset_path)
     w0 = 2.0 * np.pi / spec.period_s
@@ -309,9 +309,9 @@ def build_robust(experiment: Experiment, torque_limit_nm: float) -> RobustLoop:
 
 def build_lifted_ilc(experiment: Experiment, samples: int) -> LiftedLearning:
     """Norm-optimal or basis-function ILC on the impulse response of the loop model's
-    reference response T (runtime.blocks.ilc_lifted)."""
-    from runtime.blocks.ilc_lifted import LiftedLearning, impulse_response_from
-    from runtime.course.loopmodel import loop_spec, reference_response
+    reference response T (runtime.design.ilc_lifted)."""
+    from runtime.design.ilc_lifted import LiftedLearning, impulse_response_from
+    from runtime.design.loopmodel import loop_spec, reference_response
 
     spec, rig = experiment.preset.ilc, experiment.rig
     dt = rig.period_s

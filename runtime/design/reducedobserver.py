@@ -1,4 +1,4 @@
-"""Reduced-order observer for the state feedback of runtime.blocks.statefeedback: the motor
+"""Reduced-order observer for the state feedback of runtime.design.statefeedback: the motor
 position is measured and used as it is, only the six other states are estimated (paper,
 section 4.2: full and reduced-order observers).
 
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from runtime.blocks.statefeedback import N, DesignModel, regulator_model
+from runtime.design.statefeedback import N, DesignModel, regulator_model
 
 
 def partition(model: DesignModel) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:

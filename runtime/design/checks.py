@@ -83,7 +83,7 @@ def _lesson_problems(preset: Preset, source: str) -> list[str]:
 
 
 def _model_problems(model: str, path: Path, field: str) -> list[str]:
-    from runtime.course.models import load_model
+    from runtime.design.models import load_model
 
     try:
         load_model(model, path)
@@ -93,7 +93,7 @@ def _model_problems(model: str, path: Path, field: str) -> list[str]:
 
 
 def _dob_problems(preset: Preset, rig: Rig, path: Path) -> list[str]:
-    from runtime.course.models import design_plant
+    from runtime.design.models import design_plant
 
     spec = preset.disturbance_observer
     try:

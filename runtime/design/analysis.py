@@ -1,7 +1,7 @@
 """Loop analysis on a model: what the plant's model predicts for a preset's loop at its
 current parameters, before it runs (or before a new gain is applied).
 
-The loop is the one `runtime.course.loopmodel` builds (the simulator's own exact
+The loop is the one `runtime.design.loopmodel` builds (the simulator's own exact
 discretisation, the controller's blocks as the transfer functions they realise), broken at
 the plant input: L(z) = -K(z) P(z), the return difference 1 + L, the sensitivity
 S = 1 / (1 + L). From it: the gain and phase margins with their crossover frequencies, the
@@ -28,7 +28,7 @@ import numpy as np
 
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
-from runtime.course import loopmodel
+from runtime.design import loopmodel
 
 NOT_COVERED = {
     "state_feedback": "state feedback with an observer",

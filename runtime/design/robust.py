@@ -18,7 +18,7 @@ The plant is eq. (1) with viscous friction and the current-loop lag of eq. (7); 
 delay plus half a period of zero-order hold plus the period of computation enter as a
 first-order Pade approximant. The continuous controller is discretised by Tustin's rule at
 the loop period; its closed loop is then checked against the exact discrete plant of the
-simulator (runtime.course.loopmodel.plant_ss), not the approximant.
+simulator (runtime.design.loopmodel.plant_ss), not the approximant.
 
 Per cycle: u = C x + D e, x <- A x + B e + L (sat(u) - u) (preallocated lists, no
 allocation): Hanus' conditioning in observer form. Unclamped the correction is exactly zero;
@@ -156,7 +156,7 @@ def discrete_closed_loop_poles(plant: PlantParams, design: RobustDesign) -> np.n
     without the plant's unobservable rigid positions."""
     import control
 
-    from runtime.course.loopmodel import plant_ss
+    from runtime.design.loopmodel import plant_ss
 
     g = control.minreal(plant_ss(plant, design.dt_s)[1, 0], tol=1e-9, verbose=False)
     return control.feedback(g * design.discrete, 1).poles()
