@@ -11,10 +11,9 @@ from array import array
 
 from runtime import channels as ch
 from runtime.backends.base import Sensors
-from runtime.blocks.cascade import build_cascade, build_velocity_loop
 from runtime.blocks.estimators import EncoderVelocity
-from runtime.blocks.references import make_reference
 from runtime.config.load import LIVE_TUNABLE, Experiment
+from runtime.design.preset_blocks import build_cascade, build_velocity_loop, make_reference
 from runtime.stages import CourseStages, uses_course
 from runtime.errors import CommandRefused
 from runtime.ident.player import ExcitationPlayer

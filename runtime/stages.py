@@ -10,33 +10,32 @@ from a validated preset; every per-cycle method is plain float arithmetic.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from runtime import channels as ch
 from runtime.backends.base import Sensors
-from runtime.blocks.biquad import Biquad, make_course_filter
-from runtime.blocks.estimators import EncoderVelocity
-from runtime.blocks.feedforward import ModelInverseFeedforward, default_lead_s
-from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, make_filter
-from runtime.blocks.references import Reference
-from runtime.blocks.shapers import ShapedReference, design
-from runtime.config import schema
-from runtime.config.load import Experiment
-from runtime.design.models import design_plant
+from runtime.blocks.biquad import Biquad
 from runtime.blocks.dob import DisturbanceObserver
+from runtime.blocks.estimators import EncoderVelocity
+from runtime.blocks.filters import LowPass1, LowPass2, Passthrough
 from runtime.blocks.ilc import IterativeLearning
 from runtime.blocks.mimo import ModalTwoMotor
+from runtime.blocks.references import Reference
 from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
-from runtime.design.statefeedback import (DesignModel, ObserverStateFeedback, design_model, discrete_poles, kalman_gain,
-                                          lqr_gain, place_gain,
-                                          regulator_model)
+from runtime.blocks.shapers import ShapedReference
+from runtime.config import schema
+from runtime.config.load import Experiment
+from runtime.design.feedforward import default_lead_s, model_inverse_feedforward
+from runtime.design.models import design_plant
+from runtime.design.preset_blocks import make_course_filter, pid_from_params
+from runtime.design.shapers import shaper_impulses
+from runtime.design.statefeedback import design_state_feedback, observer_state_feedback
 from runtime.errors import CommandRefused
 
-import numpy as np
-
 if TYPE_CHECKING:  # build-time modules, imported only where a preset needs them
-    from runtime.design.ilc_lifted import LiftedLearning
-    from runtime.course.robust import RobustLoop
+    from runtime.blocks.ilc import LiftedLearning
+    from runtime.blocks.statespace import StateSpaceController
 
 Filter = LowPass1 | LowPass2 | Biquad | Passthrough
 
@@ -47,19 +46,6 @@ def uses_course(preset: schema.Preset) -> bool:
                                        preset.shaper, preset.feedforward, preset.disturbance_observer,
                                        preset.state_feedback, preset.ilc, preset.repetitive, preset.mimo, preset.robust)) or (
         getattr(preset.controller, "feedback_side", "motor") == "load")
-
-
-def shaper_impulses(experiment: Experiment) -> tuple[tuple[float, float], ...]:
-    """The preset's shaper, designed on its given mode or on the closed loop's flexible mode."""
-    from runtime.design.loopmodel import flexible_mode, loop_spec  # python-control: build time only
-
-    spec, rig = experiment.preset.shaper, experiment.rig
-    if spec.frequency_hz is not None:
-        w, damping = 2.0 * 3.141592653589793 * spec.frequency_hz, spec.damping or 0.0
-    else:
-        plant = design_plant(spec.model, rig, experiment.preset_path)
-        w, damping = flexible_mode(plant, loop_spec(experiment.preset, rig.period_s), rig.period_s)
-    return design(spec.type, w * (1.0 + spec.frequency_error), damping, spec.tolerance)
 
 
 class CourseStages:
@@ -79,7 +65,7 @@ class CourseStages:
         if preset.feedforward is not None:
             plant = design_plant(preset.feedforward.model, rig, experiment.preset_path)
             lead = preset.feedforward.lead_s if preset.feedforward.lead_s is not None else default_lead_s(plant, dt)
-            self.feedforward = ModelInverseFeedforward(plant, lead)
+            self.feedforward = model_inverse_feedforward(plant, lead)
         self.load_feedback = getattr(preset.controller, "feedback_side", "motor") == "load"
         source = preset.controller.velocity_source
         self.load_estimator = EncoderVelocity(source.cutoff_hz, dt) if source.type == "encoder" else None
@@ -202,25 +188,6 @@ def build_dob(experiment: Experiment, torque_limit_nm: float) -> DisturbanceObse
                                rig.period_s, torque_limit_nm)
 
 
-def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarray, np.ndarray]:
-    """(model, K, L) of the preset's LQR + Kalman design."""
-    spec, rig = experiment.preset.state_feedback, experiment.rig
-    plant = design_plant(spec.model, rig, experiment.preset_path)
-    model = design_model(plant, rig.period_s)
-    ac, bc = regulator_model(model)
-    if spec.type == "poles":
-        k = place_gain(ac, bc, discrete_poles(spec.poles, rig.period_s))
-    else:
-        q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
-        k = lqr_gain(ac, bc, q, spec.r_torque)
-    l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
-    if spec.observer == "reduced":  # (6, 1): the reduced-order observer's gain instead
-        from runtime.design.reducedobserver import reduced_gain
-
-        l = reduced_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
-    return model, k, l
-
-
 class StateFeedbackLoop:
     """The LQR + observer in the place of the velocity loop: update(velocity_ref, velocity)
     like a VelocityLoop (the velocity is ignored: the observer uses the motor position,
@@ -264,23 +231,17 @@ def build_ilc(experiment: Experiment) -> IterativeLearning:
         return build_lifted_ilc(experiment, samples)
     sensitivity = None
     if spec.type == "model":
-        from runtime.design.loopmodel import loop_spec, reference_response
+        from runtime.design.ilc_lifted import model_sensitivity
 
-        plant = design_plant(spec.model, rig, experiment.preset_path)
-        w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)  # the ILC's zero-padded FFT
-        t = reference_response(plant, loop_spec(experiment.preset, dt), dt, w)
-        eps = 1e-3 * np.max(np.abs(t))
-        sensitivity = (np.abs(t) ** 2 + eps * eps) / np.conj(t)  # 1/this = conj(T)/(|T|^2 + eps^2)
+        sensitivity = model_sensitivity(experiment, samples)
     return IterativeLearning(spec.type, samples, dt, kp=spec.kp, kd=spec.kd, lead=spec.lead_samples,
                              alpha=spec.alpha, q_cutoff_hz=spec.q_cutoff_hz, sensitivity=sensitivity)
 
 
 def build_mimo(experiment: Experiment, torque_limit_nm: float) -> ModalTwoMotor:
     """The two-motor modal controller on the rig's inertias, its rigid PID from the preset."""
-    from runtime.blocks.pid import Pid
-
     preset, rig = experiment.preset, experiment.rig
-    pid = Pid.from_params(preset.controller.velocity, rig.period_s, 2.0 * torque_limit_nm)  # both motors push
+    pid = pid_from_params(preset.controller.velocity, rig.period_s, 2.0 * torque_limit_nm)  # both motors push
     return ModalTwoMotor(pid, rig.plant.motor_inertia_kg_m2, rig.plant.total_load_inertia_kg_m2,
                          preset.mimo.twist_damping_nm_s_per_rad, torque_limit_nm)
 
@@ -292,31 +253,53 @@ def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicC
     dt = rig.period_s
     if spec.type == "plug_in":
         return RepetitiveController(int(round(spec.period_s / dt)), spec.gain, spec.lead_samples, dt)
-    from runtime.design.loopmodel import loop_spec, torque_to_velocity_response
+    from runtime.design.loopmodel import harmonic_responses
 
-    plant = design_plant(spec.model, rig, experiment.preset_path)
-    w0 = 2.0 * np.pi / spec.period_s
-    responses = torque_to_velocity_response(plant, loop_spec(experiment.preset, dt), dt, np.array(spec.orders) * w0)
+    w0 = 2.0 * math.pi / spec.period_s
+    responses = harmonic_responses(experiment, w0)
     return HarmonicCanceller(list(spec.orders), w0, [complex(r) for r in responses], spec.gain, dt)
 
 
 def build_robust(experiment: Experiment, torque_limit_nm: float) -> RobustLoop:
-    """The preset's H-infinity / H2 velocity controller (runtime.course.robust)."""
-    from runtime.course.robust import RobustLoop  # python-control and slycot: build time only
+    """The preset's H-infinity / H2 velocity controller (runtime.design.robust)."""
+    from runtime.design.robust import design_robust, state_space_controller  # python-control, slycot: build time
 
-    return RobustLoop(experiment, torque_limit_nm)
+    # only the matrices are kept: the chain is built in the server and pickled to the
+    # loop process, and python-control's systems do not pickle
+    return RobustLoop(state_space_controller(design_robust(experiment), torque_limit_nm))
+
+
+class RobustLoop:
+    """The synthesised controller in the place of the velocity loop: update(velocity_ref,
+    velocity) like a VelocityLoop; p_term is its feedthrough part D e, i_term its state
+    part C x, d_term 0, for the recording."""
+
+    __slots__ = ("block", "p_term", "i_term", "d_term", "pid")
+
+    def __init__(self, block: StateSpaceController) -> None:
+        self.block = block
+        self.p_term = self.i_term = self.d_term = 0.0
+        self.pid = self
+
+    def update(self, velocity_ref: float, velocity_meas: float) -> float:
+        u = self.block.update(velocity_ref - velocity_meas)
+        self.i_term = self.block.state_term
+        self.p_term = u - self.i_term
+        return u
+
+    def reset(self, value: float = 0.0) -> None:
+        self.block.reset()
+
+    def set_gain(self, name: str, value: float) -> None:
+        raise CommandRefused(f"the robust controller has no live {name}: it comes from the synthesis")
 
 
 def build_lifted_ilc(experiment: Experiment, samples: int) -> LiftedLearning:
     """Norm-optimal or basis-function ILC on the impulse response of the loop model's
     reference response T (runtime.design.ilc_lifted)."""
-    from runtime.design.ilc_lifted import LiftedLearning, impulse_response_from
-    from runtime.design.loopmodel import loop_spec, reference_response
+    from runtime.design.ilc_lifted import lifted_impulse_response, lifted_learning
 
     spec, rig = experiment.preset.ilc, experiment.rig
-    dt = rig.period_s
-    plant = design_plant(spec.model, rig, experiment.preset_path)
-    w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)
-    h = impulse_response_from(reference_response(plant, loop_spec(experiment.preset, dt), dt, w), samples)
-    return LiftedLearning(spec.type, h, samples, dt, weight=spec.weight, basis_count=spec.basis_count,
-                          q_cutoff_hz=spec.q_cutoff_hz)
+    h = lifted_impulse_response(experiment, samples)
+    return lifted_learning(spec.type, h, samples, rig.period_s, weight=spec.weight, basis_count=spec.basis_count,
+                           q_cutoff_hz=spec.q_cutoff_hz)

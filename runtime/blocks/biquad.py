@@ -18,8 +18,7 @@ from __future__ import annotations
 
 import math
 
-from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, check_period, make_filter
-from runtime.config import schema
+from runtime.blocks.filters import check_period
 
 
 class Biquad:
@@ -107,14 +106,3 @@ def biquad(zero_hz: float, zero_damping: float, pole_hz: float, pole_damping: fl
     g = wp * wp / (wz * wz)
     b, a = tustin_biquad((g, g * 2.0 * zero_damping * wz, g * wz * wz), (1.0, 2.0 * pole_damping * wp, wp * wp), wz, dt_s)
     return Biquad(b, a, dt_s)
-
-
-def make_course_filter(spec: object, dt_s: float) -> Biquad | LowPass1 | LowPass2 | Passthrough | None:
-    """A course filter (low-pass, notch or biquad of eq. (8)); None for none."""
-    if spec is None:
-        return None
-    if isinstance(spec, schema.NotchFilter):
-        return notch(spec.frequency_hz, spec.depth_damping, spec.width_damping, dt_s)
-    if isinstance(spec, schema.BiquadFilter):
-        return biquad(spec.zero_frequency_hz, spec.zero_damping, spec.pole_frequency_hz, spec.pole_damping, dt_s)
-    return make_filter(spec, dt_s)

@@ -12,9 +12,8 @@ its output is clamped again because an underdamped LowPass2 can overshoot the li
 
 from __future__ import annotations
 
-from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, make_filter
+from runtime.blocks.filters import LowPass1, LowPass2, Passthrough
 from runtime.blocks.pid import Pid
-from runtime.config import schema
 
 Filter = LowPass1 | LowPass2 | Passthrough
 
@@ -140,46 +139,3 @@ class CascadeController:
         del position_meas
         self.velocity_ref = velocity_meas
         self.velocity_loop.reset(velocity_meas)
-
-
-def _limit(params: schema.PidParams, torque_limit_nm: float) -> float:
-    """The preset's output limit, never above the applied torque limit: anti-windup only
-    works if the Pid clamps no later than the drive does."""
-    wanted = params.output_limit_nm if params.output_limit_nm is not None else torque_limit_nm
-    return min(wanted, torque_limit_nm)
-
-
-def _velocity_loop(
-    params: schema.PidParams,
-    feedback: schema.Filter | None,
-    torque: schema.Filter | None,
-    dt_s: float,
-    torque_limit_nm: float,
-) -> VelocityLoop:
-    pid = Pid.from_params(params, dt_s, torque_limit_nm)
-    pid.output_limit = _limit(params, torque_limit_nm)
-    return VelocityLoop(pid, make_filter(feedback, dt_s), make_filter(torque, dt_s))
-
-
-def build_velocity_loop(
-    spec: schema.VelocityPid, dt_s: float, torque_limit_nm: float
-) -> VelocityLoop:
-    """The velocity loop a preset describes (the velocity source is built separately,
-    see estimators.make_velocity_estimator)."""
-    return _velocity_loop(
-        spec.velocity, spec.feedback_filter, spec.torque_filter, dt_s, torque_limit_nm
-    )
-
-
-def build_cascade(
-    spec: schema.Cascade, dt_s: float, torque_limit_nm: float, inertia_kg_m2: float
-) -> CascadeController:
-    """The cascade a preset describes; inertia_kg_m2 is the J of the accel feedforward
-    (motor plus load side for the rigid-body motion)."""
-    loop = _velocity_loop(
-        spec.velocity, spec.feedback_filter, spec.torque_filter, dt_s, torque_limit_nm
-    )
-    position = spec.position
-    return CascadeController(
-        position.kp, loop, position.velocity_feedforward, position.accel_feedforward, inertia_kg_m2
-    )

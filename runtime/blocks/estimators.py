@@ -8,7 +8,6 @@ smoothed by a first-order low-pass before it feeds a velocity loop.
 from __future__ import annotations
 
 from runtime.blocks.filters import check_period, lowpass1_alpha
-from runtime.config import schema
 
 
 class EncoderVelocity:
@@ -60,14 +59,3 @@ class EncoderVelocity:
         self._position_prev = position_rad
         self.velocity_rad_s = velocity_rad_s
         self._primed = True
-
-
-def make_velocity_estimator(
-    spec: schema.EncoderVelocity | schema.DriveVelocity, dt_s: float
-) -> EncoderVelocity | None:
-    """The estimator a preset's velocity_source asks for; None for the drive's own velocity."""
-    if isinstance(spec, schema.EncoderVelocity):
-        return EncoderVelocity(spec.cutoff_hz, dt_s)
-    if isinstance(spec, schema.DriveVelocity):
-        return None
-    raise TypeError(f"not a velocity source spec: {type(spec).__name__}")

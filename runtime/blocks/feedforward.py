@@ -8,15 +8,14 @@ For a desired load motion x_l(t) the shaft must twist by (Il x_l'' + c_l x_l')/k
          = c1 x_l'''' + c2 x_l'' + (friction terms)                eq. (9): c1 = Im Il / k, c2 = Im + Il
 
 The current loop (first-order lag tau2) and the network delay are met by evaluating the
-torque `lead_s` ahead (lead = delay + tau2 + dt/2 by default: the lag as a dead time and
-half a period for the zero-order hold). The motor references are not advanced: they are
+torque `lead_s` ahead (runtime.design.feedforward: delay + tau2 + dt/2 by default, the lag
+as a dead time and half a period for the zero-order hold). The motor references are not advanced: they are
 what the motor position and velocity should be now.
 """
 
 from __future__ import annotations
 
 from runtime.blocks.profiles import derivatives
-from runtime.config.schema import PlantParams
 
 
 class ModelInverseFeedforward:
@@ -26,12 +25,13 @@ class ModelInverseFeedforward:
     __slots__ = ("motor_inertia", "load_inertia", "stiffness", "motor_friction", "load_friction", "lead_s",
                  "motor_position_ref_rad", "motor_velocity_ref_rad_s", "torque_nm")
 
-    def __init__(self, plant: PlantParams, lead_s: float) -> None:
-        self.motor_inertia = plant.motor_inertia_kg_m2
-        self.load_inertia = plant.total_load_inertia_kg_m2
-        self.stiffness = plant.shaft_stiffness_nm_per_rad
-        self.motor_friction = plant.motor_viscous_friction_nm_s_per_rad
-        self.load_friction = plant.load_viscous_friction_nm_s_per_rad
+    def __init__(self, motor_inertia_kg_m2: float, load_inertia_kg_m2: float, stiffness_nm_per_rad: float,
+                 motor_friction_nm_s_per_rad: float, load_friction_nm_s_per_rad: float, lead_s: float) -> None:
+        self.motor_inertia = motor_inertia_kg_m2
+        self.load_inertia = load_inertia_kg_m2
+        self.stiffness = stiffness_nm_per_rad
+        self.motor_friction = motor_friction_nm_s_per_rad
+        self.load_friction = load_friction_nm_s_per_rad
         self.lead_s = lead_s
         self.motor_position_ref_rad = self.motor_velocity_ref_rad_s = self.torque_nm = 0.0
 
@@ -58,8 +58,3 @@ class ModelInverseFeedforward:
         self.motor_velocity_ref_rad_s = vm
         self.torque_nm = self.torque(derivatives(reference, t_s + self.lead_s))
         return self.torque_nm
-
-
-def default_lead_s(plant: PlantParams, dt_s: float) -> float:
-    """Network delay + current-loop lag + half a period [s]."""
-    return plant.network_delay_s + plant.current_loop_lag_s + 0.5 * dt_s

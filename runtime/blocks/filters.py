@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 
-from runtime.config.schema import LowPass1 as LowPass1Spec
-from runtime.config.schema import LowPass2 as LowPass2Spec
 
 
 def check_period(dt_s: float) -> None:
@@ -128,16 +126,3 @@ def _tustin_coefficients(
     c2 = c * c
     n = 1.0 + 2.0 * damping * c + c2
     return c2 / n, 2.0 * (c2 - 1.0) / n, (1.0 - 2.0 * damping * c + c2) / n
-
-
-def make_filter(
-    spec: LowPass1Spec | LowPass2Spec | None, dt_s: float
-) -> LowPass1 | LowPass2 | Passthrough:
-    """The filter a preset describes; Passthrough when it names none."""
-    if spec is None:
-        return Passthrough()
-    if isinstance(spec, LowPass1Spec):
-        return LowPass1(spec.cutoff_hz, dt_s)
-    if isinstance(spec, LowPass2Spec):
-        return LowPass2(spec.cutoff_hz, spec.damping, dt_s)
-    raise TypeError(f"not a filter spec: {type(spec).__name__}")

@@ -95,6 +95,21 @@ class IterativeLearning(TrialLearning):
         return self.alpha * np.fft.irfft(np.fft.rfft(e, n) * self._inverse, n)[: self.samples]
 
 
+class LiftedLearning(TrialLearning):
+    """The learnt correction of one trial, learnt by a lifted learning matrix (the map from
+    e_j to u_{j+1} - u_j, designed by runtime.design.ilc_lifted)."""
+
+    __slots__ = ("_step_matrix",)
+
+    def __init__(self, kind: str, step_matrix: np.ndarray, samples: int, dt_s: float,
+                 q_cutoff_hz: float | None = None) -> None:
+        super().__init__(kind, samples, dt_s, q_cutoff_hz)
+        self._step_matrix = np.asarray(step_matrix, dtype=float)
+
+    def _step(self, e: np.ndarray) -> np.ndarray:
+        return self._step_matrix @ e
+
+
 def trial_rms_improvement(trial_rms: list[float]) -> float:
     """First trial's RMS error over the last one's."""
     if len(trial_rms) < 2 or trial_rms[-1] == 0.0:

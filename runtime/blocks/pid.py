@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 
 from runtime.blocks.filters import check_period
-from runtime.config.schema import PidParams
 
 _GAINS = ("kp", "ki", "kd")
 
@@ -79,12 +78,6 @@ class Pid:
         self._inv_dt = 1.0 / dt_s
         self._alpha = -math.expm1(-dt_s / derivative_filter_s)  # exact first-order lag
         self.reset(0.0)
-
-    @classmethod
-    def from_params(cls, params: PidParams, dt_s: float, default_limit: float) -> Pid:
-        """From a preset's PidParams; output_limit_nm when given, else `default_limit`."""
-        limit = params.output_limit_nm if params.output_limit_nm is not None else default_limit
-        return cls(params.kp, params.ki, params.kd, dt_s, params.derivative_filter_s, limit)
 
     @property
     def kp(self) -> float:

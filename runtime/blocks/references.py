@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 from typing import Protocol
 
-from runtime.config import schema
 
 _REST = (0.0, 0.0, 0.0)
 
@@ -229,28 +228,3 @@ class Sequence:
             v += vi
             a += ai
         return (x, v, a)
-
-
-def make_reference(
-    spec: schema.StepRef
-    | schema.RampRef
-    | schema.TrapezoidRef
-    | schema.SCurveRef
-    | schema.SequenceRef,
-) -> Reference:
-    """The reference a preset describes."""
-    if isinstance(spec, schema.StepRef):
-        return Step(spec.value, spec.at_s)
-    if isinstance(spec, schema.RampRef):
-        return Ramp(spec.slope_per_s, spec.duration_s, spec.at_s)
-    if isinstance(spec, schema.TrapezoidRef):
-        return Trapezoid(spec.distance, spec.max_rate, spec.max_accel, spec.at_s)
-    if isinstance(spec, schema.SCurveRef):
-        return SCurve(spec.distance, spec.max_rate, spec.max_accel, spec.max_jerk, spec.at_s)
-    if isinstance(spec, schema.SequenceRef):
-        return Sequence([make_reference(item) for item in spec.items])
-    if isinstance(spec, schema.PolynomialRef):
-        from runtime.blocks.profiles import PolynomialMove  # the course's snap-smooth move
-
-        return PolynomialMove(spec.distance, spec.duration_s, spec.at_s)
-    raise TypeError(f"not a reference spec: {type(spec).__name__}")

@@ -196,7 +196,7 @@ def _state_feedback_damping(experiment: Experiment) -> float:
     the two runs compare the same figure."""
     from runtime.design.statefeedback import closed_loop_poles, damping_of
     from runtime.design import loopmodel
-    from runtime.stages import design_state_feedback
+    from runtime.design.statefeedback import design_state_feedback
 
     if experiment.preset.state_feedback is None:
         rig = experiment.rig

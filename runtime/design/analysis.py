@@ -196,7 +196,7 @@ def _finite(value: float) -> float | None:
 
 
 def _prefilter_tf(experiment: Experiment, dt_s: float) -> control.TransferFunction:
-    from runtime.blocks.biquad import make_course_filter
+    from runtime.design.preset_blocks import make_course_filter
 
     return loopmodel.filter_tf(make_course_filter(experiment.preset.prefilter, dt_s), dt_s)
 

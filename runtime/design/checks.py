@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from runtime.blocks.references import make_reference
+from runtime.design.preset_blocks import make_reference
 from runtime.blocks.profiles import check_smooth_enough
 from runtime.channels import INDEX
 from runtime.config.sampling_rules import dob_delay_problems, filter_problems
@@ -104,7 +104,7 @@ def _dob_problems(preset: Preset, rig: Rig, path: Path) -> list[str]:
 
 
 def _filter_problems(spec: object, dt_s: float, where: str) -> list[str]:
-    from runtime.blocks.biquad import make_course_filter
+    from runtime.design.preset_blocks import make_course_filter
 
     try:
         make_course_filter(spec, dt_s)

@@ -13,8 +13,9 @@ response h (e = r - G u - ... : the error of trial j+1 is e_{j+1} = e_j - G (u_{
                     (the same learning, with count parameters instead of one per sample)
 
 w is given relative to the mean diagonal of G'G (or Psi'G'G Psi), so it does not depend on
-the loop's gain. The learning matrix is built at construction; `learn()` (between trials,
-never inside a cycle) is one matrix-vector product and the optional Q filter.
+the loop's gain. The learning matrix is built here, before the run; the learner
+(runtime.blocks.ilc.LiftedLearning) applies it in `learn()` (between trials, never inside a
+cycle): one matrix-vector product and the optional Q filter.
 """
 
 from __future__ import annotations
@@ -22,7 +23,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import toeplitz
 
-from runtime.blocks.ilc import TrialLearning
+from runtime.blocks.ilc import LiftedLearning
+from runtime.config.load import Experiment
+from runtime.design.models import design_plant
 
 
 def lifted_matrix(impulse_response: np.ndarray, samples: int) -> np.ndarray:
@@ -50,27 +53,41 @@ def learning_matrix(g: np.ndarray, weight: float, basis: np.ndarray | None = Non
     return step if basis is None else basis @ step
 
 
-class LiftedLearning(TrialLearning):
-    """The learnt correction of one trial of `samples` cycles, learnt by a lifted matrix."""
-
-    __slots__ = ("_step_matrix",)
-
-    def __init__(self, kind: str, impulse_response: np.ndarray, samples: int, dt_s: float, *, weight: float = 1e-2,
-                 basis_count: int = 50, q_cutoff_hz: float | None = None) -> None:
-        if kind not in ("norm_optimal", "basis"):
-            raise ValueError(f"unknown lifted ILC kind {kind!r}; expected norm_optimal or basis")
-        super().__init__(kind, samples, dt_s, q_cutoff_hz)
-        if kind == "basis" and not 2 <= basis_count <= samples:
-            raise ValueError(f"basis_count must lie in [2, {samples}] (the trial's samples), got {basis_count}")
-        g = lifted_matrix(np.asarray(impulse_response, dtype=float), samples)
-        basis = rbf_basis(samples, basis_count) if kind == "basis" else None
-        self._step_matrix = learning_matrix(g, weight, basis)
-
-    def _step(self, e: np.ndarray) -> np.ndarray:
-        return self._step_matrix @ e
+def lifted_learning(kind: str, impulse_response: np.ndarray, samples: int, dt_s: float, *, weight: float = 1e-2,
+                    basis_count: int = 50, q_cutoff_hz: float | None = None) -> LiftedLearning:
+    """The learner of one trial of `samples` cycles with the learning matrix of `kind`."""
+    if kind not in ("norm_optimal", "basis"):
+        raise ValueError(f"unknown lifted ILC kind {kind!r}; expected norm_optimal or basis")
+    if kind == "basis" and not 2 <= basis_count <= samples:
+        raise ValueError(f"basis_count must lie in [2, {samples}] (the trial's samples), got {basis_count}")
+    g = lifted_matrix(np.asarray(impulse_response, dtype=float), samples)
+    basis = rbf_basis(samples, basis_count) if kind == "basis" else None
+    return LiftedLearning(kind, learning_matrix(g, weight, basis), samples, dt_s, q_cutoff_hz)
 
 
 def impulse_response_from(response: np.ndarray, samples: int) -> np.ndarray:
     """h[0..samples) from a loop's response at the rfft frequencies of 2*samples points
     (the loop must settle within the trial, or its tail wraps around)."""
     return np.fft.irfft(response, 2 * samples)[:samples]
+
+
+def _reference_response(experiment: Experiment, samples: int) -> np.ndarray:
+    """The loop model's reference response T at the trial's zero-padded FFT frequencies."""
+    from runtime.design.loopmodel import loop_spec, reference_response  # python-control: build time only
+
+    spec, dt = experiment.preset.ilc, experiment.rig.period_s
+    plant = design_plant(spec.model, experiment.rig, experiment.preset_path)
+    w = 2.0 * np.pi * np.fft.rfftfreq(2 * samples, dt)
+    return reference_response(plant, loop_spec(experiment.preset, dt), dt, w)
+
+
+def model_sensitivity(experiment: Experiment, samples: int) -> np.ndarray:
+    """The model-based ILC's regularised inverse of T: 1/this = conj(T)/(|T|^2 + eps^2)."""
+    t = _reference_response(experiment, samples)
+    eps = 1e-3 * np.max(np.abs(t))
+    return (np.abs(t) ** 2 + eps * eps) / np.conj(t)
+
+
+def lifted_impulse_response(experiment: Experiment, samples: int) -> np.ndarray:
+    """h[0..samples) of the loop model's reference response, for the lifted matrix."""
+    return impulse_response_from(_reference_response(experiment, samples), samples)

@@ -1,7 +1,7 @@
 """The linear discrete model of a preset's closed loop, for designs done at build time and
 for the model-based lesson metrics (closed-loop damping, largest stable gain).
 
-Plant: the simulator's own exact discretisation (runtime.backends.sim_plant.discretise:
+Plant: the simulator's own exact discretisation (runtime.design.discretisation.discretise:
 ZOH, fractional network delay, current-loop lag), motor torque command -> outputs
 (motor position, motor velocity, load position, load velocity). Controller: the velocity
 PI(D) of runtime.blocks.pid with its feedback and torque filters, the velocity source
@@ -19,10 +19,11 @@ from functools import lru_cache
 import control
 import numpy as np
 
-from runtime.backends.sim_plant import discretise
+from runtime.design.discretisation import discretise
 from runtime.blocks.filters import LowPass1, LowPass2, lowpass1_alpha, _tustin_coefficients
 from runtime.blocks.biquad import Biquad
 from runtime.config.schema import PlantParams
+from runtime.design.preset_blocks import make_course_filter, make_filter
 
 OUTPUTS = ("pm", "wm", "pl", "wl")
 
@@ -196,9 +197,6 @@ def best_damping(plant: PlantParams, spec: LoopSpec, dt_s: float, kp_max: float,
 
 def loop_spec(preset: object, dt_s: float) -> LoopSpec:
     """The LoopSpec of a validated preset's controller and its course filters."""
-    from runtime.blocks.filters import make_filter
-    from runtime.blocks.biquad import make_course_filter
-
     c = preset.controller
     v = c.velocity
     source = c.velocity_source
@@ -309,3 +307,14 @@ def torque_to_velocity_response(plant: PlantParams, spec: LoopSpec, dt_s: float,
     """Motor velocity response to a torque added to the loop's command, loop closed:
     P_wm / (1 - K P)."""
     return _closed_loop(plant, spec, dt_s, omega_rad_s, 1)
+
+
+def harmonic_responses(experiment: object, w0_rad_s: float) -> np.ndarray:
+    """The loop model's torque-to-velocity response at each harmonic order of the preset's
+    repetitive section (the harmonic canceller inverts it)."""
+    from runtime.design.models import design_plant
+
+    spec, rig = experiment.preset.repetitive, experiment.rig
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    return torque_to_velocity_response(plant, loop_spec(experiment.preset, rig.period_s), rig.period_s,
+                                       np.array(spec.orders) * w0_rad_s)

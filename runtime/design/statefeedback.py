@@ -23,7 +23,7 @@ with L the steady-state Kalman gain for process noise Qn on the torque and measu
 noise Rn (the encoder's quantization as white noise of variance q^2/12), so the estimate
 error obeys e[k+1] = (A - A L C) e[k].
 
-Per cycle everything is plain float arithmetic over tuples built at construction.
+Per cycle: runtime.blocks.statefeedback.ObserverStateFeedback (observer_state_feedback).
 """
 
 from __future__ import annotations
@@ -35,11 +35,11 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 from scipy.signal import place_poles
 
-from runtime.backends.sim_plant import discretise
+from runtime.blocks.statefeedback import N, STATES, ObserverStateFeedback
+from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
-
-STATES = ("pm", "th", "wm", "wl", "tm", "u_old", "d_load")
-N = len(STATES)
+from runtime.design.discretisation import discretise
+from runtime.design.models import design_plant
 
 
 @dataclass(frozen=True)
@@ -125,61 +125,9 @@ def damping_of(poles_z: np.ndarray, dt_s: float, band_rad_s: tuple[float, float]
     return sorted(out)
 
 
-class ObserverStateFeedback:
-    """u = -K [th^, w_m^ - r, w_l^ - r, tau_m^, u_old, z] from the motor encoder alone.
-
-    After each update: `estimate` (the seven estimated states, order STATES), `output`.
-    """
-
-    __slots__ = ("dt_s", "limit", "_a", "_b", "_l", "_k", "_x", "_next", "_z", "output", "estimate", "integral_term")
-
-    def __init__(self, model: DesignModel, k: np.ndarray, l: np.ndarray, limit_nm: float) -> None:
-        self.dt_s = model.dt_s
-        self.limit = limit_nm
-        self._a = tuple(tuple(float(v) for v in row) for row in model.a)
-        self._b = tuple(float(v) for v in model.b[:, 0])
-        self._l = tuple(float(v) for v in l[:, 0])
-        self._k = tuple(float(v) for v in np.asarray(k).ravel())
-        self.reset(0.0)
-
-    def reset(self, position_rad: float) -> None:
-        """At rest at the measured position, integrator empty."""
-        self._x = [position_rad, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        self._next = [0.0] * N
-        self._z = 0.0
-        self.output = 0.0
-        self.integral_term = 0.0
-        self.estimate = tuple(self._x)
-
-    def update(self, velocity_ref: float, position_meas: float) -> float:
-        """Torque command [N*m] from the motor position [rad] and the velocity reference [rad/s]."""
-        x = self._x
-        innovation = position_meas - x[0]
-        lg = self._l
-        for i in range(N):
-            x[i] += lg[i] * innovation
-        th, wm, wl, tm, u_old = x[1], x[2], x[3], x[4], x[5]
-        k = self._k
-        z = self._z
-        self.integral_term = -k[5] * z
-        u = -(k[0] * th + k[1] * (wm - velocity_ref) + k[2] * (wl - velocity_ref) + k[3] * tm + k[4] * u_old + k[5] * z)
-        limit = self.limit
-        if u > limit or u < -limit:
-            u = limit if u > 0 else -limit  # the integrator holds while clamped (anti-windup)
-        else:
-            self._z = z + self.dt_s * (wm - velocity_ref)
-        self.estimate = tuple(x)
-        a, b = self._a, self._b
-        nxt = self._next
-        for i in range(N):
-            row = a[i]
-            acc = b[i] * u
-            for j in range(N):
-                acc += row[j] * x[j]
-            nxt[i] = acc
-        self._x, self._next = nxt, x  # swap the two preallocated lists
-        self.output = u
-        return u
+def observer_state_feedback(model: DesignModel, k: np.ndarray, l: np.ndarray, limit_nm: float) -> ObserverStateFeedback:
+    """The per-cycle controller of this design (runtime.blocks.statefeedback)."""
+    return ObserverStateFeedback(model.a, model.b, k, l, model.dt_s, limit_nm)
 
 
 def discrete_poles(poles: list, dt_s: float) -> list[complex]:
@@ -196,3 +144,22 @@ def discrete_poles(poles: list, dt_s: float) -> list[complex]:
     if len(out) != N - 1:
         raise ValueError(f"pole placement needs {N - 1} regulator poles (pairs count two), got {len(out)}")
     return out
+
+
+def design_state_feedback(experiment: Experiment) -> tuple[DesignModel, np.ndarray, np.ndarray]:
+    """(model, K, L) of the preset's LQR + Kalman design."""
+    spec, rig = experiment.preset.state_feedback, experiment.rig
+    plant = design_plant(spec.model, rig, experiment.preset_path)
+    model = design_model(plant, rig.period_s)
+    ac, bc = regulator_model(model)
+    if spec.type == "poles":
+        k = place_gain(ac, bc, discrete_poles(spec.poles, rig.period_s))
+    else:
+        q = np.diag([spec.q_twist, spec.q_velocity, spec.q_velocity, 0.0, 0.0, spec.q_integral])
+        k = lqr_gain(ac, bc, q, spec.r_torque)
+    l = kalman_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
+    if spec.observer == "reduced":  # (6, 1): the reduced-order observer's gain instead
+        from runtime.design.reducedobserver import reduced_gain  # it imports this module
+
+        l = reduced_gain(model, spec.torque_noise_nm, spec.measurement_noise_rad, spec.load_torque_noise_nm)
+    return model, k, l

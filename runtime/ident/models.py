@@ -8,7 +8,7 @@ continuous response at s = j w. Both structures go through `sampled_response`:
 * model (7): K/(tau1 s + 1) (s^2 + 2 xi_z w_z s + w_z^2)/(s^2 + 2 xi_n w_n s + w_n^2)
   1/(tau2 s + 1) e^{-delay s}, motor torque -> motor velocity;
 * the physical two-mass model, eq. (1) plus viscous friction and the current-loop lag
-  (`runtime.backends.sim_plant.continuous_model`), both torques -> both velocities; with a
+  (`runtime.design.discretisation.continuous_model`), both torques -> both velocities; with a
   rig's `sim.bending_modes` given, the simulator's higher bending modes too (the true
   response of that rig; the fitted structures themselves have none).
 """
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import tf2ss
 
-from runtime.backends.sim_plant import continuous_model, hold_integrals, split_delay
+from runtime.design.discretisation import continuous_model, hold_integrals, split_delay
 from runtime.config.schema import BendingMode, PlantParams
 
 MODEL7_NAMES = ("K", "tau1_s", "tau2_s", "xi_z", "w_z_rad_s", "xi_n", "w_n_rad_s", "delay_s")

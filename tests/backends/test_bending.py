@@ -18,7 +18,8 @@ import yaml
 from numpy.testing import assert_allclose, assert_array_equal
 
 from runtime.backends.sim import SimBackend, describe_options
-from runtime.backends.sim_plant import TwoMassPlant, continuous_model
+from runtime.backends.sim_plant import TwoMassPlant
+from runtime.design.discretisation import continuous_model
 from runtime.config.bending import branch_shafts
 from runtime.config.load import load_rig
 from runtime.config.schema import BendingMode, Rig, SimOptions

@@ -8,17 +8,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from runtime.blocks.cascade import (
-    CascadeController,
-    VelocityLoop,
-    build_cascade,
-    build_velocity_loop,
-)
+from runtime.blocks.cascade import CascadeController, VelocityLoop
 from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.filters import LowPass1, LowPass2, Passthrough
 from runtime.blocks.pid import Pid
 from runtime.blocks.references import SCurve, Trapezoid
 from runtime.config import schema
+from runtime.design.preset_blocks import build_cascade, build_velocity_loop
 
 DT_S = 1e-3
 J_KG_M2 = 2.7846e-4 + 1.0817e-3  # motor + load of the paper's bench, moving as one body

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from runtime.blocks.estimators import EncoderVelocity, make_velocity_estimator
+from runtime.blocks.estimators import EncoderVelocity
+from runtime.design.preset_blocks import make_velocity_estimator
 from runtime.config import schema
 
 COUNT_RAD = 2 * math.pi / 20000  # one encoder count of the bench (paper, section 2)

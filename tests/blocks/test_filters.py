@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from runtime.blocks.filters import LowPass1, LowPass2, Passthrough, make_filter
+from runtime.blocks.filters import LowPass1, LowPass2, Passthrough
+from runtime.design.preset_blocks import make_filter
 from runtime.config import schema
 
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from runtime.design.ilc_lifted import (LiftedLearning, impulse_response_from, learning_matrix, lifted_matrix,
+from runtime.blocks.ilc import LiftedLearning
+from runtime.design.ilc_lifted import (lifted_learning, impulse_response_from, learning_matrix, lifted_matrix,
                                        rbf_basis)
 
 DT = 0.001
@@ -63,13 +64,13 @@ def test_norm_optimal_step_minimises_its_cost(weight: float) -> None:
 def test_error_norm_never_grows_on_the_exact_plant(kind: str) -> None:
     t = np.arange(SAMPLES) * DT
     reference = np.sin(np.pi * t / t[-1]) ** 2  # a move out and back
-    rms = _run(LiftedLearning(kind, _impulse(), SAMPLES, DT, weight=1e-2, basis_count=40), reference, 15)
+    rms = _run(lifted_learning(kind, _impulse(), SAMPLES, DT, weight=1e-2, basis_count=40), reference, 15)
     assert all(b <= a * (1.0 + 1e-9) for a, b in zip(rms, rms[1:]))
     assert rms[-1] < rms[0] / 100.0
 
 
 def test_basis_function_correction_lies_in_the_basis() -> None:
-    block = LiftedLearning("basis", _impulse(), SAMPLES, DT, basis_count=20)
+    block = lifted_learning("basis", _impulse(), SAMPLES, DT, basis_count=20)
     _run(block, np.sin(np.linspace(0.0, np.pi, SAMPLES)), 3)
     psi = rbf_basis(SAMPLES, 20)
     theta, *_ = np.linalg.lstsq(psi, np.asarray(block.table), rcond=None)
@@ -78,6 +79,6 @@ def test_basis_function_correction_lies_in_the_basis() -> None:
 
 def test_bad_settings_are_refused_with_what_is_allowed() -> None:
     with pytest.raises(ValueError, match="norm_optimal or basis"):
-        LiftedLearning("pd", _impulse(), SAMPLES, DT)
+        lifted_learning("pd", _impulse(), SAMPLES, DT)
     with pytest.raises(ValueError, match=r"basis_count must lie in \[2, 300\]"):
-        LiftedLearning("basis", _impulse(), SAMPLES, DT, basis_count=301)
+        lifted_learning("basis", _impulse(), SAMPLES, DT, basis_count=301)

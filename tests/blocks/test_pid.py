@@ -11,6 +11,7 @@ from numpy.testing import assert_allclose
 
 from runtime.blocks.pid import Pid
 from runtime.config.schema import PidParams
+from runtime.design.preset_blocks import pid_from_params
 
 J_KG_M2 = 1.3602e-3  # motor + load inertia of the paper's bench (rigid body)
 
@@ -303,7 +304,7 @@ def test_closed_loop_converges_to_the_continuous_pi_response(
 
 def test_from_params_takes_the_limit_or_the_default() -> None:
     params = PidParams(kp=0.3, ki=12.0, kd=0.001, derivative_filter_s=0.002)
-    pid = Pid.from_params(params, 1e-3, default_limit=0.5)
+    pid = pid_from_params(params, 1e-3, default_limit=0.5)
     assert (pid.kp, pid.ki, pid.kd, pid.dt_s, pid.derivative_filter_s, pid.output_limit) == (
         0.3,
         12.0,
@@ -312,7 +313,7 @@ def test_from_params_takes_the_limit_or_the_default() -> None:
         0.002,
         0.5,
     )
-    limited = Pid.from_params(
+    limited = pid_from_params(
         params.model_copy(update={"output_limit_nm": 0.2}), 1e-3, default_limit=0.5
     )
     assert limited.output_limit == 0.2

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from runtime.backends.sim_plant import TwoMassPlant
-from runtime.blocks.feedforward import ModelInverseFeedforward
+from runtime.design.feedforward import model_inverse_feedforward
 from runtime.blocks.profiles import PolynomialMove, check_smooth_enough, derivatives, smooth_order
 from runtime.blocks.references import SCurve, Sequence, Step, Trapezoid
 from runtime.config.load import load_rig
@@ -41,7 +41,7 @@ def test_smoothness_orders_and_the_check() -> None:
 
 def test_coefficients_of_eq_9() -> None:
     plant = load_rig("sim-paper")[0].plant
-    c1, c2 = ModelInverseFeedforward(plant, 0.0).coefficients
+    c1, c2 = model_inverse_feedforward(plant, 0.0).coefficients
     im, il, k = plant.motor_inertia_kg_m2, plant.load_inertia_kg_m2, plant.shaft_stiffness_nm_per_rad
     assert c1 == pytest.approx(im * il / k) and c2 == pytest.approx(im + il)
 
@@ -53,7 +53,7 @@ def test_feedforward_alone_moves_the_ideal_plant_along_the_profile() -> None:
                                                               "shaft_damping_nm_s_per_rad": 0.0})
     dt = 1e-4
     sim = TwoMassPlant(plant, dt)
-    ff = ModelInverseFeedforward(plant, lead_s=0.5 * dt)  # the zero-order hold's half period
+    ff = model_inverse_feedforward(plant, lead_s=0.5 * dt)  # the zero-order hold's half period
     move = PolynomialMove(3.0, 0.3)
     errors = []
     for k in range(4000):

@@ -7,7 +7,7 @@ import control
 import numpy as np
 import pytest
 
-from runtime.design.reducedobserver import (ReducedObserverStateFeedback, partition, reduced_closed_loop_poles,
+from runtime.design.reducedobserver import (reduced_observer_state_feedback, partition, reduced_closed_loop_poles,
                                             reduced_estimator_poles, reduced_gain)
 from runtime.design.statefeedback import design_model, lqr_gain, regulator_model
 from runtime.config.load import load_rig
@@ -42,7 +42,7 @@ def test_estimate_error_follows_the_reduced_error_dynamics_and_y_is_used_as_meas
     lr = reduced_gain(MODEL, *NOISE)
     _, a12, _, a22, _, _ = partition(MODEL)
     f = a22 - lr @ a12
-    block = ReducedObserverStateFeedback(MODEL, _k(), lr, limit_nm=1e3)
+    block = reduced_observer_state_feedback(MODEL, _k(), lr, limit_nm=1e3)
     x = np.array([0.2, 0.003, 5.0, 4.0, 0.01, 0.0, 0.02])  # the plant not at rest, the observer at rest
     block.reset(float(x[0]))
     error = -x[1:].copy()  # x2^ - x2 at k = 0

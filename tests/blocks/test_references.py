@@ -17,9 +17,9 @@ from runtime.blocks.references import (
     Sequence,
     Step,
     Trapezoid,
-    make_reference,
 )
 from runtime.config import schema
+from runtime.design.preset_blocks import make_reference
 
 
 def sample(ref: Reference, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
 
-from runtime.design.robust import (RobustDesignError, RobustWeights, StateSpaceController, discrete_closed_loop_poles,
+from runtime.design.robust import (RobustDesignError, RobustWeights, state_space_controller, discrete_closed_loop_poles,
                                    drop_fast_modes, generalised_plant, synthesise)
 from runtime.config.load import load_rig
 
@@ -76,14 +76,14 @@ def test_state_space_update_equals_python_control_simulation(hinf) -> None:
     rng = np.random.default_rng(7)
     error = 0.01 * rng.standard_normal(400)  # small: never clamped
     expected = control.forced_response(hinf.discrete, inputs=error).outputs
-    block = StateSpaceController.from_design(hinf, limit_nm=1e3)
+    block = state_space_controller(hinf, limit_nm=1e3)
     got = np.array([block.update(float(e)) for e in error])
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
 
 
 def test_clamped_output_is_the_limit_and_reset_zeroes_the_state(hinf) -> None:
     # the anti-windup itself: tests/blocks/test_robust_antiwindup.py
-    block = StateSpaceController.from_design(hinf, limit_nm=0.01)
+    block = state_space_controller(hinf, limit_nm=0.01)
     assert block.update(100.0) == 0.01 and block.update(-100.0) == -0.01
     assert any(v != 0.0 for v in block._x)  # clamped, the state still moves (it follows the applied torque)
     block.reset()

@@ -9,7 +9,8 @@ import control
 import numpy as np
 import pytest
 
-from runtime.design.robust import RobustWeights, StateSpaceController, anti_windup_gain, synthesise
+from runtime.blocks.statespace import StateSpaceController
+from runtime.design.robust import RobustWeights, anti_windup_gain, state_space_controller, synthesise
 from runtime.config.load import load_rig
 from runtime.design.loopmodel import plant_ss
 
@@ -65,7 +66,7 @@ def test_the_gain_is_hanus_b_over_d_when_the_controller_zeros_are_stable() -> No
 
 def test_unclamped_the_output_is_the_linear_controller(design) -> None:
     error = 0.01 * np.random.default_rng(3).standard_normal(1000)  # small: never clamped
-    block = StateSpaceController.from_design(design, LIMIT_NM)
+    block = state_space_controller(design, LIMIT_NM)
     got = np.array([block.update(float(e)) for e in error])
     assert np.max(np.abs(got)) < LIMIT_NM
     np.testing.assert_allclose(got, control.forced_response(design.discrete, inputs=error).outputs, rtol=0, atol=1e-12)
@@ -81,7 +82,7 @@ def test_clamped_the_state_follows_the_observer_form(design) -> None:
     a, b, c, d = matrices(design)
     gain = anti_windup_gain(a, b, c, d)
     error = 20.0 * np.sin(np.arange(600) * 2 * np.pi / 200)  # in and out of saturation
-    block = StateSpaceController.from_design(design, LIMIT_NM)
+    block = state_space_controller(design, LIMIT_NM)
     got = np.array([block.update(float(e)) for e in error])
     x, expected = np.zeros(len(b)), []
     for e in error:  # x+ = (A - L C) x + (B - L D) e + L sat(u)
@@ -107,7 +108,7 @@ def windup(block, error: float, cycles: int) -> tuple[float, float, int]:
 
 def test_under_a_long_saturation_the_state_is_bounded_and_leaves_promptly(design) -> None:
     a, b, c, d = matrices(design)
-    share, largest, stuck = windup(StateSpaceController.from_design(design, LIMIT_NM), 5.0, 5000)
+    share, largest, stuck = windup(state_space_controller(design, LIMIT_NM), 5.0, 5000)
     _, largest_bare, stuck_bare = windup(StateSpaceController(a, b, c, d, LIMIT_NM), 5.0, 5000)  # L = 0
     print(f"{design.method}: largest |state| {largest:.3g} (without anti-windup {largest_bare:.3g}); "
           f"cycles at the limit after the reversal {stuck} ({stuck_bare})")
@@ -131,9 +132,9 @@ def step_on_the_exact_plant(block, value: float = 10.0, cycles: int = 1000) -> t
 
 @pytest.mark.parametrize("value", [10.0, 20.0])
 def test_on_the_exact_plant_the_step_overshoots_no_more_than_the_linear_loop(design, value: float) -> None:
-    overshoot_pct, _ = step_on_the_exact_plant(StateSpaceController.from_design(design, LIMIT_NM), value)
+    overshoot_pct, _ = step_on_the_exact_plant(state_space_controller(design, LIMIT_NM), value)
     held_pct, _ = step_on_the_exact_plant(StateHold(design, LIMIT_NM), value)
-    linear_pct, _ = step_on_the_exact_plant(StateSpaceController.from_design(design, 1e9), value=1.0)
+    linear_pct, _ = step_on_the_exact_plant(state_space_controller(design, 1e9), value=1.0)
     print(f"{design.method}: {value:g} rad/s step overshoot {overshoot_pct:.1f} % (state held: {held_pct:.1f} %, "
           f"the unclamped linear loop: {linear_pct:.1f} %)")
     assert overshoot_pct < linear_pct  # the clamp adds no overshoot to what the 1-DOF design has anyway

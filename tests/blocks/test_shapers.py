@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from runtime.blocks.references import Step, Trapezoid
-from runtime.blocks.shapers import InputShaper, ShapedReference, design, ei, residual_vibration, zv, zvd
+from runtime.blocks.shapers import InputShaper, ShapedReference
+from runtime.design.shapers import design, ei, residual_vibration, zv, zvd
 
 W, XI = 272.0, 0.063
 

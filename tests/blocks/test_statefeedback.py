@@ -9,7 +9,7 @@ import pytest
 
 from runtime.backends.sim_plant import TwoMassPlant
 from runtime.blocks.dob import DisturbanceObserver
-from runtime.design.statefeedback import (ObserverStateFeedback, design_model, kalman_gain, lqr_gain, place_gain,
+from runtime.design.statefeedback import (observer_state_feedback, design_model, kalman_gain, lqr_gain, place_gain,
                                           regulator_model)
 from runtime.config.load import load_rig
 
@@ -49,7 +49,7 @@ def test_observer_tracks_the_simulated_plant_from_the_encoder_alone() -> None:
     m = design_model(PLANT, DT)
     ac, bc = regulator_model(m)
     k = lqr_gain(ac, bc, np.diag([1e6, 1.0, 1.0, 0.0, 0.0, 1e5]), 1.0)
-    ctrl = ObserverStateFeedback(m, k, kalman_gain(m, 0.1, 9.07e-5, 1.0), 0.5)
+    ctrl = observer_state_feedback(m, k, kalman_gain(m, 0.1, 9.07e-5, 1.0), 0.5)
     sim = TwoMassPlant(PLANT, DT)
     for n in range(1500):
         u = ctrl.update(5.0, sim.motor_position_rad)
