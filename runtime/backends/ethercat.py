@@ -35,11 +35,6 @@ from __future__ import annotations
 
 import math
 import struct
-import subprocess
-import sys
-import tempfile
-import time
-from pathlib import Path
 
 import pysoem
 
@@ -52,7 +47,6 @@ from runtime.config.schema import EthercatDrive, EthercatOptions, Rig
 from runtime.errors import BackendError
 
 SII_GENERAL, SII_END, SII_START_WORD, COE_SDO_CA = 30, 0xFFFF, 0x40, 0x20
-VIRTUAL_START_TIMEOUT_S = 10.0
 OP_ATTEMPTS = 200  # cycles of process data while waiting for OP
 # what a drive answers when it refuses an SDO transfer or a register access
 REFUSALS = (pysoem.SdoError, pysoem.WkcError, pysoem.MailboxError, pysoem.PacketError)
@@ -80,9 +74,6 @@ class EtherCatBackend:
         self.motor = DriveAxis("motor", scaling_of(self.bus.motor))
         self.load = DriveAxis("load", scaling_of(self.bus.load))
         self.master: pysoem.CdefMaster | None = None
-        self._virtual: subprocess.Popen[bytes] | None = None
-        self._created_veth = False
-        self._rig_file: Path | None = None  # the rig as handed to virtual drives started here
         self._opened = self._enabled = False
         self.misses_in_row = self.misses_total = self.cycles = 0
         self.bus_error = ""  # why the bus is considered lost, "" while it is fine
@@ -95,7 +86,6 @@ class EtherCatBackend:
 
     def open(self) -> None:
         """Bring the bus to OP with both drives at zero torque (CiA 402 not enabled)."""
-        self._start_virtual_drives()
         master = pysoem.Master()
         try:
             master.open(self.bus.interface)
@@ -322,13 +312,12 @@ class EtherCatBackend:
                                        "expected_wkc": self.expected_wkc})
 
     def close(self) -> None:
-        """Zero torque, drives shut down, bus to INIT, interface closed; then any virtual
-        drives this backend started are stopped and their veth pair removed."""
+        """Zero torque, drives shut down, bus to INIT, interface closed (virtual drives that the
+        rig starts are stopped around it: runtime/virtual/launcher.py)."""
         master, self.master = self.master, None
         if master is not None:
             self._shutdown_bus(master)
         self._opened = self._enabled = False
-        self._stop_virtual_drives()
 
     def _shutdown_bus(self, master: pysoem.CdefMaster) -> None:
         self.master = master
@@ -342,46 +331,3 @@ class EtherCatBackend:
         finally:
             self.master = None
             master.close()
-
-    # -- virtual drives -------------------------------------------------------------------------
-
-    def _start_virtual_drives(self) -> None:
-        virtual = self.bus.virtual
-        if virtual is None or not virtual.start:
-            return
-        from runtime.virtual import control, veth
-
-        if control.running(virtual.drives_ifname):
-            return
-        self._created_veth = veth.create(self.bus.interface, virtual.drives_ifname)
-        rig_file = Path(tempfile.gettempdir()) / f"motionbench-virtual-{virtual.drives_ifname}-rig.json"
-        rig_file.write_text(self.rig.model_dump_json(), encoding="utf-8")
-        self._rig_file = rig_file
-        self._virtual = subprocess.Popen([sys.executable, "-m", "runtime.virtual", "--ifname",
-                                          virtual.drives_ifname, "--rig", str(rig_file)],
-                                         stdout=subprocess.DEVNULL, start_new_session=True)
-        deadline = time.monotonic() + VIRTUAL_START_TIMEOUT_S
-        while not control.running(virtual.drives_ifname):
-            if self._virtual.poll() is not None or time.monotonic() > deadline:
-                self._stop_virtual_drives()
-                raise BackendError(f"the virtual drives did not start on {virtual.drives_ifname}")
-            time.sleep(0.05)
-
-    def _stop_virtual_drives(self) -> None:
-        process, self._virtual = self._virtual, None
-        if process is not None:
-            process.terminate()
-            try:
-                process.wait(5.0)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-        if self._rig_file is not None:
-            self._rig_file.unlink(missing_ok=True)
-            self._rig_file = None
-        if self._created_veth:
-            from runtime.virtual import veth
-
-            veth.remove(self.bus.interface)
-            self._created_veth = False
-

@@ -88,13 +88,13 @@ def run_identification(experiment: Experiment, signals: dict[str, np.ndarray], s
         save_model(model_file(experiment, ident, name), model_at,
                    "Fitted by motionbench (runtime/ident); the format of presets/models/paper-model7.yaml.")
         out["model_file"] = str(model_at)
-    from runtime.ident.figure import save_figure  # matplotlib: only here
+    from runtime.ident.figure import fitted_responses, save_figure  # matplotlib: only in save_figure
 
     out["figure"] = str(save_figure(ident, figure_at, f"{experiment.preset.name} on {experiment.rig.name}"))
     if save is not None:
         from runtime.telemetry.ident_log import log_identification
 
-        log_identification(save, ident)
+        log_identification(save, ident, fitted_responses(ident, 2 * np.pi * ident.frf.frequencies_hz))
         out["recorded"] = True
     out["analysis_s"] = time.perf_counter() - started
     return out

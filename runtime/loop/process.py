@@ -42,8 +42,11 @@ def loop_main(spec: LoopSpec, conn: Connection) -> None:
     events = EventRing.attach(spec.events_name)
     control = ControlBlock.attach(spec.control_name)
     from runtime.backends.faults import FaultInjector
+    from runtime.virtual.launcher import with_virtual_drives
 
-    backend = FaultInjector(make_backend(spec.rig, spec.seed))  # costs nothing until a fault is injected
+    # the rig's own virtual drives, if it starts them, around the backend; the fault
+    # injector outside, costing nothing until a fault is injected
+    backend = FaultInjector(with_virtual_drives(make_backend(spec.rig, spec.seed), spec.rig))
     loop = Loop(backend, spec.rig, ring, events, control, conn, spec.as_fast_as_possible, spec.exit_when_idle)
     use_rt = spec.realtime and not spec.as_fast_as_possible
     report = enter_realtime(cpu=spec.cpu) if use_rt else best_effort()

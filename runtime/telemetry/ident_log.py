@@ -24,18 +24,16 @@ import os
 import subprocess
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
+from runtime.channels import CHANNELS
 from runtime.errors import TelemetryError
 from runtime.telemetry.private_files import create_private_file
-
-if TYPE_CHECKING:
-    from runtime.ident.analysis import Identification
 
 FREQUENCY_TIMELINE = "frequency_mhz"
 ROOT = "identification"
@@ -55,12 +53,9 @@ def _series(rec: rr.RecordingStream, path: str, index: np.ndarray, values: np.nd
                      columns=rr.Scalars.columns(scalars=values[keep]))
 
 
-def _log(rec: rr.RecordingStream, ident: Identification) -> None:
-    from runtime.ident.figure import fitted_responses  # numpy only; matplotlib stays in save_figure
-
+def _log(rec: rr.RecordingStream, ident: Any, fits: dict[str, np.ndarray]) -> None:
     frf = ident.frf
     index = np.round(frf.frequencies_hz * 1000).astype(np.int64)
-    fits = fitted_responses(ident, 2 * np.pi * frf.frequencies_hz)
     for i, out in enumerate(frf.outputs):
         _series(rec, f"{ROOT}/coherence/{_name(out)}", index, frf.coherence[:, i])
         for j, inp in enumerate(frf.inputs):
@@ -79,10 +74,8 @@ def _log(rec: rr.RecordingStream, ident: Identification) -> None:
     rec.log(f"{ROOT}/model", rr.TextDocument(json.dumps(fitted_params, indent=2)), static=True)
 
 
-def identification_blueprint(ident: Identification) -> rrb.Blueprint:
+def identification_blueprint(ident: Any) -> rrb.Blueprint:
     """The run's default layout in a first tab, the identification in a second (active)."""
-    from runtime.channels import CHANNELS
-
     from .blueprint import default_blueprint
 
     frf = ident.frf
@@ -102,8 +95,12 @@ def identification_blueprint(ident: Identification) -> rrb.Blueprint:
     return rrb.Blueprint(tabs, rrb.TimePanel(timeline=FREQUENCY_TIMELINE), auto_layout=False, auto_views=False)
 
 
-def log_identification(rrd_path: Path, ident: Identification) -> None:
+def log_identification(rrd_path: Path, ident: Any, fits: dict[str, np.ndarray]) -> None:
     """Add the identification to the recording in `rrd_path` (rewritten in place).
+
+    `ident` is a runtime.ident.analysis.Identification (its `frf`, `model_7`, `two_mass`),
+    `fits` the fitted models' responses on the FRF's frequencies (ident.figure.fitted_responses):
+    the identification computes both, telemetry only records them.
 
     Raises:
         TelemetryError: the file holds no recording, or the merge failed.
@@ -121,7 +118,7 @@ def log_identification(rrd_path: Path, ident: Identification) -> None:
         create_private_file(part)  # both owner-only, like the recording they end up in
         create_private_file(merged)
         rec.set_sinks(rr.FileSink(str(part)), default_blueprint=identification_blueprint(ident))
-        _log(rec, ident)
+        _log(rec, ident, fits)
         rec.flush(timeout_sec=30.0)
         rec.disconnect()
         result = subprocess.run([sys.executable, "-m", "rerun", "rrd", "merge", str(rrd_path), str(part),
