@@ -198,11 +198,11 @@ class StateFeedbackLoop:
 
     def __init__(self, experiment: Experiment, torque_limit_nm: float) -> None:
         model, k, l = design_state_feedback(experiment)
-        self.block = ObserverStateFeedback(model, k, l, torque_limit_nm) if l.shape[0] == 7 else None
+        self.block = observer_state_feedback(model, k, l, torque_limit_nm) if l.shape[0] == 7 else None
         if self.block is None:  # observer: reduced
-            from runtime.design.reducedobserver import ReducedObserverStateFeedback
+            from runtime.design.reducedobserver import reduced_observer_state_feedback
 
-            self.block = ReducedObserverStateFeedback(model, k, l, torque_limit_nm)
+            self.block = reduced_observer_state_feedback(model, k, l, torque_limit_nm)
         self.position_rad = 0.0
         self.p_term = self.i_term = self.d_term = 0.0
         self.pid = self

@@ -1,2 +1,3 @@
-"""The course (paper, sections 4.2 to 4.4): the linear model of a preset's loop for
-design and analysis, the chain stages the course adds, and the lesson metrics."""
+"""The course's lessons (paper, sections 4.2 to 4.4): what each lab measures from the
+recorded signals and what the loop model predicts beside it (the summary's `lesson`
+metrics). The designs they judge live in runtime/design/, the chain in runtime/stages.py."""

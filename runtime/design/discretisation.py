@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.linalg import expm
 
-from runtime.config.bending import BendingModeError, BranchShaft, branch_shafts
+from runtime.config.bending import BranchShaft, branch_shafts
 from runtime.config.schema import PlantParams
 
 if TYPE_CHECKING:
