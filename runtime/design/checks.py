@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from runtime.design.preset_blocks import make_reference
 from runtime.blocks.profiles import check_smooth_enough
 from runtime.channels import INDEX
 from runtime.config.sampling_rules import dob_delay_problems, filter_problems
 from runtime.config.schema import Preset, Rig
+from runtime.design.models import design_plant, load_model
+from runtime.design.preset_blocks import make_course_filter, make_reference
 from runtime.errors import ConfigError
 
 def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
@@ -83,8 +84,6 @@ def _lesson_problems(preset: Preset, source: str) -> list[str]:
 
 
 def _model_problems(model: str, path: Path, field: str) -> list[str]:
-    from runtime.design.models import load_model
-
     try:
         load_model(model, path)
     except ConfigError as exc:
@@ -93,8 +92,6 @@ def _model_problems(model: str, path: Path, field: str) -> list[str]:
 
 
 def _dob_problems(preset: Preset, rig: Rig, path: Path) -> list[str]:
-    from runtime.design.models import design_plant
-
     spec = preset.disturbance_observer
     try:
         plant = design_plant(spec.model, rig, path)
@@ -104,8 +101,6 @@ def _dob_problems(preset: Preset, rig: Rig, path: Path) -> list[str]:
 
 
 def _filter_problems(spec: object, dt_s: float, where: str) -> list[str]:
-    from runtime.design.preset_blocks import make_course_filter
-
     try:
         make_course_filter(spec, dt_s)
     except ValueError as exc:

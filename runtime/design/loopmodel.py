@@ -23,6 +23,7 @@ from runtime.design.discretisation import discretise
 from runtime.blocks.filters import LowPass1, LowPass2, lowpass1_alpha, _tustin_coefficients
 from runtime.blocks.biquad import Biquad
 from runtime.config.schema import PlantParams
+from runtime.design.models import design_plant
 from runtime.design.preset_blocks import make_course_filter, make_filter
 
 OUTPUTS = ("pm", "wm", "pl", "wl")
@@ -312,8 +313,6 @@ def torque_to_velocity_response(plant: PlantParams, spec: LoopSpec, dt_s: float,
 def harmonic_responses(experiment: object, w0_rad_s: float) -> np.ndarray:
     """The loop model's torque-to-velocity response at each harmonic order of the preset's
     repetitive section (the harmonic canceller inverts it)."""
-    from runtime.design.models import design_plant
-
     spec, rig = experiment.preset.repetitive, experiment.rig
     plant = design_plant(spec.model, rig, experiment.preset_path)
     return torque_to_velocity_response(plant, loop_spec(experiment.preset, rig.period_s), rig.period_s,

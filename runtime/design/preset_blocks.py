@@ -8,7 +8,8 @@ builds them through these functions.
 
 from __future__ import annotations
 
-from runtime.blocks.biquad import Biquad, biquad, notch
+from runtime.blocks.biquad import Biquad
+from runtime.design.filters import biquad, notch
 from runtime.blocks.cascade import CascadeController, VelocityLoop
 from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.filters import LowPass1, LowPass2, Passthrough

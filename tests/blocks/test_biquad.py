@@ -8,7 +8,8 @@ import control
 import numpy as np
 import pytest
 
-from runtime.blocks.biquad import Biquad, biquad, notch
+from runtime.blocks.biquad import Biquad
+from runtime.design.filters import biquad, notch
 
 DT = 0.001
 

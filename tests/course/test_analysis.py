@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from runtime.blocks.biquad import notch
+from runtime.design.filters import notch
 from runtime.design import loopmodel
 from runtime.design.analysis import analyze, loop_gain, margins
 from runtime.presets import load_preset
