@@ -1,6 +1,7 @@
 """The stages the course adds to an experiment's chain (DESIGN section 4: reference ->
 shaper -> prefilter -> controller -> control-action filter -> + feedforward), built once
-from a validated preset; every per-cycle method is plain float arithmetic.
+from a validated preset: the designs from runtime/design/, the blocks they parametrise from
+runtime/blocks/; every per-cycle method is plain float arithmetic.
 
     reference_at(t)   shaped reference (ShapedReference, exact delays), then the prefilter,
                       or with a feedforward the motor references of eq. (9)
@@ -33,7 +34,7 @@ from runtime.design.shapers import shaper_impulses
 from runtime.design.statefeedback import design_state_feedback, observer_state_feedback
 from runtime.errors import CommandRefused
 
-if TYPE_CHECKING:  # build-time modules, imported only where a preset needs them
+if TYPE_CHECKING:  # for the hints: the builders below import what a preset needs
     from runtime.blocks.ilc import LiftedLearning
     from runtime.blocks.statespace import StateSpaceController
 
