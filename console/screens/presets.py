@@ -109,14 +109,6 @@ class PresetsView(Horizontal):
         index = self.query_one("#preset-list", OptionList).highlighted
         return self.entries[index] if index is not None and index < len(self.entries) else None
 
-    def select_name(self, name: str) -> bool:
-        """Highlight the preset of this name; False if there is none."""
-        for i, entry in enumerate(self.entries):
-            if entry.name == name:
-                self.query_one("#preset-list", OptionList).highlighted = i
-                return True
-        return False
-
     def on_option_list_option_highlighted(self, event: OptionList.OptionHighlighted) -> None:
         self._show(event.option_index)
 

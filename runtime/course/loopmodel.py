@@ -214,18 +214,6 @@ def loop_spec(preset: object, dt_s: float) -> LoopSpec:
     )
 
 
-def process_sensitivity(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
-    """S(e^{jw dt}) from a torque added to the command to the motor position, loop closed,
-    regularised for inversion: returned as (|S|^2 + eps^2)/conj(S), eps = 1e-3 max|S|, which
-    is S wherever |S| >> eps and whose reciprocal conj(S)/(|S|^2 + eps^2) stays finite where S
-    vanishes (at DC the loop's integral action rejects any constant torque)."""
-    closed = control.feedback(plant_ss(plant, dt_s), controller_ss(spec, dt_s), sign=+1)
-    z = np.exp(1j * omega_rad_s * dt_s)
-    response = np.array([closed(zk)[0, 0] if closed.ninputs > 1 or closed.noutputs > 1 else closed(zk) for zk in z])
-    eps = 1e-3 * np.max(np.abs(response))
-    return (np.abs(response) ** 2 + eps * eps) / np.conj(response)  # 1/that is the regularised inverse
-
-
 def _velocity_path(spec: LoopSpec, dt_s: float) -> control.TransferFunction:
     """The velocity PI with the torque and control-action filters after it."""
     z = control.tf([1.0, 0.0], [1.0], dt_s)

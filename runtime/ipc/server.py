@@ -123,11 +123,6 @@ class CommandServer:
         return len(self._conns)
 
     @property
-    def client_ids(self) -> list[str]:
-        """The ids of the connected clients (see `on_disconnect`)."""
-        return [conn.client_id for conn in self._conns.values()]
-
-    @property
     def serving(self) -> bool:
         """True between a successful `start` and `stop`."""
         return self._server is not None
