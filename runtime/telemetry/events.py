@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import secrets
 import struct
 from dataclasses import dataclass, field
 from typing import Any
@@ -178,30 +176,22 @@ class EventRing:
         if not isinstance(slot_size, int) or slot_size < 128 or slot_size % 8:
             raise ValueError(f"slot_size must be a multiple of 8 and >= 128, got {slot_size!r}")
         size = _HEADER_BYTES + capacity * slot_size
-        seg = Segment.create(name or f"mb_evt_{os.getpid()}_{secrets.token_hex(4)}", size)
-        try:
-            seg.buf[_HEADER_BYTES:size] = bytes(size - _HEADER_BYTES)
-            with seg.buf[:_HEADER_BYTES].cast("Q") as hdr:
+
+        def fill(buf: memoryview) -> None:
+            buf[_HEADER_BYTES:size] = bytes(size - _HEADER_BYTES)
+            with buf[:_HEADER_BYTES].cast("Q") as hdr:
                 hdr[_I_VERSION] = _VERSION
                 hdr[_I_CAPACITY] = capacity
                 hdr[_I_SLOT] = slot_size
                 hdr[_I_WRITE] = hdr[_I_READ] = hdr[_I_DROPPED] = 0
                 hdr[_I_MAGIC] = _MAGIC  # last: an attacher sees a complete header or none
-            return cls(seg, owner=True)
-        except BaseException:
-            seg.close()
-            seg.unlink()
-            raise
+
+        return Segment.create_ring(lambda seg: cls(seg, owner=True), "mb_evt", size, name, fill)
 
     @classmethod
     def attach(cls, name: str) -> EventRing:
         """Attach to an existing event ring by name."""
-        seg = Segment.attach(name)
-        try:
-            return cls(seg, owner=False)
-        except BaseException:
-            seg.close()
-            raise
+        return Segment.attach_ring(lambda seg: cls(seg, owner=False), name)
 
     # ----------------------------------------------------------------- writer
 

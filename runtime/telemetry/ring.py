@@ -32,9 +32,9 @@ import mmap
 import os
 import secrets
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from multiprocessing import shared_memory
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 try:  # POSIX: attach without registering with this process's resource tracker
     import _posixshmem
@@ -50,6 +50,9 @@ _HEADER_BYTES = 256
 # indexes of u64 words in the header
 _I_MAGIC, _I_VERSION, _I_CAPACITY, _I_NCH, _I_DATA_OFF, _I_NAMES_LEN = 0, 1, 2, 3, 4, 5
 _I_WRITE, _I_READ, _I_DROPPED = 8, 16, 24
+
+
+_Ring = TypeVar("_Ring")
 
 
 def _align(n: int, to: int = 64) -> int:
@@ -77,6 +80,31 @@ class Segment:
     def create(cls, name: str, size: int) -> Segment:
         shm = shared_memory.SharedMemory(name=name, create=True, size=size)
         return cls(shm.name, shm.buf, shm.close, shm)
+
+    @classmethod
+    def create_ring(cls, make: Callable[[Segment], _Ring], prefix: str, size: int, name: str | None,
+                    fill: Callable[[memoryview], None]) -> _Ring:
+        """A ring on a new segment: named `name`, else `<prefix>_<pid>_<random>`, `size` bytes,
+        written by `fill` (the header's magic last), then handed to `make`. When either
+        fails the segment is unmapped and removed again, so nothing is left behind."""
+        seg = cls.create(name or f"{prefix}_{os.getpid()}_{secrets.token_hex(4)}", size)
+        try:
+            fill(seg.buf)
+            return make(seg)
+        except BaseException:
+            seg.close()
+            seg.unlink()
+            raise
+
+    @classmethod
+    def attach_ring(cls, make: Callable[[Segment], _Ring], name: str) -> _Ring:
+        """A ring on an existing segment; unmapped again when `make` refuses its header."""
+        seg = cls.attach(name)
+        try:
+            return make(seg)
+        except BaseException:
+            seg.close()
+            raise
 
     @classmethod
     def attach(cls, name: str) -> Segment:
@@ -179,9 +207,8 @@ class SignalRing:
         names = json.dumps(list(channels), ensure_ascii=False).encode("utf-8")
         data_off = _align(_HEADER_BYTES + len(names))
         size = data_off + capacity * len(channels) * 8
-        seg = Segment.create(name or f"mb_sig_{os.getpid()}_{secrets.token_hex(4)}", size)
-        try:
-            buf = seg.buf
+
+        def fill(buf: memoryview) -> None:
             buf[_HEADER_BYTES:_HEADER_BYTES + len(names)] = names
             buf[data_off:size] = bytes(size - data_off)  # touch every page now, not in the loop
             with buf[:_HEADER_BYTES].cast("Q") as hdr:
@@ -192,21 +219,13 @@ class SignalRing:
                 hdr[_I_NAMES_LEN] = len(names)
                 hdr[_I_WRITE] = hdr[_I_READ] = hdr[_I_DROPPED] = 0
                 hdr[_I_MAGIC] = _MAGIC  # last: an attacher sees a complete header or none
-            return cls(seg, owner=True)
-        except BaseException:
-            seg.close()
-            seg.unlink()
-            raise
+
+        return Segment.create_ring(lambda seg: cls(seg, owner=True), "mb_sig", size, name, fill)
 
     @classmethod
     def attach(cls, name: str) -> SignalRing:
         """Attach to an existing ring by name; channels and capacity come from its header."""
-        seg = Segment.attach(name)
-        try:
-            return cls(seg, owner=False)
-        except BaseException:
-            seg.close()
-            raise
+        return Segment.attach_ring(lambda seg: cls(seg, owner=False), name)
 
     # ----------------------------------------------------------------- writer
 
