@@ -33,7 +33,8 @@ from typing import Any, Callable
 from runtime.config.load import list_presets, load_rig, presets_dir, resolve_path
 from runtime.demo.host import DemoHost
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError, TelemetryError
-from runtime.ipc.protocol import Request, default_socket_path
+from runtime.ipc.messages import DemoArgs, EstopArgs, HeartbeatArgs, InjectArgs, SetArgs, StartArgs, ViewerArgs
+from runtime.ipc.protocol import Request, default_socket_path, parse_args
 from runtime.ipc.server import CommandServer
 from runtime.presets import load_preset
 from runtime.safety.supervisor import STATE_NAMES
@@ -169,21 +170,23 @@ class CommandHandler:
         self._estop_sender.shutdown(wait=False, cancel_futures=True)
 
     async def __call__(self, request: Request) -> dict[str, Any]:
-        args, cmd = request.args, request.cmd
+        # the arguments as their model (runtime/ipc/messages.py): declared there once, not again here
+        cmd = request.cmd
+        params: Any = request.params or parse_args(cmd, request.args)
         if cmd == "estop":
-            return await self.estop(args.get("reason") or "operator")
+            return await self.estop(_as(params, EstopArgs).reason or "operator")
         if cmd == "heartbeat":
-            return self._heartbeat(args.get("client", ""))
+            return self._heartbeat(_as(params, HeartbeatArgs).client)
         if cmd == "shutdown":
             self.shutdown.set()
             return {}
         if cmd == "start":
             try:
-                return await self._start(**args)
+                return await self._start(_as(params, StartArgs))
             finally:
                 self._status_cache.forget()
         if cmd == "connect_viewer":
-            return await self._connect_viewer(**args)
+            return await self._connect_viewer(_as(params, ViewerArgs).url)
         if cmd == "disconnect_viewer":
             return await self._disconnect_viewer()
         if cmd == "presets":
@@ -191,15 +194,16 @@ class CommandHandler:
         if cmd == "demos":
             return await self._outside.run("demos", PRESET_LIST_TIMEOUT_S, self.demos.list)
         if cmd == "demo":  # a start reads the demo and every step's preset: outside, bounded
-            run = functools.partial(self.demos.command, **args)
-            if args.get("action") == "start":
-                return await self._outside.run(f"demo start {args.get('name')}", DEMO_READ_TIMEOUT_S, run)
+            demo = _as(params, DemoArgs)
+            run = functools.partial(self.demos.command, demo.action, demo.name, demo.save_dir, demo.rounds)
+            if demo.action == "start":
+                return await self._outside.run(f"demo start {demo.name}", DEMO_READ_TIMEOUT_S, run)
             return await self._in_loop_pool(run)
         if cmd == "status":
             return await self._in_loop_pool(self._status)
         if cmd in _LOOP_CALLS:
             try:
-                return await self._in_loop_pool(getattr(self, f"_{cmd}"), **args)
+                return await self._in_loop_pool(getattr(self, f"_{cmd}"), params)
             finally:
                 self._status_cache.forget()  # the next status shows what this command did
         raise CommandRefused(f"command {cmd!r} is not served by this runtime")
@@ -250,23 +254,24 @@ class CommandHandler:
             status["demo"] = demo
         return status
 
-    def _stop(self) -> dict[str, Any]:
+    # each takes its command's arguments model (runtime/ipc/messages.py: ARGS)
+
+    def _stop(self, _: Any) -> dict[str, Any]:
         return self.runtime.call("stop")
 
-    def _abort(self) -> dict[str, Any]:
+    def _abort(self, _: Any) -> dict[str, Any]:
         return self.runtime.call("abort")
 
-    def _reset(self) -> dict[str, Any]:
+    def _reset(self, _: Any) -> dict[str, Any]:
         return self.runtime.call("reset")
 
-    def _set(self, path: str, value: float) -> dict[str, Any]:
-        return self.runtime.call("set", path, value)
+    def _set(self, params: SetArgs) -> dict[str, Any]:
+        return self.runtime.call("set", params.path, params.value)
 
-    def _inject(self, kind: str, axis: str = "motor", value: float | None = None,
-                at_s: float | None = None, duration_s: float | None = None) -> dict[str, Any]:
-        return self.runtime.inject(kind, axis, value, at_s, duration_s)
+    def _inject(self, params: InjectArgs) -> dict[str, Any]:
+        return self.runtime.inject(params.kind, params.axis, params.value, params.at_s, params.duration_s)
 
-    def _clear_faults(self) -> dict[str, Any]:
+    def _clear_faults(self, _: Any) -> dict[str, Any]:
         return self.runtime.clear_faults()
 
     def client_left(self, client_id: str) -> None:
@@ -279,11 +284,11 @@ class CommandHandler:
 
     # -- start: the preset read outside, the start in the loop pool -----------------------
 
-    async def _start(self, preset: str, rig: str | None = None, set: dict[str, Any] | None = None,
-                     save: str | None = None) -> dict[str, Any]:
+    async def _start(self, params: StartArgs) -> dict[str, Any]:
+        preset, rig, save = params.preset, params.rig, params.save
         if rig is not None and Path(rig).stem != self.runtime.rig.name and rig != self.runtime.rig.name:
             raise CommandRefused(f"this runtime drives rig {self.runtime.rig.name}, not {rig}")
-        overrides = tuple(f"{k}={v}" for k, v in (set or {}).items())
+        overrides = tuple(f"{k}={v}" for k, v in params.set.items())
         save_path = Path(save) if save else None
         if save_path is not None:
             _refuse_special_file(save_path, "save")
@@ -333,6 +338,12 @@ class CommandHandler:
             raise CommandRefused("no run is being recorded")
         await self._outside.run("disconnect_viewer", VIEWER_CONNECT_TIMEOUT_S, forwarder.disconnect_viewer)
         return {}
+
+
+def _as(params: Any, model: type[Any]) -> Any:
+    """`params` as the model its command declares (the dispatch above picked it by name)."""
+    assert isinstance(params, model), (type(params).__name__, model.__name__)
+    return params
 
 
 def _preset_list() -> dict[str, Any]:

@@ -7,13 +7,15 @@ Request: ``{"id": int >= 0, "cmd": str, "args": object}``
 Reply:   ``{"id": same, "ok": true, "result": object}`` or
          ``{"id": same, "ok": false, "error": str}``
 
-Every request is validated against the argument schema of its command: unknown
-commands, unknown or missing keys, wrong types and non-finite numbers (NaN,
-Infinity, or a literal like ``1e400`` that overflows) are refused with an
-`IpcError` naming the field and what is allowed. Optional arguments are filled in
-with their defaults, so a handler always sees every key of its command.
+Every request is validated against the argument model of its command
+(`runtime.ipc.messages.ARGS`, pydantic, strict): unknown commands, unknown or missing
+keys, wrong types and non-finite numbers (NaN, Infinity, or a literal like ``1e400``
+that overflows) are refused with an `IpcError` naming the field and what is allowed.
+Optional arguments are filled in with their defaults, so a handler always sees every
+key of its command; `Request.params` is the validated model itself.
 
-This module is stdlib-only on purpose: the console imports it.
+The console imports this module: it imports the standard library, pydantic (which the
+console has through runtime.config anyway) and `runtime.errors` only.
 """
 
 from __future__ import annotations
@@ -21,19 +23,26 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+
+from pydantic import ValidationError
 
 from runtime.errors import IpcError
+from runtime.ipc.messages import (  # noqa: F401 - MAX_INT is part of this module's interface
+    ARGS,
+    MAX_INT,
+    Message,
+    ReplyLine,
+    RequestLine,
+    describe,
+    json_type,
+    refusal,
+)
 
 MAX_LINE_BYTES = 64 * 1024
 """Longest line (request or reply) either side accepts, newline not included."""
-
-MAX_INT = 2**63 - 1
-"""Largest magnitude an integer on the wire may have (ids and argument values)."""
-
-_Check = Callable[[Any, str], Any]
 
 
 # --------------------------------------------------------------------------- types
@@ -47,11 +56,14 @@ class Request:
         id: chosen by the client, echoed in the reply; an integer >= 0.
         cmd: one of `COMMANDS`.
         args: the command's arguments, validated and with defaults filled in.
+        params: the same arguments as their model (`messages.ARGS[cmd]`); set by
+            `decode_request`, None on a request built by hand (not compared).
     """
 
     id: int
     cmd: str
     args: dict
+    params: Message | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -71,239 +83,69 @@ class Reply:
     error: str | None = None
 
 
-@dataclass(frozen=True)
-class _Field:
-    check: _Check
-    required: bool = True
-    default: Callable[[], Any] = lambda: None
-
-
-# --------------------------------------------------------------------------- field checks
-
-
-def _describe(value: Any) -> str:
-    """Show a decoded JSON value briefly, for a message."""
-    if isinstance(value, list):
-        return f"an array of {len(value)} item(s)"
-    if isinstance(value, dict):
-        return f"an object with {len(value)} key(s)"
-    if isinstance(value, str):
-        text = json.dumps(value if len(value) <= 60 else value[:57] + "...")
-        return f"{text} (string)"
-    if value is None or isinstance(value, (bool, int, float)):
-        text = json.dumps(value) if not isinstance(value, float) or math.isfinite(value) else repr(value)
-        text = text if len(text) <= 60 else text[:57] + "..."
-        return f"{text} ({_json_type(value)})"
-    if isinstance(value, _BadNumber):
-        return f"{value.text} ({value.why})"
-    return f"a {type(value).__name__}"
-
-
-def _json_type(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "boolean"
-    if isinstance(value, (int, float, _BadNumber)):
-        return "number"
-    if isinstance(value, str):
-        return "string"
-    if isinstance(value, list):
-        return "array"
-    if isinstance(value, dict):
-        return "object"
-    return type(value).__name__
-
-
-def _bad(field: str, allowed: str, value: Any) -> IpcError:
-    return IpcError(f"bad request: {field!r} must be {allowed}, got {_describe(value)}")
-
-
-def _text(value: Any, field: str) -> str:
-    if not isinstance(value, str):
-        raise _bad(field, "a string", value)
-    try:
-        value.encode("utf-8")
-    except UnicodeEncodeError:
-        raise IpcError(f"bad request: {field!r} must be valid Unicode text (it holds a lone surrogate)") from None
-    return value
-
-
-def _name(value: Any, field: str) -> str:
-    if not isinstance(value, str) or not value:
-        raise _bad(field, "a non-empty string", value)
-    return _text(value, field)
-
-
-def _optional_name(value: Any, field: str) -> str | None:
-    if value is None:
-        return None
-    if not isinstance(value, str) or not value:
-        raise _bad(field, "a non-empty string or null", value)
-    return _text(value, field)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _finite_number(value: Any, field: str) -> int | float:
-    if not _is_number(value):
-        raise _bad(field, "a finite number", value)
-    if isinstance(value, int):
-        if abs(value) > MAX_INT:
-            raise _bad(field, f"a finite number of magnitude at most {MAX_INT}", value)
-    elif not math.isfinite(value):
-        raise _bad(field, "a finite number", value)
-    return value
-
-
-def _scalar(value: Any, field: str) -> str | int | float | bool | None:
-    if value is None or isinstance(value, bool):
-        return value
-    if isinstance(value, str):
-        return _text(value, field)
-    if _is_number(value):
-        return _finite_number(value, field)
-    raise _bad(field, "a string, finite number, boolean or null", value)
-
-
-def _overrides(value: Any, field: str) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise _bad(field, "an object mapping field paths to strings, numbers, booleans or null", value)
-    out: dict[str, Any] = {}
-    for key, item in value.items():
-        if not _text(key, f"{field} key"):
-            raise IpcError(f"bad request: {field!r} has an empty key; keys are field paths like 'plant.x'")
-        out[key] = _scalar(item, f"{field}.{key}")
-    return out
-
-
-def _optional_number(value: Any, field: str) -> int | float | None:
-    return None if value is None else _finite_number(value, field)
-
-
-def _req(check: _Check) -> _Field:
-    return _Field(check)
-
-
-def _opt(check: _Check, default: Callable[[], Any]) -> _Field:
-    return _Field(check, required=False, default=default)
-
-
-ARG_SCHEMAS: dict[str, dict[str, _Field]] = {
-    "status": {},
-    "heartbeat": {"client": _req(_name)},
-    "start": {
-        "preset": _req(_name),
-        "rig": _opt(_optional_name, lambda: None),
-        "set": _opt(_overrides, dict),
-        "save": _opt(_optional_name, lambda: None),
-    },
-    "stop": {},
-    "abort": {},
-    "set": {"path": _req(_name), "value": _req(_finite_number)},
-    "estop": {"reason": _req(_text)},
-    "reset": {},
-    "connect_viewer": {"url": _opt(_optional_name, lambda: None)},
-    "disconnect_viewer": {},
-    "presets": {},
-    # demos (runtime/demo): the playlists of presets/demos/, played by the runtime
-    "demos": {},
-    "demo": {
-        "action": _req(_name),
-        "name": _opt(_optional_name, lambda: None),
-        "save_dir": _opt(_optional_name, lambda: None),
-        "rounds": _opt(_optional_number, lambda: None),
-    },
-    "shutdown": {},
-    # fault injection for tests and teaching (runtime/backends/faults.py)
-    "inject": {
-        "kind": _req(_name),
-        "axis": _opt(_name, lambda: "motor"),
-        "value": _opt(_optional_number, lambda: None),
-        "at_s": _opt(_optional_number, lambda: None),
-        "duration_s": _opt(_optional_number, lambda: None),
-    },
-    "clear_faults": {},
-}
-"""Argument schema of every command; keys not listed are refused."""
-
-COMMANDS: frozenset[str] = frozenset(ARG_SCHEMAS)
+COMMANDS: frozenset[str] = frozenset(ARGS)
 """Every command the runtime understands."""
 
 _ALL_COMMANDS = ", ".join(sorted(COMMANDS))
+_REQUEST_KEYS = list(RequestLine.model_fields)
 
 
 # --------------------------------------------------------------------------- validation
 
 
-def _request_id(value: Any) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= MAX_INT:
-        raise _bad("id", f"an integer from 0 to {MAX_INT}", value)
-    return value
-
-
 def _command(value: Any) -> str:
     if not isinstance(value, str):
-        raise _bad("cmd", f"a command name (one of {_ALL_COMMANDS})", value)
+        raise IpcError(f"bad request: 'cmd' must be a command name (one of {_ALL_COMMANDS}), got {describe(value)}")
     if value not in COMMANDS:
         shown = value if len(value) <= 40 else value[:37] + "..."
         raise IpcError(f"bad request: 'cmd': unknown command {shown!r}; allowed: {_ALL_COMMANDS}")
     return value
 
 
-def _check_keys(obj: dict, allowed: dict | tuple, prefix: str, what: str) -> None:
-    unknown = sorted(str(k) for k in obj if k not in allowed)
-    if unknown:
-        names = ", ".join(repr(prefix + k) for k in unknown)
-        listed = ", ".join(sorted(allowed)) or "none"
-        raise IpcError(f"bad request: {names} not allowed in {what}; allowed keys: {listed}")
+def parse_args(cmd: str, args: Any) -> Message:
+    """A command's arguments as its model (`messages.ARGS`), defaults filled in.
+
+    Raises:
+        IpcError: the command is unknown or an argument is missing, unknown or of
+            the wrong type; the message names the field and what is allowed.
+    """
+    model = ARGS[_command(cmd)]
+    try:
+        return model.model_validate(args)
+    except ValidationError as exc:
+        raise IpcError("bad request: " + refusal(exc, "args.", f"the args of {cmd!r}", f"command {cmd!r}",
+                                                 list(model.model_fields))) from None
 
 
 def validate_args(cmd: str, args: Any) -> dict:
-    """Check a command's arguments against its schema and fill in defaults.
+    """Check a command's arguments against its model and fill in defaults.
 
     Args:
         cmd: a command name, one of `COMMANDS`.
         args: the arguments as decoded from JSON.
 
     Returns:
-        A new dict with every key of the command's schema.
+        A new dict with every key of the command's model.
 
     Raises:
-        IpcError: the command is unknown or an argument is missing, unknown or of
-            the wrong type; the message names the field and what is allowed.
+        IpcError: as `parse_args`.
     """
-    schema = ARG_SCHEMAS.get(_command(cmd))
-    assert schema is not None
-    if not isinstance(args, dict):
-        raise _bad("args", f"an object (the arguments of {cmd!r})", args)
-    _check_keys(args, schema, "args.", f"the args of {cmd!r}")
-    out: dict[str, Any] = {}
-    for key, spec in schema.items():
-        field = f"args.{key}"
-        if key in args:
-            out[key] = spec.check(args[key], field)
-        elif spec.required:
-            raise IpcError(f"bad request: command {cmd!r} needs {field!r}; "
-                           f"its arguments are {', '.join(sorted(schema))}")
-        else:
-            out[key] = spec.default()
-    return out
+    return parse_args(cmd, args).model_dump()
 
 
 def _request_from_obj(obj: Any) -> Request:
     if not isinstance(obj, dict):
-        raise IpcError(f"bad request: a request must be a JSON object with keys id, cmd, args; got {_json_type(obj)}")
-    _check_keys(obj, ("args", "cmd", "id"), "", "a request")
-    for key in ("id", "cmd", "args"):
-        if key not in obj:
-            raise IpcError(f"bad request: the request has no {key!r}; a request is "
-                           '{"id": <int >= 0>, "cmd": <command>, "args": {...}}')
-    req_id = _request_id(obj["id"])
-    cmd = _command(obj["cmd"])
-    return Request(req_id, cmd, validate_args(cmd, obj["args"]))
+        raise IpcError(f"bad request: a request must be a JSON object with keys id, cmd, args; got {json_type(obj)}")
+    try:
+        line = RequestLine.model_validate(obj)
+    except ValidationError as exc:
+        missing = [err["loc"][0] for err in exc.errors() if err["type"] == "missing"]
+        if missing and not any(err["type"] == "extra_forbidden" for err in exc.errors()):
+            raise IpcError(f"bad request: the request has no {missing[0]!r}; a request is "
+                           '{"id": <int >= 0>, "cmd": <command>, "args": {...}}') from None
+        raise IpcError("bad request: " + refusal(exc, "", "a request", "a request", _REQUEST_KEYS)) from None
+    params = parse_args(_command(line.cmd), line.args)
+    return Request(line.id, line.cmd, params.model_dump(), params)
 
 
 # --------------------------------------------------------------------------- JSON
@@ -463,18 +305,10 @@ def decode_request(line: bytes) -> Request:
 
 
 def _check_reply(rep: Reply) -> None:
-    if rep.id is not None and (not isinstance(rep.id, int) or isinstance(rep.id, bool)
-                               or not 0 <= rep.id <= MAX_INT):
-        raise IpcError(f"bad reply: 'id' must be null or an integer from 0 to {MAX_INT}, "
-                       f"got {_describe(rep.id)}")
-    if rep.ok is True:
-        if not isinstance(rep.result, dict) or rep.error is not None:
-            raise IpcError("bad reply: a successful reply needs a 'result' object and no 'error'")
-    elif rep.ok is False:
-        if not isinstance(rep.error, str) or rep.result is not None:
-            raise IpcError("bad reply: a failed reply needs an 'error' string and no 'result'")
-    else:
-        raise IpcError(f"bad reply: 'ok' must be true or false, got {_describe(rep.ok)}")
+    try:
+        ReplyLine.model_validate({"id": rep.id, "ok": rep.ok, "result": rep.result, "error": rep.error})
+    except ValidationError as exc:
+        raise IpcError("bad reply: " + refusal(exc, "", "a reply", "a reply", list(ReplyLine.model_fields))) from None
 
 
 def encode_reply(rep: Reply) -> bytes:

@@ -407,12 +407,13 @@ def test_default_socket_path_falls_back_to_tmp(monkeypatch: pytest.MonkeyPatch) 
 # --------------------------------------------------------------------------- import hygiene
 
 
-def test_console_side_modules_import_only_stdlib() -> None:
+def test_console_side_modules_import_only_stdlib_and_pydantic() -> None:
+    # pydantic declares the messages (runtime/ipc/messages.py); the console has it through runtime.config
     code = ("import sys, runtime.ipc.protocol, runtime.ipc.client\n"
             "heavy = sorted(m for m in sys.modules if m.split('.')[0] in "
-            "{'numpy', 'scipy', 'textual', 'rerun', 'pydantic', 'control', 'yaml', 'pysoem', 'asyncio'})\n"
+            "{'numpy', 'scipy', 'textual', 'rerun', 'control', 'yaml', 'pysoem', 'asyncio'})\n"
             "ours = sorted(m for m in sys.modules if m.startswith('runtime'))\n"
             "print(heavy, ours)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=10, check=True)
     assert out.stdout.strip() == "[] ['runtime', 'runtime.errors', 'runtime.ipc', 'runtime.ipc.client', " \
-                                 "'runtime.ipc.protocol']"
+                                 "'runtime.ipc.messages', 'runtime.ipc.protocol']"

@@ -28,6 +28,7 @@ from runtime.ipc.protocol import MAX_LINE_BYTES, Request
 from runtime.ipc.server import CommandServer
 
 WAIT_S = 1.5  # longest any single step may take before the test fails
+PROCESS_START_S = 60.0  # a fresh interpreter importing the client (pydantic: seconds on a loaded machine)
 
 
 class Recorder:
@@ -385,7 +386,7 @@ async def test_on_disconnect_when_client_process_is_killed(server: CommandServer
             "time.sleep(30)\n")
     proc = subprocess.Popen([sys.executable, "-c", code, os.fspath(sock_path)], stdout=subprocess.PIPE)
     try:
-        assert (await asyncio.wait_for(asyncio.to_thread(proc.stdout.readline), WAIT_S)) == b"ready\n"
+        assert (await asyncio.wait_for(asyncio.to_thread(proc.stdout.readline), PROCESS_START_S)) == b"ready\n"
         proc.send_signal(signal.SIGKILL)
         assert await rec.next_disconnect() == "console-C"
     finally:
