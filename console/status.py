@@ -1,14 +1,17 @@
 """A typed, tolerant reading of the runtime's `status` reply, for the screens.
 
-The runtime's status is a JSON object that grows as the runtime does (other parts
-may add interlocks or a heartbeat); every field is read defensively so that an
-older or newer runtime still shows what it carries. Nothing here talks to the runtime.
+The runtime's status is a JSON object that grows as the runtime does; it is read
+through its model, declared once in runtime/ipc/status.py (`read_status`: a field that
+does not validate is left out), so that an older or newer runtime still shows what it
+carries. Nothing here talks to the runtime.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
+
+from runtime.ipc.status import InterlockStatus, RunStatus, StatusReply, TripRecord, read_status
 
 SNAPSHOT_SIGNALS = {  # live snapshot slot -> channel name, when `signals` is absent
     "motor_position_rad": "motor.position_rad",
@@ -100,113 +103,77 @@ def disconnected(error: str) -> StatusView:
 
 
 def parse_status(status: dict[str, Any]) -> StatusView:
-    """Read a status reply into a `StatusView`; unknown or missing fields are tolerated."""
-    live = status.get("live") or {}
-    run = status.get("run") or {}
-    recording = status.get("recording") or {}
+    """Read a status reply into a `StatusView` through its model (runtime.ipc.status);
+    missing fields read as their defaults, a field that does not validate is left out."""
+    reply = read_status(status)
+    run = reply.run or RunStatus()
+    live = reply.live
+    recording = reply.recording
+    save = recording.save if recording is not None and "save" in recording.model_fields_set else run.save
     return StatusView(
-        connected=True, state=str(status.get("state", "unknown")), rig=str(status.get("rig", "")),
-        period_s=_num(status.get("period_s")) or None,
-        preset=run.get("preset"), run_ended=bool(run.get("ended", True)),
-        run_time_s=_num(live.get("run_time_s")), duration_s=_num(live.get("run_duration_s")),
-        torque_on=bool(live.get("torque_on")), loop_alive=bool(status.get("loop_alive")),
-        fault=status.get("fault"), signals=_signals(status, live), timing=dict(status.get("timing") or {}),
-        realtime=dict(status.get("realtime") or {}), interlocks=_interlocks(status.get("interlocks")),
-        first_fault=_first_fault(status, run), log=tuple(str(x) for x in status.get("log") or ()),
-        tunables=_tunables(status.get("tunable")), save=recording.get("save", run.get("save")),
-        viewer_url=recording.get("viewer_url"),
-        on_console_detach="continue" if status.get("on_console_detach") == "continue" else "safe_stop",
-        demo=status.get("demo") if isinstance(status.get("demo"), dict) else None,
-        trips=tuple(t for t in status.get("trips") or () if isinstance(t, dict)),
-        envelope=status.get("envelope") if isinstance(status.get("envelope"), dict) else None,
-        result=run.get("result") if isinstance(run.get("result"), dict) else None)
+        connected=True, state=reply.state, rig=reply.rig, period_s=float(reply.period_s or 0.0) or None,
+        preset=run.preset, run_ended=run.ended,
+        run_time_s=float(live.get("run_time_s", 0.0)), duration_s=float(live.get("run_duration_s", 0.0)),
+        torque_on=bool(live.get("torque_on")), loop_alive=reply.loop_alive,
+        fault=reply.fault, signals=_signals(reply, run), timing=dict(reply.timing),
+        realtime=dict(reply.realtime), interlocks=tuple(_interlock_row(row) for row in reply.interlocks),
+        first_fault=_first_fault(reply, run), log=tuple(reply.log),
+        tunables=tuple(Tunable(path, None if t.value is None else float(t.value), float(t.min), float(t.max))
+                       for path, t in reply.tunable.items()),
+        save=save, viewer_url=recording.viewer_url if recording is not None else None,
+        on_console_detach="continue" if reply.on_console_detach == "continue" else "safe_stop",
+        demo=reply.demo, trips=tuple(t.model_dump(exclude_unset=True) for t in reply.trips),
+        envelope=reply.envelope, result=run.result)
 
 
-def _maybe_num(value: Any) -> float | None:
-    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
-
-
-def _num(value: Any, default: float = 0.0) -> float:
-    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else default
-
-
-def _signals(status: dict[str, Any], live: dict[str, Any]) -> dict[str, float]:
+def _signals(reply: StatusReply, run: RunStatus) -> dict[str, float]:
     """The run's latest row (`signals`) over the loop's live snapshot; once the run has
     ended its last row is history and the snapshot, still written every cycle, is now."""
-    snapshot = {channel: float(live[slot]) for slot, channel in SNAPSHOT_SIGNALS.items()
-                if isinstance(live.get(slot), (int, float))}
-    row = {name: float(value) for name, value in (status.get("signals") or {}).items()
-           if isinstance(value, (int, float)) and not isinstance(value, bool)}
-    if (status.get("run") or {}).get("ended", True):
+    snapshot = {channel: float(reply.live[slot]) for slot, channel in SNAPSHOT_SIGNALS.items() if slot in reply.live}
+    row = {name: float(value) for name, value in reply.signals.items()}
+    if run.ended:
         return {**row, **snapshot}
     return {**snapshot, **row}
 
 
-def _interlocks(raw: Any) -> tuple[InterlockRow, ...]:
-    """Interlocks as a list of objects or a mapping name -> state/object."""
-    if isinstance(raw, dict):
-        items = [({"name": k, **v} if isinstance(v, dict) else {"name": k, "state": v}) for k, v in raw.items()]
-    elif isinstance(raw, list):
-        items = [item for item in raw if isinstance(item, dict)]
-    else:
-        return ()
-    return tuple(_interlock_row(item) for item in items)
-
-
-def _interlock_row(item: dict[str, Any]) -> InterlockRow:
-    name = str(item.get("name") or item.get("interlock") or "?")
-    state = item.get("state")
-    if state is None and "tripped" in item:
-        state = "TRIPPED" if item["tripped"] else "ok"
-    if state is None and "ok" in item:
-        state = "ok" if item["ok"] else "TRIPPED"
+def _interlock_row(item: InterlockStatus) -> InterlockRow:
+    state = item.state
+    if state is None and item.tripped is not None:
+        state = "TRIPPED" if item.tripped else "ok"
+    if state is None and item.ok is not None:
+        state = "ok" if item.ok else "TRIPPED"
     shown = ("enabled" if state else "disabled") if isinstance(state, bool) else str(state or "?")
-    numbers = ("value", "limit", "margin", "time_s")
-    skip = {"name", "interlock", "state", "tripped", "ok", "unit", "words", *numbers}
-    detail = ", ".join(f"{k}={_short(v)}" for k, v in item.items() if k not in skip and v is not None)
-    value, limit, margin, time_s = (_maybe_num(item.get(k)) for k in numbers)
-    return InterlockRow(name, shown, detail, value, limit, margin, str(item.get("unit") or ""), time_s,
-                        str(item.get("words") or ""))
+    extra = item.model_extra or {}
+    detail = ", ".join(f"{k}={_short(v)}" for k, v in extra.items() if v is not None)
+    value, limit, margin, time_s = (None if v is None else float(v)
+                                    for v in (item.value, item.limit, item.margin, item.time_s))
+    return InterlockRow(item.name, shown, detail, value, limit, margin, item.unit or "", time_s, item.words or "")
 
 
 def _short(value: Any) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def _first_fault(status: dict[str, Any], run: dict[str, Any]) -> str | None:
-    explicit = status.get("first_fault")
-    if isinstance(explicit, dict):
+def _first_fault(reply: StatusReply, run: RunStatus) -> str | None:
+    explicit = reply.first_fault
+    if isinstance(explicit, TripRecord):
         return _describe_trip(explicit)
-    if isinstance(explicit, str) and explicit:
+    if explicit:
         return explicit
-    trips = run.get("trips") or []
-    if trips and isinstance(trips[0], dict):
-        return _describe_trip(trips[0])
-    return status.get("fault") or None
+    if run.trips:
+        return _describe_trip(run.trips[0])
+    return reply.fault or None
 
 
-def _describe_trip(trip: dict[str, Any]) -> str:
-    text = trip.get("text")  # the runtime's words (Trip.record), a drive fault's code included
-    if isinstance(text, str) and text:
-        return text
-    name = trip.get("interlock") or trip.get("name") or "?"
-    value, threshold = trip.get("value"), trip.get("threshold")
-    where = f"at t={_num(trip.get('time_s')):.3f} s (cycle {trip.get('cycle', '?')})"
-    numbers = isinstance(value, (int, float)) and isinstance(threshold, (int, float))
+def _describe_trip(trip: TripRecord) -> str:
+    if trip.text:  # the runtime's words (Trip.record), a drive fault's code included
+        return trip.text
+    name = trip.interlock if trip.interlock != "?" else str((trip.model_extra or {}).get("name", "?"))
+    value, threshold = trip.value, trip.threshold
+    where = f"at t={float(trip.time_s or 0.0):.3f} s (cycle {'?' if trip.cycle is None else trip.cycle})"
+    numbers = value is not None and threshold is not None
     if numbers and name == "console_heartbeat":  # as runtime.safety.supervisor.Trip.describe says it
         return f"{name}: operator link silent for {value:.2f} s (limit {threshold:.2f} s) {where}"
     if numbers:
         return f"{name}: {value:.4g} beyond {threshold:.4g} {where}"
     return f"{name} {where}"
-
-
-def _tunables(raw: Any) -> tuple[Tunable, ...]:
-    if not isinstance(raw, dict):
-        return ()
-    out = []
-    for path, spec in raw.items():
-        if isinstance(spec, dict) and "min" in spec and "max" in spec:
-            value = spec.get("value")
-            out.append(Tunable(path, float(value) if isinstance(value, (int, float)) else None,
-                               float(spec["min"]), float(spec["max"])))
-    return tuple(out)

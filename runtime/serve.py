@@ -35,6 +35,7 @@ from runtime.demo.host import DemoHost
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError, TelemetryError
 from runtime.ipc.messages import DemoArgs, EstopArgs, HeartbeatArgs, InjectArgs, SetArgs, StartArgs, ViewerArgs
 from runtime.ipc.protocol import Request, default_socket_path, parse_args
+from runtime.ipc.status import checked_status
 from runtime.ipc.server import CommandServer
 from runtime.presets import load_preset
 from runtime.safety.supervisor import STATE_NAMES
@@ -252,7 +253,7 @@ class CommandHandler:
         demo = self.demos.status()
         if demo is not None:
             status["demo"] = demo
-        return status
+        return checked_status(status)
 
     # each takes its command's arguments model (runtime/ipc/messages.py: ARGS)
 

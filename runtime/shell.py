@@ -72,18 +72,20 @@ def _end_demo(client: Any) -> None:
 
 
 def format_status(status: dict[str, Any]) -> str:
-    """A few lines: state, run, first trip, demo."""
-    lines = [f"state {status.get('state', '?')} on rig {status.get('rig', '?')}"
-             + ("" if status.get("loop_alive", True) else "  (loop process DOWN)")]
-    run = status.get("run")
-    if run:
-        live = status.get("live", {})
-        lines.append(f"run {run.get('preset')}: {'ended' if run.get('ended') else 'in progress'}, "
-                     f"t = {float(live.get('run_time_s', 0.0)):.2f} s"
-                     + (f", recording {run['save']}" if run.get("save") else ""))
-        for trip in run.get("trips") or []:
-            lines.append(f"  trip {trip.get('interlock')} at t={float(trip.get('time_s', 0.0)):.3f} s")
-    demo = status.get("demo")
+    """A few lines: state, run, first trip, demo (the status read through runtime.ipc.status)."""
+    from runtime.ipc.status import read_status
+
+    reply = read_status(status)
+    lines = [f"state {reply.state if 'state' in reply.model_fields_set else '?'} on rig {reply.rig or '?'}"
+             + ("" if reply.loop_alive or "loop_alive" not in reply.model_fields_set else "  (loop process DOWN)")]
+    run = reply.run
+    if run is not None:
+        lines.append(f"run {run.preset}: {'ended' if run.ended else 'in progress'}, "
+                     f"t = {float(reply.live.get('run_time_s', 0.0)):.2f} s"
+                     + (f", recording {run.save}" if run.save else ""))
+        for trip in run.trips:
+            lines.append(f"  trip {trip.interlock} at t={float(trip.time_s or 0.0):.3f} s")
+    demo = reply.demo
     if demo:
         current = demo.get("current") or {}
         nxt = demo.get("next") or {}

@@ -75,3 +75,32 @@ def test_the_models_are_frozen() -> None:
     params = SetArgs.model_validate({"path": "a", "value": 1.0})
     with pytest.raises(ValidationError):
         params.value = 2.0  # type: ignore[misc]
+
+
+# --------------------------------------------------------------------------- the status and its interlock list
+
+
+def test_the_runtime_refuses_to_send_a_status_off_its_model() -> None:
+    from runtime.ipc.status import checked_status
+
+    good = {"state": "idle", "interlocks": [{"name": "estop", "state": "armed", "value": None, "limit": None,
+                                             "unit": "", "margin": None}], "live": {"run_time_s": 0.0}}
+    assert checked_status(good) is good
+    for bad, where in [({"interlocks": [{"name": "shaft_twist", "value": float("nan")}]}, "'interlocks.0.value'"),
+                       ({"live": {"run_time_s": float("inf")}}, "'live.run_time_s'"),
+                       ({"state": 3}, "'state'"),
+                       ({"trips": [{"interlock": "estop", "cycle": "12"}]}, "'trips.0.cycle'"),
+                       ({"tunable": {"kp": {"min": 0.0}}}, "'tunable.kp.max'")]:
+        with pytest.raises(IpcError, match="runtime/ipc/status.py") as info:
+            checked_status(bad)
+        assert where in str(info.value), (bad, str(info.value))
+
+
+def test_a_reader_leaves_out_only_what_it_cannot_read() -> None:
+    from runtime.ipc.status import read_status
+
+    reply = read_status({"state": "running", "rig": 7, "tunable": {"kp": {"min": 0.0, "max": 1.0}, "x": 3},
+                         "interlocks": [{"name": "estop", "state": "armed"}, "junk"], "newer_field": [1, 2]})
+    assert (reply.state, reply.rig) == ("running", "")
+    assert list(reply.tunable) == ["kp"] and [row.name for row in reply.interlocks] == ["estop"]
+    assert reply.model_extra == {"newer_field": [1, 2]}
