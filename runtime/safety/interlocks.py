@@ -232,7 +232,7 @@ class Interlocks:
         self.bus = BusHealth(lim.bus_miss_trip_count)
         self.following = FollowingError(lim.following_error_min_rad, lim.following_error_max_rad,
                                         lim.overspeed_rad_s, dt_s)
-        self.soft = SoftLimits(lim.position_min_rad, lim.position_max_rad, lim.decel_rad_s2)
+        self.soft = SoftLimits(lim.position_min_rad, lim.position_max_rad, lim.safe_stop_decel_rad_s2)
         self.soft_on = self.soft.enabled  # off unless set (DESIGN 7): not even a call per cycle
         self.judge_following = self.judge_oscillation = True
         window = max(2, round(lim.oscillation_window_s / dt_s))

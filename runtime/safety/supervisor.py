@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from runtime.config.schema import Limits, SafetySettings
 from runtime.safety.interlocks import Interlocks, error_code_words
+from runtime.safety.limits import EffectiveLimits  # noqa: F401 - imported from here by the loop, server and tests
 
 # run states, also recorded as the channel `safety.state`
 IDLE = 0  # torque off, nothing latched
@@ -27,6 +27,15 @@ STATE_NAMES = {IDLE: "idle", RUNNING: "running", STOPPING: "stopping", TRIPPED: 
 # trips whose reaction is torque off at once: braking needs the data exchange that failed
 TORQUE_OFF_TRIPS = frozenset({"bus_frame_loss", "non_finite_sensor"})
 _NO_TORQUE = (0.0, 0.0)
+
+# brake-ramp monitoring (SafeStop.speeding_up): an axis is "speeding up" once it is faster than
+# at the start of braking by this share plus this many standstill speeds (encoder noise, a
+# brake's first overshoot stay below it)
+RAMP_SPEED_SHARE = 1.05  # of the axis' speed when braking began, dimensionless
+RAMP_MARGIN_STANDSTILLS = 5.0  # in multiples of limits.standstill_rad_s
+STANDSTILL_DWELL_S = 0.1  # keep braking this long at standstill, so the bench is at rest, not coasting
+ONE_BODY_TWIST_LIMITS = 2.0  # a measured twist within this many twist limits: the encoders agree
+MAX_CONSEQUENTIAL_TRIPS = 32  # later faults kept beside the first one of a latch (bounded: no growth)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,68 +73,6 @@ def describe_trip(record: dict[str, Any]) -> str:
     return Trip(**{name: record[name] for name in fields}).describe()
 
 
-@dataclass(frozen=True, slots=True)
-class EffectiveLimits:
-    """The rig's hard limits tightened by the preset's safety settings."""
-
-    torque_limit_nm: float
-    torque_saturation_trip_s: float
-    overspeed_rad_s: float
-    twist_limit_rad: float
-    standstill_rad_s: float
-    decel_rad_s2: float
-    stop_timeout_s: float
-    brake_gain_nm_s_per_rad: float
-    heartbeat_timeout_s: float
-    # the second layer (runtime/safety/interlocks.py); defaults are the schema's
-    following_error_min_rad: float = 1.0
-    following_error_max_rad: float = 5.0
-    encoder_max_step_rad: float | None = None
-    overrun_trip_count: int = 10
-    stall_trip_s: float = 0.05
-    bus_miss_trip_count: int = 3
-    position_min_rad: float | None = None
-    position_max_rad: float | None = None
-    oscillation_window_s: float = 0.05
-    oscillation_growth: float = 1.3
-    oscillation_growing_windows: int = 3
-    oscillation_floor_rad: float = 0.005
-    chatter_sign_changes: int = 8
-    chatter_floor_share: float = 0.2
-
-    @classmethod
-    def of(cls, limits: Limits, settings: SafetySettings | None = None) -> EffectiveLimits:
-        s = settings or SafetySettings()
-
-        def tight(name: str) -> float:
-            wanted = getattr(s, name)
-            return getattr(limits, name) if wanted is None else min(wanted, getattr(limits, name))
-
-        def low(name: str) -> float | None:  # a lower bound tightens upwards
-            wanted, hard = getattr(s, name), getattr(limits, name)
-            return hard if wanted is None else wanted if hard is None else max(wanted, hard)
-
-        def high(name: str) -> float | None:
-            wanted, hard = getattr(s, name), getattr(limits, name)
-            return hard if wanted is None else wanted if hard is None else min(wanted, hard)
-
-        return cls(tight("torque_limit_nm"), limits.torque_saturation_trip_s, tight("overspeed_rad_s"),
-                   tight("twist_limit_rad"), limits.standstill_rad_s, limits.safe_stop_decel_rad_s2,
-                   limits.safe_stop_timeout_s, limits.safe_stop_gain_nm_s_per_rad,
-                   tight("heartbeat_timeout_s"),
-                   following_error_min_rad=tight("following_error_min_rad"),
-                   following_error_max_rad=tight("following_error_max_rad"),
-                   encoder_max_step_rad=limits.encoder_max_step_rad,
-                   overrun_trip_count=limits.overrun_trip_count, stall_trip_s=limits.stall_trip_s,
-                   bus_miss_trip_count=limits.bus_miss_trip_count,
-                   position_min_rad=low("position_min_rad"), position_max_rad=high("position_max_rad"),
-                   oscillation_window_s=limits.oscillation_window_s, oscillation_growth=limits.oscillation_growth,
-                   oscillation_growing_windows=limits.oscillation_growing_windows,
-                   oscillation_floor_rad=limits.oscillation_floor_rad,
-                   chatter_sign_changes=limits.chatter_sign_changes,
-                   chatter_floor_share=limits.chatter_floor_share)
-
-
 @dataclass
 class SafeStop:
     """Braking of both axes along velocity ramps towards zero (SS1-like)."""
@@ -137,7 +84,7 @@ class SafeStop:
     elapsed_s: float = 0.0
 
     still_s: float = 0.0  # how long both axes have been below the standstill speed
-    dwell_s: float = 0.1  # keep braking this long at standstill, so the bench is at rest, not coasting
+    dwell_s: float = STANDSTILL_DWELL_S
 
     motor_start_rad_s: float = 0.0
     load_start_rad_s: float = 0.0
@@ -152,21 +99,24 @@ class SafeStop:
         """Brake-ramp monitoring (SS1 with SBR): an axis faster than when braking began,
         beyond a margin, means the brake drives it (a wrong encoder sign, a delay that
         makes the brake loop oscillate): then torque off at once instead of braking on."""
-        margin = 5.0 * self.limits.standstill_rad_s
-        motor_fast = dead_axis != 1 and abs(motor_velocity_rad_s) > self.motor_start_rad_s * 1.05 + margin
-        load_fast = dead_axis != 2 and abs(load_velocity_rad_s) > self.load_start_rad_s * 1.05 + margin
+        margin_rad_s = RAMP_MARGIN_STANDSTILLS * self.limits.standstill_rad_s
+        motor_fast = (dead_axis != 1
+                      and abs(motor_velocity_rad_s) > self.motor_start_rad_s * RAMP_SPEED_SHARE + margin_rad_s)
+        load_fast = (dead_axis != 2
+                     and abs(load_velocity_rad_s) > self.load_start_rad_s * RAMP_SPEED_SHARE + margin_rad_s)
         return motor_fast or load_fast
 
     def ramp_limit_rad_s(self) -> float:
         """The speed above which `speeding_up` fires, for the faster-starting axis."""
-        return max(self.motor_start_rad_s, self.load_start_rad_s) * 1.05 + 5.0 * self.limits.standstill_rad_s
+        return (max(self.motor_start_rad_s, self.load_start_rad_s) * RAMP_SPEED_SHARE
+                + RAMP_MARGIN_STANDSTILLS * self.limits.standstill_rad_s)
 
     def torques(self, motor_velocity_rad_s: float, load_velocity_rad_s: float) -> tuple[float, float]:
-        step = self.limits.decel_rad_s2 * self.dt_s
+        step = self.limits.safe_stop_decel_rad_s2 * self.dt_s
         self.motor_ramp_rad_s = _towards_zero(self.motor_ramp_rad_s, step)
         self.load_ramp_rad_s = _towards_zero(self.load_ramp_rad_s, step)
         self.elapsed_s += self.dt_s
-        gain = self.limits.brake_gain_nm_s_per_rad
+        gain = self.limits.safe_stop_gain_nm_s_per_rad
         return (gain * (self.motor_ramp_rad_s - motor_velocity_rad_s),
                 gain * (self.load_ramp_rad_s - load_velocity_rad_s))
 
@@ -175,7 +125,7 @@ class SafeStop:
         at_rest = abs(motor_velocity_rad_s) < still and abs(load_velocity_rad_s) < still
         ramps_done = self.motor_ramp_rad_s == 0.0 and self.load_ramp_rad_s == 0.0
         self.still_s = self.still_s + self.dt_s if at_rest and ramps_done else 0.0
-        return self.still_s >= self.dwell_s or self.elapsed_s >= self.limits.stop_timeout_s
+        return self.still_s >= self.dwell_s or self.elapsed_s >= self.limits.safe_stop_timeout_s
 
 
 def _soft_limit_refusal(interlocks: Interlocks, motor_position_rad: float, load_position_rad: float) -> str | None:
@@ -405,7 +355,7 @@ class Supervisor:
             # a fault that keeps firing is one fault: keep each interlock once, first time seen
             seen = trip.interlock == self.first_trip.interlock if self.first_trip else False
             seen = seen or any(t.interlock == trip.interlock for t in self.consequential)
-            if len(self.consequential) < 32 and not seen:
+            if len(self.consequential) < MAX_CONSEQUENTIAL_TRIPS and not seen:
                 self.consequential.append(trip)
             return
         self.first_trip = trip
@@ -423,7 +373,7 @@ class Supervisor:
         brake: a torque from outside the drives overpowers it, and torque off would set the
         bench free to run away: braking goes on (`safe_stop_overpowered`) to its time limit."""
         speed = max(abs(w_m), abs(w_l))
-        one_body = abs(twist_rad) <= 2.0 * self.limits.twist_limit_rad and speed <= self.limits.overspeed_rad_s
+        one_body = abs(twist_rad) <= ONE_BODY_TWIST_LIMITS * self.limits.twist_limit_rad and speed <= self.limits.overspeed_rad_s
         name = "safe_stop_overpowered" if one_body else "safe_stop_ramp"
         self._latch(Trip(name, speed, self._stop.ramp_limit_rad_s(), time_s, cycle), w_m, w_l)
         if not one_body:
