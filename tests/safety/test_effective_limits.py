@@ -3,6 +3,9 @@ field by field by a preset's SafetySettings."""
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+
 import pytest
 
 from runtime.config.schema import Limits, SafetySettings
@@ -13,10 +16,18 @@ HARD = Limits(torque_limit_nm=0.5, overspeed_rad_s=345.0, twist_limit_rad=0.05,
 
 
 def test_its_fields_and_defaults_are_the_schemas() -> None:
-    assert list(EffectiveLimits.model_fields) == list(Limits.model_fields)
+    mine = {f.name: f for f in dataclasses.fields(EffectiveLimits)}
+    assert list(mine) == list(Limits.model_fields)
     for name, info in Limits.model_fields.items():
-        mine = EffectiveLimits.model_fields[name]
-        assert (mine.annotation, mine.default, mine.metadata) == (info.annotation, info.default, info.metadata), name
+        default = dataclasses.MISSING if info.is_required() else info.default
+        assert (mine[name].type, mine[name].default) == (info.annotation, default), name
+
+
+def test_it_is_frozen_and_pickles() -> None:
+    effective = EffectiveLimits.of(HARD)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        effective.torque_limit_nm = 1.0  # type: ignore[misc]
+    assert pickle.loads(pickle.dumps(effective)) == effective
 
 
 def test_every_safety_setting_names_a_limit() -> None:
