@@ -29,8 +29,10 @@ LINES = {
 }
 
 
-def per_call_us(fn: Callable[[], object], windows: int = 7) -> float:
-    number = 2000
+def per_call_us(fn: Callable[[], object], windows: int = 60) -> float:
+    """Best of many short windows (a few ms each): on a shared machine the shortest is the
+    one nobody else's process interrupted."""
+    number = 200
     return min(timeit.repeat(fn, number=number, repeat=windows)) / number * 1e6
 
 
@@ -50,7 +52,7 @@ def main() -> None:
     old = load_module(args.old) if args.old else None
     reply = protocol.Reply(17, True, {"reason": "operator", "received_s": 1234.5, "latched_s": 1234.5002})
     print(f"{'message':10s} {'json.loads':>11s} {'strict parse':>13s} {'decode_request':>15s}"
-          + (f" {'old decode':>11s}" if old else "") + "   (us per message, best of 7 windows)")
+          + (f" {'old decode':>11s}" if old else "") + "   (us per message, best of 60 windows)")
     for name, line in LINES.items():
         bare = per_call_us(lambda: json.loads(line))
         strict = per_call_us(lambda: protocol._loads(line, "request"))
