@@ -28,12 +28,21 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, TypeVar
 
 from runtime.config.load import list_presets, load_rig, presets_dir, resolve_path
 from runtime.demo.host import DemoHost
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError, TelemetryError
-from runtime.ipc.messages import DemoArgs, EstopArgs, HeartbeatArgs, InjectArgs, SetArgs, StartArgs, ViewerArgs
+from runtime.ipc.messages import (
+    DemoArgs,
+    EstopArgs,
+    HeartbeatArgs,
+    InjectArgs,
+    Message,
+    SetArgs,
+    StartArgs,
+    ViewerArgs,
+)
 from runtime.ipc.protocol import Request, default_socket_path, parse_args
 from runtime.ipc.status import checked_status
 from runtime.ipc.server import CommandServer
@@ -73,6 +82,8 @@ not keep the server's threads, and with them the E-stop's request, waiting."""
 
 OUTSIDE_WORKERS = 4
 """At most this many reads of files or viewer connections at once; a hung one keeps its slot."""
+
+_Args = TypeVar("_Args", bound=Message)
 
 _LOOP_CALLS = frozenset({"status", "stop", "abort", "reset", "set", "inject", "clear_faults"})
 
@@ -173,7 +184,7 @@ class CommandHandler:
     async def __call__(self, request: Request) -> dict[str, Any]:
         # the arguments as their model (runtime/ipc/messages.py): declared there once, not again here
         cmd = request.cmd
-        params: Any = request.params or parse_args(cmd, request.args)
+        params = request.params or parse_args(cmd, request.args)
         if cmd == "estop":
             return await self.estop(_as(params, EstopArgs).reason or "operator")
         if cmd == "heartbeat":
@@ -341,9 +352,10 @@ class CommandHandler:
         return {}
 
 
-def _as(params: Any, model: type[Any]) -> Any:
+def _as(params: Message, model: type[_Args]) -> _Args:
     """`params` as the model its command declares (the dispatch above picked it by name)."""
-    assert isinstance(params, model), (type(params).__name__, model.__name__)
+    if not isinstance(params, model):
+        raise CommandRefused(f"internal error: arguments {type(params).__name__}, expected {model.__name__}")
     return params
 
 
