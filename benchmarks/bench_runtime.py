@@ -262,7 +262,8 @@ def main() -> None:
         lateness_table(args.rt_seconds, args.spin_us, args.rt_windows)
         return
     print(f"{'measure':58s} {'value':>14s}  budget")
-    cases = [("velocity-pi", None), ("position-cascade", None), ("velocity-pi", "sim-paper-bending")]
+    cases = [("velocity-pi", None), ("position-cascade", None), ("velocity-pi", "sim-paper-bending"),
+             ("velocity-pi", "sim-paper-real")]  # the last: every non-ideality, friction included
     costs = cycle_costs(cases, args.windows)
     floor = costs.pop("reference")
     print(f"{'reference cycle (one function, velocity-pi arithmetic)':58s} {floor:10.2f} us   the floor")

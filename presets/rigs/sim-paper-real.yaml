@@ -22,7 +22,7 @@ plant:
   flywheel: null
 sim:
   torque_saturation: true
-  coulomb_friction: {motor_nm: 0.004, load_nm: 0.003, smoothing_rad_s: 0.5}
+  coulomb_friction: {motor_nm: 0.004, load_nm: 0.003}  # sticks below these
   torque_ripple:                 # commutation ripple, 6 per electrical period (4 pole pairs)
     - {order: 24, amplitude_nm: 0.002}
   cogging:

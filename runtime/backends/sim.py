@@ -5,7 +5,8 @@ the period and advances the plant by exactly one period (see `sim_plant`). The
 non-idealities of `rig.sim`, each off unless configured:
 
 - torque saturation: each command clamped at limits.torque_limit_nm before the delay;
-- Coulomb friction on each side, scaled linearly below smoothing_rad_s;
+- Coulomb friction on each side with stiction: a torque below the level holds a mass at
+  rest (part of the plant's step, `sim_plant`, since sticking depends on the step's end);
 - torque ripple (while the drive is on) and cogging: harmonics of the motor angle;
 - load imbalance: amplitude * sin(load angle + phase) on the load;
 - encoder quantisation: positions floor(phi / q) * q with q = 2*pi / counts_per_rev;
@@ -112,17 +113,6 @@ def _harmonics(harmonics: list[Harmonic], angle: str) -> list[str]:
     return terms
 
 
-def _coulomb_lines(torque: str, velocity: str, friction_nm: float, smoothing_rad_s: float) -> list[str]:
-    """Coulomb friction opposing `velocity`, scaled linearly below the smoothing speed."""
-    if friction_nm == 0.0:
-        return []
-    slope = friction_nm / smoothing_rad_s
-    return [f"w = p.{velocity}",
-            f"if w >= {literal(smoothing_rad_s)}: {torque} -= {literal(friction_nm)}",
-            f"elif w <= {literal(-smoothing_rad_s)}: {torque} += {literal(friction_nm)}",
-            f"else: {torque} -= {literal(slope)}*w"]
-
-
 def _nonlinear_lines(sim: SimOptions, drive_on: bool) -> list[str]:
     """Lines setting em, el: the nonlinear torques [N*m] on the motor and the load; [] if none."""
     motor = _harmonics(sim.cogging + (sim.torque_ripple if drive_on else []), "pm")
@@ -131,10 +121,6 @@ def _nonlinear_lines(sim: SimOptions, drive_on: bool) -> list[str]:
                                 phase_rad=imbalance.phase_rad)], "pl") if imbalance else []
     lines = (["pm = p.motor_position_rad"] if motor else []) + (["pl = p.load_position_rad"] if load else [])
     lines += [f"em = {' + '.join(motor) or '0.0'}", f"el = {' + '.join(load) or '0.0'}"]
-    if sim.coulomb_friction:
-        f = sim.coulomb_friction
-        lines += _coulomb_lines("em", "motor_velocity_rad_s", f.motor_nm, f.smoothing_rad_s)
-        lines += _coulomb_lines("el", "load_velocity_rad_s", f.load_nm, f.smoothing_rad_s)
     return [] if lines == ["em = 0.0", "el = 0.0"] else lines
 
 
@@ -182,7 +168,9 @@ class SimBackend:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise BackendError(f"simulator seed must be a non-negative integer, got {seed!r}")
         self.rig, self.seed, self.period_s = rig, seed, rig.period_s
-        self.plant = TwoMassPlant(rig.plant, rig.period_s, rig.sim.bending_modes)
+        friction = rig.sim.coulomb_friction
+        coulomb_nm = (friction.motor_nm, friction.load_nm) if friction else (0.0, 0.0)
+        self.plant = TwoMassPlant(rig.plant, rig.period_s, rig.sim.bending_modes, coulomb_nm)
         self.sources: dict[str, str] = {}  # generated code, for the curious and for tests
         self._read_open, self._noise = self._compile_read()
         self._write_on = self._compile_write(drive_on=True)

@@ -26,6 +26,17 @@ with Phi, G_old, G_new, G_extra from matrix exponentials of augmented matrices (
 z-transform). The extra torques (the simulator's nonlinear terms) act on the masses directly
 and are held over the step.
 
+Coulomb friction with stiction (`coulomb_nm`, the simulator's friction term) is part of the
+step, because sticking depends on where the step ends: with the friction torques f held over
+the period, the velocities at its end are w_ = w_free + G f (G: the velocity rows of G_extra).
+The friction is the torque that would bring the mass to rest at the end of the step,
+f = -G^-1 w_free, if that is within the Coulomb level on each side (the mass sticks: a torque
+below breakaway holds it, exactly at rest); else the side that needs more slips at the
+Coulomb level, opposing its motion, and the other side's friction is solved given it. At
+speed the torque to stop within a period is far above the level, so this is plain Coulomb
+friction; near zero speed it neither chatters nor creeps (an implicit, velocity-stop form of
+Karnopp's stick-slip model, with breakaway level = Coulomb level).
+
 CPython evaluates the step every cycle, so `TwoMassPlant` compiles it at construction into
 one function of plain float arithmetic: coefficients are literals, structurally zero terms
 are not written, the load drive's and the extra torques' terms are skipped while they are
@@ -271,8 +282,44 @@ def _delay_lines(model: DiscreteModel) -> tuple[list[str], list[str]]:
     return before, after
 
 
-def step_source(model: DiscreteModel) -> str:
-    """Source of `step(motor_torque_cmd_nm, load_torque_cmd_nm, motor_extra_nm, load_extra_nm)`."""
+def _clamp_lines(name: str, level_nm: float) -> list[str]:
+    """`name` clamped to [-level_nm, level_nm]."""
+    return [f"if {name} > {literal(level_nm)}: {name} = {literal(level_nm)}",
+            f"elif {name} < {literal(-level_nm)}: {name} = {literal(-level_nm)}"]
+
+
+def _friction_lines(model: DiscreteModel, rows: list[str], coulomb_nm: tuple[float, float]) -> list[str]:
+    """Stick-slip Coulomb friction fm, fl (module docstring) added to the rows' results."""
+    i = {name: n for n, name in enumerate(model.states)}
+    g = model.gamma_extra[[i["wm"], i["wl"]], :]  # end velocities per N*m of extra torque
+    fm_nm, fl_nm = coulomb_nm
+    lines: list[str] = []
+    if fm_nm > 0.0 and fl_nm > 0.0:
+        inv = np.linalg.inv(g)  # both at rest at the end of the step
+        lines += [f"fm = -({linear_sum([(inv[0, 0], 'wm_'), (inv[0, 1], 'wl_')])})",
+                  f"fl = -({linear_sum([(inv[1, 0], 'wm_'), (inv[1, 1], 'wl_')])})",
+                  f"if fm > {literal(fm_nm)} or fm < {literal(-fm_nm)}:",  # the motor slips
+                  f"    fm = {literal(fm_nm)} if fm > 0.0 else {literal(-fm_nm)}",
+                  f"    fl = -(wl_ + {literal(g[1, 0])}*fm) * {literal(1.0 / g[1, 1])}",
+                  *(f"    {line}" for line in _clamp_lines("fl", fl_nm)),
+                  f"elif fl > {literal(fl_nm)} or fl < {literal(-fl_nm)}:",  # the load slips
+                  f"    fl = {literal(fl_nm)} if fl > 0.0 else {literal(-fl_nm)}",
+                  f"    fm = -(wm_ + {literal(g[0, 1])}*fl) * {literal(1.0 / g[0, 0])}",
+                  *(f"    {line}" for line in _clamp_lines("fm", fm_nm))]
+    else:  # one side only: its own stop torque, clamped
+        name, row, col, level = ("fm", "wm_", 0, fm_nm) if fm_nm > 0.0 else ("fl", "wl_", 1, fl_nm)
+        lines += [f"{name} = -{row} * {literal(1.0 / g[col, col])}", *_clamp_lines(name, level)]
+    used = [(col, name) for col, name, level in ((0, "fm", fm_nm), (1, "fl", fl_nm)) if level > 0.0]
+    for row in rows:
+        terms = [(float(model.gamma_extra[i[row], col]), name) for col, name in used
+                 if model.gamma_extra[i[row], col] != 0.0]
+        lines += [f"{row}_ += {linear_sum(terms)}"] if terms else []
+    return lines
+
+
+def step_source(model: DiscreteModel, coulomb_nm: tuple[float, float] = (0.0, 0.0)) -> str:
+    """Source of `step(motor_torque_cmd_nm, load_torque_cmd_nm, motor_extra_nm, load_extra_nm)`;
+    with `coulomb_nm` (motor, load) > 0 the step holds the stick-slip friction of those sides."""
     lag = "tm" in model.states
     before, after = _delay_lines(model)
     load = ["pm = p.motor_position_rad", "pl = p.load_position_rad", "th = pm - pl",
@@ -284,7 +331,8 @@ def step_source(model: DiscreteModel) -> str:
     store = [f"p.{_ATTRIBUTE[r]} = {r}_" for r in rows if r in _ATTRIBUTE]
     store += [f"bs[{n}] = {s}_" for n, s in enumerate(modes)]
     store += [] if lag else ["p.motor_torque_nm = um_n", "p.load_torque_nm = ul_n"]
-    body = before + load + _row_lines(model, rows) + store + after
+    friction = _friction_lines(model, rows, coulomb_nm) if max(coulomb_nm) > 0.0 else []
+    body = before + load + _row_lines(model, rows) + friction + store + after
     return ("def step(motor_torque_cmd_nm, load_torque_cmd_nm, motor_extra_nm=0.0, load_extra_nm=0.0):\n"
             + "".join(f"    {line}\n" for line in body))
 
@@ -302,6 +350,9 @@ class TwoMassPlant:
     advances the plant by one period: the commands enter the delay line, the extra torques
     act on the masses directly over this period. It is compiled per instance (see the
     module docstring); its source is `step_source`.
+
+    `coulomb_nm`: the Coulomb (and breakaway) friction levels [N*m] of the motor and load
+    masses, held inside `step` (stick-slip, see the module docstring); (0, 0): none.
 
     With `bending_modes` the plant carries their states in `bending_state`, a list
     [th_0, w_0, th_1, w_1, ...] (twist phi_side - phi_j [rad] and velocity [rad/s] of each
@@ -327,7 +378,8 @@ class TwoMassPlant:
         "step_source",
     )
 
-    def __init__(self, plant: PlantParams, period_s: float, bending_modes: Sequence[BendingMode] = ()) -> None:
+    def __init__(self, plant: PlantParams, period_s: float, bending_modes: Sequence[BendingMode] = (),
+                 coulomb_nm: tuple[float, float] = (0.0, 0.0)) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise BackendError(f"simulator period must be a positive number of seconds, got {period_s!r}")
         self.period_s = period_s
@@ -338,7 +390,7 @@ class TwoMassPlant:
         self._ring_motor = [0.0] * self.model.whole_delay_periods
         self._ring_load = [0.0] * self.model.whole_delay_periods
         self.bending_state = [0.0] * (2 * len(bending_modes))
-        self.step_source = step_source(self.model)
+        self.step_source = step_source(self.model, coulomb_nm)
         namespace = {"p": self, "rm": self._ring_motor, "rl": self._ring_load, "bs": self.bending_state}
         self.step: Callable[..., None] = compile_function(self.step_source, "step", namespace)
         self.reset()

@@ -90,11 +90,11 @@ class Harmonic(Strict):
 
 
 class CoulombFriction(Strict):
+    """Coulomb friction on each mass with stiction at the same level: a torque below it holds
+    the mass at rest (runtime/backends/sim_plant.py, the stick-slip step)."""
+
     motor_nm: Physical(0.0, 10.0, "N*m") = 0.0
     load_nm: Physical(0.0, 10.0, "N*m") = 0.0
-    # below this speed the friction torque is scaled linearly, so that the stepped
-    # model does not chatter around zero speed; friction/smoothing is a slope in the code
-    smoothing_rad_s: Physical(1e-3, 100.0, "rad/s") = 0.5
 
 
 class Imbalance(Strict):

@@ -234,7 +234,9 @@ def test_without_modes_the_plant_is_the_two_mass_one(rig_file: Path):
     assert_array_equal(b_cmd, expected_b)
     backend = SimBackend(rig)
     assert backend.plant.bending_state == [] and "bs[" not in backend.plant.step_source
-    assert backend.plant.step_source == TwoMassPlant(rig.plant, rig.period_s).step_source
+    friction = rig.sim.coulomb_friction  # the step holds the stick-slip friction, modes or none
+    coulomb_nm = (friction.motor_nm, friction.load_nm) if friction else (0.0, 0.0)
+    assert backend.plant.step_source == TwoMassPlant(rig.plant, rig.period_s, (), coulomb_nm).step_source
     assert "bending" not in describe_options(rig)
 
 

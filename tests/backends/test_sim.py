@@ -393,7 +393,7 @@ def test_torque_saturation_clamps_commands(drive, saturation):
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_coulomb_friction_opposes_motion_at_speed(friction_nm, sign):
     """Steady state under a constant torque: tau - sign(w)*(Fc_m + Fc_l) = (c_m + c_l)*w."""
-    coulomb = {"motor_nm": friction_nm[0], "load_nm": friction_nm[1], "smoothing_rad_s": 0.5}
+    coulomb = {"motor_nm": friction_nm[0], "load_nm": friction_nm[1]}
     rig = make_rig(sim={"coulomb_friction": coulomb})
     p, tau_nm = rig.plant, sign * 0.2
     w = run(started(rig), np.full(25000, tau_nm))["motor_velocity_rad_s"][-1]
@@ -401,13 +401,16 @@ def test_coulomb_friction_opposes_motion_at_speed(friction_nm, sign):
     assert_allclose(w, (tau_nm - sign * sum(friction_nm)) / viscous, rtol=1e-9)
 
 
-@pytest.mark.parametrize("velocity_rad_s", [-3.0, -0.5, -0.2, 0.0, 0.1, 0.45, 0.5, 7.0])
-def test_coulomb_friction_is_smoothed_linearly_at_low_speed(velocity_rad_s):
-    coulomb = {"motor_nm": 0.02, "load_nm": 0.01, "smoothing_rad_s": 0.5}
+@pytest.mark.parametrize("velocity_rad_s", [-3.0, -0.5, -0.02, 0.0, 0.02, 0.45, 7.0])
+def test_coulomb_friction_is_the_full_level_at_any_speed_a_step_cannot_stop(velocity_rad_s):
+    """No smoothing ramp: a mass that one period's friction cannot stop feels the whole level
+    (stopping 0.02 rad/s within a period takes ~0.005 N*m on the motor, ~0.02 N*m on the
+    load, over twice their levels); at rest with nothing pushing, none."""
+    coulomb = {"motor_nm": 0.002, "load_nm": 0.001}
     probe = ExtraTorqueProbe({"coulomb_friction": coulomb})
     torques = probe(motor_vel=velocity_rad_s, load_vel=-velocity_rad_s)
-    share = np.clip(velocity_rad_s / 0.5, -1.0, 1.0)
-    assert_allclose(torques, [-0.02 * share, 0.01 * share], rtol=1e-9, atol=1e-13)
+    assert_allclose(torques, [-0.002 * np.sign(velocity_rad_s), 0.001 * np.sign(velocity_rad_s)],
+                    rtol=1e-9, atol=1e-13)
 
 
 HARMONICS = [[(6, 0.003, 0.0)], [(50, 0.001, 0.4), (100, 0.0005, -1.0)]]

@@ -32,10 +32,7 @@ PRESET_TEXT = (presets_dir() / "velocity-pi.yaml").read_text()
 def write_rig(tmp_path: Path, section: str, field: str, value: Any) -> Path:
     data = yaml.safe_load(yaml.safe_dump(RIG))
     data.setdefault(section, {})
-    if field == "smoothing_rad_s":
-        data["sim"] = {"coulomb_friction": {"motor_nm": 0.004, "smoothing_rad_s": value}}
-    else:
-        data[section][field] = value
+    data[section][field] = value
     path = tmp_path / "rig.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -48,7 +45,6 @@ def write_rig(tmp_path: Path, section: str, field: str, value: Any) -> Path:
     ("plant", "load_inertia_kg_m2", "[1e-07, 1] kg*m^2"),
     ("plant", "current_loop_lag_s", "0 (off) or [1e-06, 0.1] s"),
     ("plant", "shaft_stiffness_nm_per_rad", "[0.001, 1e+06] N*m/rad"),
-    ("sim", "smoothing_rad_s", "[0.001, 100] rad/s"),
 ])
 def test_a_denormal_plant_field_is_refused_with_its_physical_range(tmp_path: Path, section: str, field: str,
                                                                   allowed: str) -> None:
@@ -78,7 +74,7 @@ def test_every_corner_of_the_plant_ranges_simulates_finitely() -> None:
         data = {**RIG, "plant": {**RIG["plant"], "motor_inertia_kg_m2": im, "load_inertia_kg_m2": il,
                                  "shaft_stiffness_nm_per_rad": k, "shaft_damping_nm_s_per_rad": d,
                                  "current_loop_lag_s": lag},
-                "sim": {"coulomb_friction": {"motor_nm": 10.0, "smoothing_rad_s": 1e-3}}}
+                "sim": {"coulomb_friction": {"motor_nm": 10.0, "load_nm": 10.0}}}
         backend = SimBackend(Rig.model_validate(data))
         backend.open()
         backend.enable()

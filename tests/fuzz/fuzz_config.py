@@ -146,7 +146,7 @@ class Mutator:
         rig = self.rigs[rng.choice(RIG_NAMES)]
         if rng.random() < 0.3:  # a physical field at an edge: once passed check and crashed the loop
             field_name = rng.choice(["motor_inertia_kg_m2", "load_inertia_kg_m2", "current_loop_lag_s",
-                                     "shaft_stiffness_nm_per_rad", "network_delay_s", "smoothing_rad_s",
+                                     "shaft_stiffness_nm_per_rad", "network_delay_s",
                                      "shaft_damping_nm_s_per_rad", "period_s"])
             value = rng.choice(["5e-324", "1e-320", "1e-300", "1e-12", "0", "1e300", "-0.0", "2.2e-308"])
             rig = "\n".join(f"{line.split(':')[0]}: {value}" if line.strip().startswith(field_name + ":") else line

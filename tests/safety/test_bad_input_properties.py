@@ -121,7 +121,7 @@ def test_mutated_presets_are_refused_cleanly_or_valid(case: tuple[str, tuple[dic
 @given(mutated(RIG))
 @example(({**RIG, "plant": {**RIG["plant"], "motor_inertia_kg_m2": 5e-324}}, False))
 @example(({**RIG, "plant": {**RIG["plant"], "current_loop_lag_s": 5e-324}}, False))
-@example(({**RIG, "sim": {"coulomb_friction": {"motor_nm": 0.01, "smoothing_rad_s": 5e-324}}}, False))
+@example(({**RIG, "sim": {"coulomb_friction": {"motor_nm": 5e-324, "load_nm": 0.01}}}, False))
 def test_mutated_rigs_are_refused_cleanly_or_valid(case: tuple[dict, bool]) -> None:
     data, never_valid = case
     path = WORK / "rig.yaml"
