@@ -3,12 +3,14 @@
 # Coulomb friction is then a constant), the multisine torque is added to the motor's.
 # After the run the server estimates the FRF (joint input-output method, unbiased in
 # closed loop), fits model (7) and the physical two-mass model, and writes the model file
-# and the figure next to --summary (or --save). Nothing here is specific to the simulator.
+# and the figure next to --summary (or --save). Six random-phase realisations make the
+# stated uncertainty hold ripple, cogging and friction, not only noise (issue 14).
+# Nothing here is specific to the simulator.
 name: identify-multisine
 description: Multisine identification in a low-gain velocity loop; FRF, model (7) and two-mass fit
 rig: sim-paper-real
 kind: identify
-duration_s: 30.0
+duration_s: 50.5                 # start_s + realisations x (transient_periods + periods) x period_s
 reference:                       # operating point: motor velocity [rad/s]
   type: ramp
   slope_per_s: 40.0
@@ -25,8 +27,9 @@ excitation:
   f_min_hz: 0.244140625          # 1 / period: every bin up to f_max_hz
   f_max_hz: 200.0
   period_s: 4.096
-  periods: 6
+  periods: 1                     # per realisation
   transient_periods: 1
+  realisations: 6                # random phases: the spread over them holds the nonlinear distortion
   start_s: 1.0
   input: motor
   loop: closed

@@ -486,7 +486,7 @@ class ExcitationSettings(Strict):
     f_min_hz: Annotated[float, Field(gt=0, le=1e5)]  # band of the multisine / chirp, and of the FRF
     f_max_hz: Annotated[float, Field(gt=0, le=1e5)]
     period_s: Annotated[float, Field(gt=0, le=600)] | None = None  # multisine, chirp; PRBS: from its bits
-    periods: Annotated[int, Field(ge=2, le=10000)]
+    periods: Annotated[int, Field(ge=1, le=10000)]  # 1 only with realisations > 1
     transient_periods: Annotated[int, Field(ge=0, le=100)] = 1
     start_s: NonNegative = 0.0
     input: Literal["motor", "load", "both"] = "motor"
@@ -496,6 +496,11 @@ class ExcitationSettings(Strict):
     lines_per_decade: Annotated[int, Field(ge=5, le=10000)] = 100
     prbs_order: Annotated[int, Field(ge=2, le=20)] = 10  # 2^order - 1 bits per period
     prbs_divider: Annotated[int, Field(ge=1, le=1000)] = 1  # loop cycles per bit
+    # multisine: realisations with random phases, one after the other, each of
+    # transient_periods + periods; with more than one the FRF's uncertainty comes from their
+    # spread, which holds the nonlinear distortion (best linear approximation), not only
+    # the period-to-period noise that misses what repeats every period (ripple, cogging)
+    realisations: Annotated[int, Field(ge=1, le=100)] = 1
 
     @model_validator(mode="after")
     def _consistent(self) -> ExcitationSettings:
@@ -505,6 +510,10 @@ class ExcitationSettings(Strict):
             raise ValueError("a PRBS period follows from prbs_order and prbs_divider: remove period_s")
         if self.signal != "prbs" and self.period_s is None:
             raise ValueError(f"signal {self.signal!r} needs period_s")
+        if self.periods < 2 and self.realisations < 2:
+            raise ValueError("periods: the uncertainty needs at least 2 averaged periods, or realisations > 1")
+        if self.realisations > 1 and self.signal != "multisine":
+            raise ValueError(f"realisations > 1 needs signal 'multisine' (random phases), not {self.signal!r}")
         if self.input == "load" and self.loop == "closed":
             # the motor's loop then answers the load's excitation: one excited input cannot
             # separate the two torques' effects, the estimate would be the loop's, not the plant's

@@ -36,16 +36,27 @@ class Schedule:
         return self.excitation.samples_per_period
 
     @property
-    def block_cycles(self) -> int:
+    def realisations(self) -> int:
+        """Random-phase realisations per block, one after the other (1: one signal)."""
+        return self.excitation.realisations
+
+    @property
+    def realisation_cycles(self) -> int:
         return (self.transient_periods + self.periods) * self.samples_per_period
+
+    @property
+    def block_cycles(self) -> int:
+        return self.realisations * self.realisation_cycles
 
     @property
     def end_cycle(self) -> int:
         return self.start_cycle + len(self.signs) * self.block_cycles
 
-    def period_start(self, block: int, period: int) -> int:
-        """First cycle of averaged period `period` (0-based, transients excluded) of `block`."""
-        return self.start_cycle + block * self.block_cycles + (self.transient_periods + period) * self.samples_per_period
+    def period_start(self, block: int, period: int, realisation: int = 0) -> int:
+        """First cycle of averaged period `period` (0-based, transients excluded) of
+        `realisation` in `block`."""
+        return (self.start_cycle + block * self.block_cycles + realisation * self.realisation_cycles
+                + (self.transient_periods + period) * self.samples_per_period)
 
 
 def samples_per_period(settings: ExcitationSettings, period_s: float) -> int:
@@ -68,7 +79,7 @@ def build_excitation(settings: ExcitationSettings, period_s: float) -> Excitatio
         return chirp(settings.f_min_hz, settings.f_max_hz, n, settings.amplitude_nm, period_s)
     bins = multisine_bins(settings.f_min_hz, settings.f_max_hz, n, period_s, settings.lines,
                           settings.lines_per_decade)
-    return multisine(bins, n, settings.amplitude_nm, period_s, settings.phases == "low_crest")
+    return multisine(bins, n, settings.amplitude_nm, period_s, settings.phases == "low_crest", settings.realisations)
 
 
 def build_schedule(settings: ExcitationSettings, period_s: float) -> Schedule:
@@ -102,7 +113,7 @@ def excitation_problems(preset: Preset, rig: Rig, source: str) -> list[str]:
     needed_s = schedule.end_cycle * rig.period_s
     if preset.duration_s + 1e-9 < needed_s:
         problems.append(f"{source}: duration_s: {preset.duration_s} s is shorter than the excitation, which "
-                        f"needs {math.ceil(needed_s * 1000) / 1000} s (start_s + blocks x (transient_periods "
+                        f"needs {math.ceil(needed_s * 1000) / 1000} s (start_s + blocks x realisations x (transient_periods "
                         f"+ periods) x period)")
     limit = min(rig.limits.torque_limit_nm, preset.safety.torque_limit_nm or rig.limits.torque_limit_nm)
     if settings.amplitude_nm >= limit:

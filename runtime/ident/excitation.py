@@ -10,6 +10,11 @@ k / (N T) without leakage. Amplitudes are peak torques [N*m].
   (Schroeder 1970: phi_k = -pi k (k - 1) / F), optionally improved by the iterative
   clipping of Van der Ouderaa, Schoukens and Renneboog (1988) to a lower crest factor.
 * chirp: one linear frequency sweep per period, f(t) = f0 + (f1 - f0) t / (N T).
+* random-phase multisine realisations (`realisations` > 1): the same lines with phases
+  drawn uniformly (seeded: realisation m always has the same), each crest-optimised; the
+  spread of the FRF over realisations shows the nonlinear distortion (Pintelon and
+  Schoukens, System Identification, ch. 3, the robust method of the best linear
+  approximation).
 
 Construction runs once, before a run starts; the loop only reads the finished array.
 """
@@ -43,6 +48,15 @@ class Excitation:
     bins: np.ndarray  # (F,) int, excited DFT bins k in 1..N/2 - 1 (frequency k / (N T))
     period_s: float  # loop period T [s]
     kind: str
+    realisations_nm: np.ndarray | None = None  # (M, N): every realisation; None: samples_nm only
+
+    @property
+    def realisations(self) -> int:
+        return 1 if self.realisations_nm is None else len(self.realisations_nm)
+
+    def realisation(self, m: int) -> np.ndarray:
+        """One period of realisation m (0: `samples_nm`)."""
+        return self.samples_nm if self.realisations_nm is None else self.realisations_nm[m]
 
     @property
     def samples_per_period(self) -> int:
@@ -101,17 +115,31 @@ def schroeder_phases(count: int) -> np.ndarray:
 
 
 def multisine(bins: np.ndarray, samples_per_period: int, amplitude_nm: float, period_s: float,
-              optimise_crest: bool = True) -> Excitation:
-    """Equal-amplitude multisine on `bins`, scaled to a peak of `amplitude_nm`."""
+              optimise_crest: bool = True, realisations: int = 1) -> Excitation:
+    """Equal-amplitude multisine on `bins`, scaled to a peak of `amplitude_nm`: Schroeder's
+    phases, or with `realisations` > 1 that many random-phase ones (seeded by their index)."""
     bins = np.asarray(bins, dtype=int)
     n = samples_per_period
+    if realisations == 1:
+        x = _one_multisine(schroeder_phases(len(bins)), bins, n, amplitude_nm, optimise_crest)
+        return Excitation(x, bins, period_s, "multisine")
+    every = np.stack([_one_multisine(random_phases(len(bins), m), bins, n, amplitude_nm, optimise_crest)
+                      for m in range(realisations)])
+    return Excitation(every[0], bins, period_s, "multisine", every)
+
+
+def random_phases(count: int, realisation: int) -> np.ndarray:
+    """Phases uniform in [0, 2 pi), the same for the same realisation index."""
+    return np.random.Generator(np.random.PCG64(realisation)).uniform(0.0, 2 * np.pi, count)
+
+
+def _one_multisine(phases: np.ndarray, bins: np.ndarray, n: int, amplitude_nm: float, optimise_crest: bool) -> np.ndarray:
     spectrum = np.zeros(n // 2 + 1, dtype=complex)
-    spectrum[bins] = np.exp(1j * schroeder_phases(len(bins)))
+    spectrum[bins] = np.exp(1j * phases)
     x = np.fft.irfft(spectrum, n)
     if optimise_crest:
         x = _clip_iterations(x, bins, n)
-    x *= amplitude_nm / np.max(np.abs(x))
-    return Excitation(x, bins, period_s, "multisine")
+    return x * (amplitude_nm / np.max(np.abs(x)))
 
 
 def _clip_iterations(x: np.ndarray, bins: np.ndarray, n: int) -> np.ndarray:

@@ -15,6 +15,15 @@ Uncertainty comes from the period-to-period spread of the per-period residuals
 E_p = (Y_p - G U_p) S_ur^{-1} R_p^*: var(G) = sum_p |E_p|^2 / (P (P - 1)). The
 confidence region of level `level` is a circle of radius sigma * sqrt(F(2, 2(P - 1)))
 around G (a circular complex estimate with an estimated variance).
+
+Ripple, cogging and an imbalance are periodic in position and, under a periodic
+excitation, repeat every period: the period-to-period spread cannot see them. With M > 1
+random-phase realisations (the robust method of the best linear approximation, Pintelon
+and Schoukens ch. 3) G is the mean of the realisations' estimates G_m and its variance
+var(G) = sum_m |G_m - G|^2 / (M (M - 1)) holds noise and nonlinear distortion; the noise
+part alone, mean_m var(G_m) / M, is kept beside it (`noise_std`). The region then has
+2 (M - 1) degrees of freedom, and the sample means of the ML fit are taken over the
+realisations' period means.
 """
 
 from __future__ import annotations
@@ -55,11 +64,14 @@ class Frf:
     inputs: tuple[str, ...]
     level: float = 0.95
     means: SampleMeans | None = None  # single input: what the ML fit of model (7) uses
+    realisations: int = 1
+    noise_std: np.ndarray | None = None  # (F, ny, nu) the noise alone, with realisations > 1
 
     @property
     def radius(self) -> np.ndarray:
         """Radius of the confidence circle of each entry at `level`."""
-        factor = np.sqrt(stats.f.ppf(self.level, 2, 2 * (self.periods - 1)))
+        spread_over = self.realisations if self.realisations > 1 else self.periods
+        factor = np.sqrt(stats.f.ppf(self.level, 2, 2 * (spread_over - 1)))
         return self.std * factor
 
     def entry(self, output: str, input_: str) -> tuple[np.ndarray, np.ndarray]:
@@ -68,10 +80,10 @@ class Frf:
         return self.response[:, i, j], self.std[:, i, j]
 
 
-def period_spectra(x: np.ndarray, schedule: Schedule, block: int, bins: np.ndarray) -> np.ndarray:
-    """(P, F) amplitude spectra of the averaged periods of `block` at `bins`."""
+def period_spectra(x: np.ndarray, schedule: Schedule, block: int, bins: np.ndarray, realisation: int = 0) -> np.ndarray:
+    """(P, F) amplitude spectra of the averaged periods of `realisation` in `block` at `bins`."""
     n = schedule.samples_per_period
-    starts = [schedule.period_start(block, p) for p in range(schedule.periods)]
+    starts = [schedule.period_start(block, p, realisation) for p in range(schedule.periods)]
     if starts[-1] + n > len(x):
         raise IdentificationError(f"the recording ends at cycle {len(x)}, before the excitation's last "
                                   f"period ({starts[-1] + n}); did the run stop early?")
@@ -90,14 +102,41 @@ def estimate(signals: dict[str, np.ndarray], schedule: Schedule, bins: np.ndarra
     if len(schedule.signs) != len(inputs):
         raise IdentificationError(f"{len(inputs)} inputs need as many excitation blocks, "
                                   f"the run has {len(schedule.signs)}")
-    if schedule.periods < 2:
-        raise IdentificationError("the uncertainty needs at least 2 averaged periods")
+    if schedule.periods < 2 and schedule.realisations < 2:
+        raise IdentificationError("the uncertainty needs at least 2 averaged periods, or 2 realisations")
     check_contiguous(signals["cycle"], schedule.end_cycle)
+    f = bins / (schedule.samples_per_period * schedule.excitation.period_s)
+    if schedule.realisations > 1:
+        return _over_realisations(signals, schedule, bins, f, outputs, inputs, references)
     y, u, r = _block_spectra(signals, schedule, bins, outputs, inputs, references)
     g, std = _joint_input_output(y, u, np.conj(r)[:, :, None, :])
-    f = bins / (schedule.samples_per_period * schedule.excitation.period_s)
     means = sample_means(y[..., 0], u[:, :, 0, 0], r[..., 0]) if len(inputs) == 1 else None
     return Frf(f, g, std, _coherence(y[..., 0], r[..., 0]), schedule.periods, outputs, inputs, means=means)
+
+
+def _over_realisations(signals: dict[str, np.ndarray], schedule: Schedule, bins: np.ndarray, f: np.ndarray,
+                       outputs: tuple[str, ...], inputs: tuple[str, ...], references: tuple[str, ...]) -> Frf:
+    """The best linear approximation: mean and spread of the realisations' estimates."""
+    estimates, noise_var, period_means, coherence = [], [], [], []
+    for m in range(schedule.realisations):
+        y, u, r = _block_spectra(signals, schedule, bins, outputs, inputs, references, m)
+        g_m, std_m = _joint_input_output(y, u, np.conj(r)[:, :, None, :])
+        estimates.append(g_m)
+        noise_var.append(std_m**2)
+        period_means.append((y[..., 0].mean(axis=0), u[:, :, 0, 0].mean(axis=0), r[0, :, 0]))
+        coherence.append(_coherence(y[..., 0], r[..., 0]))
+    g_all = np.stack(estimates)
+    count = len(g_all)
+    g = g_all.mean(axis=0)
+    std = np.sqrt(np.sum(np.abs(g_all - g) ** 2, axis=0) / (count * (count - 1)))
+    # one period per realisation: no period-to-period spread, so no separate noise figure
+    noise_std = np.sqrt(np.mean(noise_var, axis=0) / count) if schedule.periods > 1 else None
+    means = None
+    if len(inputs) == 1:  # each realisation's period means, as the samples of the ML fit
+        ys, us, rs = (np.stack(column) for column in zip(*period_means))
+        means = sample_means(ys, us, rs)
+    return Frf(f, g, std, np.mean(coherence, axis=0), schedule.periods, outputs, inputs, means=means,
+               realisations=count, noise_std=noise_std)
 
 
 def sample_means(y: np.ndarray, u: np.ndarray, r: np.ndarray) -> SampleMeans:
@@ -113,18 +152,20 @@ def sample_means(y: np.ndarray, u: np.ndarray, r: np.ndarray) -> SampleMeans:
 
 
 def _block_spectra(signals: dict[str, np.ndarray], schedule: Schedule, bins: np.ndarray, outputs: tuple[str, ...],
-                   inputs: tuple[str, ...], references: tuple[str, ...]) -> tuple[np.ndarray, ...]:
-    """Per-period spectra y (P, F, ny, B), u (P, F, nu, B) and r (P, F, B); B blocks.
-
-    The reference of a block is the excitation of the first motor excited in it."""
+                   inputs: tuple[str, ...], references: tuple[str, ...], realisation: int = 0) -> tuple[np.ndarray, ...]:
+    """Per-period spectra y (P, F, ny, B), u (P, F, nu, B) and r (P, F, B) of one
+    realisation; B blocks. The reference of a block is the excitation of the first motor
+    excited in it."""
     blocks = range(len(schedule.signs))
 
+    def spectra(name: str, block: int) -> np.ndarray:
+        return period_spectra(signals[name], schedule, block, bins, realisation)
+
     def stack(names: tuple[str, ...]) -> np.ndarray:
-        return np.stack([np.stack([period_spectra(signals[n], schedule, b, bins) for b in blocks], -1)
-                         for n in names], -2)
+        return np.stack([np.stack([spectra(n, b) for b in blocks], -1) for n in names], -2)
 
     ref_names = [references[0] if schedule.signs[b][0] else references[-1] for b in blocks]
-    r = np.stack([period_spectra(signals[ref_names[b]], schedule, b, bins) for b in blocks], -1)
+    r = np.stack([spectra(ref_names[b], b) for b in blocks], -1)
     return stack(outputs), stack(inputs), r
 
 
@@ -138,6 +179,8 @@ def _joint_input_output(y: np.ndarray, u: np.ndarray, rc: np.ndarray) -> tuple[n
     g = s_yr @ s_ur_inv  # (F, ny, nu)
     residual = ((y - g[None] @ u) * rc) @ s_ur_inv[None]  # (P, F, ny, nu), sums to zero over P
     p = len(y)
+    if p < 2:  # one period: no spread to estimate from (the realisations' spread then serves)
+        return g, np.full(g.shape, np.nan)
     return g, np.sqrt(np.sum(np.abs(residual) ** 2, axis=0) / (p * (p - 1)))
 
 

@@ -19,8 +19,11 @@ class ExcitationPlayer:
 
     def __init__(self, settings: ExcitationSettings, period_s: float) -> None:
         schedule = build_schedule(settings, period_s)
-        self.samples_nm = array("d", schedule.excitation.samples_nm.tolist())
+        excitation = schedule.excitation
+        every = [excitation.realisation(m) for m in range(excitation.realisations)]
+        self.samples_nm = array("d", [v for x in every for v in x.tolist()])  # realisation after realisation
         self.n = schedule.samples_per_period
+        self.realisation_cycles = schedule.realisation_cycles
         self.start = schedule.start_cycle
         self.block_cycles = schedule.block_cycles
         self.end = schedule.end_cycle
@@ -40,7 +43,7 @@ class ExcitationPlayer:
             row[ch.EXC_MOTOR] = 0.0
             row[ch.EXC_LOAD] = 0.0
             return motor_nm, load_nm
-        value = self.samples_nm[k % self.n]
+        value = self.samples_nm[(k % self.block_cycles) // self.realisation_cycles * self.n + k % self.n]
         motor_sign, load_sign = self.signs[k // self.block_cycles]
         row[ch.EXC_MOTOR] = motor_sign * value
         row[ch.EXC_LOAD] = load_sign * value

@@ -16,6 +16,7 @@ from runtime.config.load import Experiment
 from runtime.errors import MotionbenchError
 from runtime.ident.analysis import Identification, identify
 from runtime.ident.fit import FitResult
+from runtime.ident.frf import Frf
 from runtime.config.model_file import Model7, ModelFile, Uncertainty, save_model
 from runtime.config.schema import PlantParams
 
@@ -49,6 +50,7 @@ def model_file(experiment: Experiment, ident: Identification, name: str) -> Mode
                         "signal": experiment.preset.excitation.signal,
                         "f_min_hz": float(frf.frequencies_hz[0]), "f_max_hz": float(frf.frequencies_hz[-1]),
                         "frequencies": int(len(frf.frequencies_hz)), "periods": int(frf.periods),
+                        "realisations": int(frf.realisations),
                         **({"chi2_reduced_model_7": float(m7.chi2_reduced)} if m7 and m7.std else {}),
                         "date": datetime.now(timezone.utc).isoformat(timespec="seconds")},
     )
@@ -60,10 +62,27 @@ def _params(fit: FitResult | None) -> dict[str, dict[str, float]] | None:
     return {n: {"value": v, "std": fit.std.get(n)} for n, v in fit.params.items()}  # std None: derived
 
 
+def uncertainty_sources(frf: Frf) -> dict[str, Any]:
+    """How the FRF's uncertainty was estimated and, over random-phase realisations, how much
+    of it is nonlinear distortion: per output the median over frequencies (first input) of
+    the total std over the noise std (1: noise only; ripple, cogging, friction raise it)."""
+    if frf.realisations == 1:
+        return {"from": f"the spread of {frf.periods} periods (noise only; what repeats every "
+                        "period, such as ripple or cogging, is not seen)"}
+    if frf.noise_std is None:
+        return {"from": f"the spread of {frf.realisations} random-phase realisations of one period each "
+                        "(best linear approximation: noise and nonlinear distortion, not told apart)"}
+    ratio = frf.std[:, :, 0] / np.maximum(frf.noise_std[:, :, 0], 1e-300)
+    return {"from": f"the spread of {frf.realisations} random-phase realisations (best linear "
+                    "approximation: noise and nonlinear distortion)",
+            "total_over_noise_std_median": {o: float(np.median(ratio[:, i])) for i, o in enumerate(frf.outputs)}}
+
+
 def describe(ident: Identification) -> dict[str, Any]:
     """The identification part of the summary JSON."""
     frf = ident.frf
     return {"inputs": list(frf.inputs), "outputs": list(frf.outputs), "periods": frf.periods,
+            "realisations": frf.realisations, "uncertainty": uncertainty_sources(frf),
             "frequencies": {"count": int(len(frf.frequencies_hz)), "min_hz": float(frf.frequencies_hz[0]),
                             "max_hz": float(frf.frequencies_hz[-1])},
             "coherence_median": {o: float(np.median(frf.coherence[:, i])) for i, o in enumerate(frf.outputs)},

@@ -11,7 +11,7 @@ from runtime.headless import run_headless
 
 # a shorter multisine identification (1.024 s periods, 3 averaged): the same pipeline in seconds
 SHORT_IDENT = ("excitation.period_s=1.024", "excitation.f_min_hz=0.9765625", "excitation.periods=3",
-               "excitation.start_s=0.5", "duration_s=5.0")
+               "excitation.start_s=0.5", "excitation.realisations=1", "duration_s=5.0")
 
 
 def record(folder: Path, name: str, preset: str, overrides: tuple[str, ...] = (),

@@ -15,7 +15,7 @@ from runtime.experiment import ExperimentChain
 from runtime.ident.design import build_schedule
 from runtime.presets import load_preset
 
-SHORT = ("excitation.periods=2", "excitation.period_s=0.512", "duration_s=3.0")
+SHORT = ("excitation.periods=2", "excitation.period_s=0.512", "excitation.realisations=1", "duration_s=3.0")
 
 
 def run_chain(preset: str, overrides: tuple[str, ...], cycles: int) -> tuple[np.ndarray, np.ndarray, ExperimentChain]:
@@ -45,6 +45,29 @@ def test_the_excitation_is_added_to_the_motor_on_schedule() -> None:
     np.testing.assert_allclose(added, expected, atol=1e-15)
     np.testing.assert_array_equal(rows[:, ch.EXC_MOTOR], expected)
     assert np.all(torques[:, 1] == 0.0) and np.all(rows[:, ch.EXC_LOAD] == 0.0)
+
+
+def test_random_phase_realisations_are_played_one_after_the_other() -> None:
+    """Three realisations of 1 transient + 2 periods: each period of realisation m is
+    realisation m's signal, and the realisations differ (random phases, same lines)."""
+    overrides = ("excitation.periods=2", "excitation.period_s=0.256", "excitation.f_min_hz=3.90625",
+                 "excitation.realisations=3", "duration_s=3.5")
+    exp = load_preset("identify-multisine", overrides=overrides)
+    sch = build_schedule(exp.preset.excitation, exp.rig.period_s)
+    n = sch.samples_per_period
+    assert sch.realisations == 3 and sch.end_cycle == sch.start_cycle + 3 * 3 * n
+    torques, rows, _ = run_chain("identify-multisine", overrides, sch.end_cycle + 10)
+    played = rows[:, ch.EXC_MOTOR]
+    for m in range(3):
+        signal = sch.excitation.realisation(m)
+        for period in (-1, 0, 1):  # the transient period too
+            start = sch.period_start(0, period, m) if period >= 0 else sch.period_start(0, 0, m) - n
+            np.testing.assert_array_equal(played[start:start + n], signal)
+    assert np.all(played[sch.end_cycle:] == 0.0)
+    spectra = [np.fft.rfft(sch.excitation.realisation(m))[sch.excitation.bins] for m in range(3)]
+    np.testing.assert_allclose(np.abs(spectra[1]) / np.abs(spectra[1]).mean(),
+                               np.abs(spectra[0]) / np.abs(spectra[0]).mean(), rtol=0.35)  # same lines, flat
+    assert np.abs(np.angle(spectra[1] / spectra[0])).mean() > 1.0  # phases unrelated (pi/2 on average)
 
 
 def test_both_motors_follow_the_two_block_design() -> None:
@@ -82,7 +105,7 @@ def test_the_cycle_keeps_no_memory_per_step() -> None:
 
 
 @pytest.mark.parametrize(("override", "message"), [
-    ("duration_s=10.0", "duration_s: 10.0 s is shorter than the excitation, which needs 29.672 s"),
+    ("duration_s=10.0", "duration_s: 10.0 s is shorter than the excitation, which needs 50.152 s"),
     ("excitation.period_s=4.0965", "excitation.period_s: 4.0965 s must be a whole number"),
     ("excitation.amplitude_nm=0.4", "excitation.amplitude_nm: 0.4 must stay below the torque limit 0.3"),
     ("excitation.f_max_hz=600.0", "excitation.f_max_hz: 600.0 must be below Nyquist, 500 Hz"),

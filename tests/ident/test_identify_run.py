@@ -77,6 +77,25 @@ def test_fit_recovers_the_simulators_parameters(identified) -> None:
         assert two_mass[name] == pytest.approx(getattr(rig.plant, name), rel=0.03), name
 
 
+def test_stated_uncertainty_holds_the_truth_on_the_real_rig(identified) -> None:
+    """Issue 14: on sim-paper-real ripple, cogging, imbalance and friction repeat every
+    period, so the period-to-period spread stated 5-30 times too small a std (truth 6-10
+    sigma away). Over random-phase realisations (the preset's) they vary, and the truth of
+    K, tau1, w_z and the load inertia lies within 3 stated sigma."""
+    _, summary, _, rig = identified
+    if rig.name != "sim-paper-real":
+        pytest.skip("the real rig's non-idealities are what the realisations are for")
+    section = summary["identification"]
+    assert section["realisations"] == 6 and "realisations" in section["uncertainty"]["from"]
+    true = model7_from_plant(rig.plant)
+    checks = [(section["model_7"][n], true[n], n) for n in ("K", "tau1_s", "w_z_rad_s")]
+    checks.append((section["two_mass"]["load_inertia_kg_m2"], rig.plant.load_inertia_kg_m2, "load_inertia_kg_m2"))
+    for fitted, truth, name in checks:
+        sigmas = (fitted["value"] - truth) / fitted["std"]
+        print(f"{name}: {fitted['value']:.5g} +- {fitted['std']:.2g}, truth {truth:.5g}: {sigmas:+.2f} sigma")
+        assert abs(sigmas) <= 3.0, name
+
+
 def test_true_response_lies_inside_the_frf_bounds(identified) -> None:
     """Recomputed from the recording, as an offline analysis would."""
     from runtime.ident.analysis import estimate_frf
@@ -129,7 +148,7 @@ def test_the_load_motor_as_the_excited_input_open_loop(tmp_path: Path) -> None:
     rig = noisy_quantized_rig(tmp_path)
     code, summary = run_headless("identify-multisine", rig=str(rig), summary_path=tmp_path / "load.json",
                                  overrides=("excitation.input=load", "excitation.loop=open", "excitation.periods=4",
-                                            "duration_s=22.0"), as_fast_as_possible=True)
+                                            "excitation.realisations=1", "duration_s=22.0"), as_fast_as_possible=True)
     assert code == 0, summary.get("identification")
     section = summary["identification"]
     assert section["inputs"] == ["load.torque_cmd_nm"]

@@ -13,7 +13,8 @@ from runtime.headless import run_headless
 from runtime.config.model_file import load_model
 
 pytestmark = pytest.mark.slow
-SHORT = ("excitation.periods=3", "excitation.period_s=1.024", "excitation.f_min_hz=0.9765625", "duration_s=6.0")
+SHORT = ("excitation.periods=3", "excitation.period_s=1.024", "excitation.f_min_hz=0.9765625",
+         "excitation.realisations=1", "duration_s=6.0")
 
 
 def test_offline_identification_reproduces_the_runs(tmp_path: Path) -> None:

@@ -14,7 +14,7 @@ from runtime.ipc.client import RuntimeClient
 pytestmark = [pytest.mark.slow, pytest.mark.rt]
 
 SHORT = {"excitation.period_s": 0.256, "excitation.periods": 3, "excitation.transient_periods": 1,
-         "excitation.start_s": 0.5, "excitation.f_min_hz": 3.90625, "duration_s": 1.6}
+         "excitation.start_s": 0.5, "excitation.f_min_hz": 3.90625, "excitation.realisations": 1, "duration_s": 1.6}
 
 
 
