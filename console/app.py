@@ -23,7 +23,7 @@ from console.collector import IdleCollector, freeze_startup_objects
 from console.keys import INPUT_ACTIONS, QuitConfirm
 from console.palette import palette_commands
 from console.link import CommandOutcome, Link
-from console.messages import CommandDone, DemoList, StatusUpdate
+from console.messages import CommandDone, DemoList, PredictionDone, StatusUpdate
 from console.presence import OperatorPresence, SessionWatch
 from console.screens.demo import DemoView
 from console.screens.health import HealthView
@@ -393,3 +393,16 @@ class ConsoleApp(App[None]):
     @on(TuneView.Apply)
     def _apply_tuning(self, message: TuneView.Apply) -> None:
         self.send("set", "{path} = {value:g} applied at cycle {cycle}", path=message.path, value=message.value)
+
+    @on(TuneView.Predict)
+    def _predict_tuning(self, message: TuneView.Predict) -> None:
+        """The model's prediction for a typed value, computed by the runtime (off this thread)."""
+        path, value = message.path, message.value
+        if self.link is None:
+            self.query_one(TuneView).show_prediction(path, value, None, "no runtime link")
+            return
+        self.link.submit("analyze", {"path": path, "value": value}, lambda outcome: self.post_message(
+            PredictionDone(path, value, outcome.result if outcome.ok else None, outcome.error)))
+
+    def on_prediction_done(self, message: PredictionDone) -> None:
+        self.query_one(TuneView).show_prediction(message.path, message.value, message.result, message.error)

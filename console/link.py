@@ -191,6 +191,10 @@ class Link:
         self._commands = RuntimeClient(socket_path, timeout_s=10.0)
         self._estopper = RuntimeClient(socket_path, timeout_s=2.0)
         self._command_thread = ThreadPoolExecutor(1, thread_name_prefix="console-command")
+        # the Tune preview's analyses take seconds: their own connection and thread, so that
+        # neither a `set` behind one nor the E-stop ever waits for them
+        self._analyzer = RuntimeClient(socket_path, timeout_s=35.0)
+        self._analysis_thread = ThreadPoolExecutor(1, thread_name_prefix="console-analysis")
         self._estop_thread = ThreadPoolExecutor(1, thread_name_prefix="console-estop")
         self._estop_answered = threading.Event()
         self._estop_answered.set()
@@ -213,9 +217,10 @@ class Link:
     def close(self) -> None:
         """Stop the threads and close the connections; the runtime keeps running."""
         self._stop.set()
-        for client in (self._commands, self._estopper, self._poller, self._beater):
+        for client in (self._commands, self._estopper, self._poller, self._beater, self._analyzer):
             client.close()
         self._command_thread.shutdown(wait=False, cancel_futures=True)
+        self._analysis_thread.shutdown(wait=False, cancel_futures=True)
         self._estop_thread.shutdown(wait=False, cancel_futures=True)
         for thread in self._threads:
             thread.join(2.0)
@@ -223,11 +228,14 @@ class Link:
     def submit(self, cmd: str, args: dict[str, Any], done: Callable[[CommandOutcome], None]) -> None:
         """Send a command in the background; `done` gets its outcome in a link thread.
 
-        `estop` goes at once on its own connection; other commands go in order.
+        `estop` goes at once on its own connection; `analyze` (the Tune preview) on another;
+        other commands go in order.
         """
         if cmd == "estop":
             self._estop_answered.clear()
             self._estop_thread.submit(self._run, self._estopper, cmd, args, done)
+        elif cmd == "analyze":
+            self._analysis_thread.submit(self._run, self._analyzer, cmd, args, done)
         else:
             self._command_thread.submit(self._run, self._commands, cmd, args, done)
 

@@ -34,3 +34,13 @@ class DemoList(Message):
     """The runtime's demos (its reply to `demos`), for the Demo tab."""
 
     result: dict
+
+
+@dataclass
+class PredictionDone(Message):
+    """The runtime's reply to `analyze` (the Tune preview): the result, or why there is none."""
+
+    path: str
+    value: float
+    result: dict | None
+    error: str | None

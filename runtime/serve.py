@@ -53,6 +53,9 @@ PRESET_LIST_TIMEOUT_S = 30.0
 DEMO_READ_TIMEOUT_S = 60.0
 """Reading a demo and checking every step's preset as a start would (loop models: seconds each)."""
 
+ANALYZE_TIMEOUT_S = 30.0
+"""The Tune preview's two loop analyses (runtime.tune_preview): about a second on a laptop."""
+
 
 VIEWER_PROBE_TIMEOUT_S = 3.0
 """How long a viewer may take to answer the HTTP/2 handshake before it is refused."""
@@ -197,6 +200,8 @@ class CommandHandler:
             return await self._in_loop_pool(run)
         if cmd == "status":
             return await self._in_loop_pool(self._status)
+        if cmd == "analyze":  # the Tune preview: CPU-bound, in a daemon thread, past nothing the loop needs
+            return await self._outside.run("analyze", ANALYZE_TIMEOUT_S, functools.partial(self._analyze, **args))
         if cmd in _LOOP_CALLS:
             try:
                 return await self._in_loop_pool(getattr(self, f"_{cmd}"), **args)
@@ -268,6 +273,16 @@ class CommandHandler:
 
     def _clear_faults(self) -> dict[str, Any]:
         return self.runtime.clear_faults()
+
+    def _analyze(self, path: str, value: float) -> dict[str, Any]:
+        """What the model predicts for the running loop with `path` = `value`, beside now."""
+        from runtime.tune_preview import preview  # python-control: only when asked
+
+        run = self.runtime.run
+        if run is None or run.ended.is_set():
+            raise CommandRefused("analyze refused: no experiment is running")
+        tunable = run.live.as_status()["tunable"] if run.live is not None else {}
+        return preview(run.experiment, {p: spec["value"] for p, spec in tunable.items()}, path, value)
 
     def client_left(self, client_id: str) -> None:
         """A connection closed (CommandServer.on_disconnect): when it was the last console,

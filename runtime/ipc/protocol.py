@@ -203,6 +203,8 @@ ARG_SCHEMAS: dict[str, dict[str, _Field]] = {
     "stop": {},
     "abort": {},
     "set": {"path": _req(_name), "value": _req(_finite_number)},
+    # the Tune preview: the model's prediction for a value before it is set (runtime/tune_preview.py)
+    "analyze": {"path": _req(_name), "value": _req(_finite_number)},
     "estop": {"reason": _req(_text)},
     "reset": {},
     "connect_viewer": {"url": _opt(_optional_name, lambda: None)},

@@ -64,7 +64,9 @@ async def test_tune_within_bounds_is_applied_and_recorded(make_app, runtime: Run
         await start(pilot, "velocity-pi")
         await until(pilot, lambda: tunable(app, "controller.velocity.kp") == 0.04, what="tunables in the status")
         await edit(pilot, 0, "0.06")
-        await until(pilot, lambda: logged(app, "controller.velocity.kp = 0.06 applied at cycle"), what="applied")
+        # applied once the runtime's model prediction for it is back (the Tune preview): seconds when loaded
+        await until(pilot, lambda: logged(app, "controller.velocity.kp = 0.06 applied at cycle"), what="applied",
+                    timeout_s=90.0)
         await until(pilot, lambda: tunable(app, "controller.velocity.kp") == 0.06, what="new value in the table")
         save = Path(app.view.save)
         await pilot.press("escape", "x")  # the input keeps the focus after Enter: Escape leaves it
@@ -115,7 +117,7 @@ async def test_tune_refused_by_the_runtime_shows_its_reason(make_app, runtime: R
         await until(pilot, lambda: app.view.preset == "velocity-pi" and bool(app.view.tunables))
         await until(pilot, lambda: app.view.state == "idle" and app.view.run_ended, what="the short run to end")
         await edit(pilot, 1, "1.0")  # within bounds: the console sends it, the runtime refuses
-        await until(pilot, lambda: logged(app, "set refused by the runtime: no experiment is running"))
+        await until(pilot, lambda: logged(app, "set refused by the runtime: no experiment is running"), timeout_s=90.0)
         assert "no experiment is running" in str(app.query_one("#tune-message").render())
 
 
