@@ -11,6 +11,7 @@ from typing import Any, TextIO
 
 from runtime.backends.faults import parse_fault
 from runtime.config.load import Experiment
+from runtime.course.figures import lesson_figures
 from runtime.course.lessons import lesson_metrics
 from runtime.errors import CommandRefused, MotionbenchError
 from runtime.metrics import experiment_metrics, timing_stats
@@ -150,13 +151,15 @@ def build_summary(experiment: Experiment, run: RunRecord, realtime: dict[str, An
     timing.update({"overruns": int(info.get("overruns", 0)), "realtime_mode": realtime.get("mode"),
                    "realtime": realtime})
     lesson = lesson_metrics(experiment, signals) if cycles and preset.lesson else {}
+    figures = lesson_figures(experiment, lesson, signals) if lesson else {}
     trips = [{"interlock": t["interlock"], "time_s": t["time_s"], "value": t["value"],
               "threshold": t["threshold"], "cycle": t["cycle"], "text": describe_trip(t)}
              for t in info.get("trips", [])]
     return {"preset": preset.name, "rig": experiment.rig.name, "kind": preset.kind,
             "cycles": cycles, "duration_s": cycles * experiment.rig.period_s,
             "tripped": bool(info.get("tripped", False)), "trips": trips,
-            "fault": info.get("fault"), "end": info.get("end"), "metrics": metrics, "lesson": lesson, "timing": timing,
+            "fault": info.get("fault"), "end": info.get("end"), "metrics": metrics, "lesson": lesson,
+            "lesson_figures": figures, "timing": timing,
             "dropped_rows": int(info.get("dropped", 0)),
             "recording": str(run.save_path) if run.save_path else None,
             "overrides": {k: v for k, v in experiment.overrides}, "finished_at": time.time()}

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import logging
 import os
 import signal
 import stat
@@ -310,6 +311,9 @@ class CommandHandler:
             run = await self._in_loop_pool(self.runtime.start_run, experiment, save_path)
         except TelemetryError as exc:  # the recording could not be created: nothing started
             raise CommandRefused(str(exc)) from None
+        if experiment.preset.tunable:  # the Tune preview's loop as it starts, analysed before anyone asks
+            threading.Thread(target=_warm_up_preview, args=(run.experiment,), name="serve-analysis-warm-up",
+                             daemon=True).start()
         if experiment.preset.kind == "identify":  # estimated here, in the server, once the run has ended
             from runtime.ident.report import identify_when_ended
 
@@ -348,6 +352,15 @@ class CommandHandler:
             raise CommandRefused("no run is being recorded")
         await self._outside.run("disconnect_viewer", VIEWER_CONNECT_TIMEOUT_S, forwarder.disconnect_viewer)
         return {}
+
+
+def _warm_up_preview(experiment: Any) -> None:
+    from runtime.tune_preview import warm_up
+
+    try:
+        warm_up(experiment)
+    except Exception:  # noqa: BLE001 - a preview asked later computes it again and reports its error
+        logging.getLogger(__name__).exception("warming up the Tune preview of %s failed", experiment.preset.name)
 
 
 def _preset_list() -> dict[str, Any]:

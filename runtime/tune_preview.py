@@ -15,12 +15,13 @@ with `path` set to `value`. Both are analysed on the rig's model (runtime.course
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import replace
 from typing import Any
 
 from pydantic import ValidationError
 
-from runtime.config.load import Experiment, apply_assignment
+from runtime.config.load import Experiment, apply_assignment, get_path
 from runtime.config.schema import Preset
 from runtime.course.analysis import LoopAnalysis, analyze
 from runtime.errors import CommandRefused
@@ -57,6 +58,7 @@ def figures(analysis: LoopAnalysis) -> dict[str, Any]:
             "flexible_mode": None if flexible is None else {"frequency_rad_s": flexible[0], "damping": flexible[1]}}
 
 
+_CURRENT_LOCK = threading.Lock()
 _CURRENT: list[tuple[Experiment, tuple[tuple[str, float], ...], LoopAnalysis]] = []  # the loop now, latest last
 
 
@@ -65,12 +67,28 @@ def _current(experiment: Experiment, values: dict[str, float]) -> LoopAnalysis:
     preview of a Tune edit compares with it); the run is held, not its id, which a later
     run's experiment could reuse."""
     key = tuple(sorted(values.items()))
-    for known, known_key, analysis in _CURRENT:
-        if known is experiment and known_key == key:
-            return analysis
-    analysis = analyze(with_values(experiment, values), points=PREVIEW_POINTS)
-    _CURRENT[:] = [*_CURRENT[-7:], (experiment, key, analysis)]
-    return analysis
+    with _CURRENT_LOCK:  # one computation of it, whether a preview or the warm-up asks first
+        for known, known_key, analysis in _CURRENT:
+            if known is experiment and known_key == key:
+                return analysis
+        analysis = analyze(with_values(experiment, values), points=PREVIEW_POINTS)
+        _CURRENT[:] = [*_CURRENT[-7:], (experiment, key, analysis)]
+        return analysis
+
+
+def warm_up(experiment: Experiment) -> None:
+    """Analyse the loop at its starting values when a run with tunables starts, so that the
+    first preview computes only the proposed loop (and python-control is imported by then:
+    seconds on a loaded machine)."""
+    tunable = experiment.preset.tunable
+    if tunable and not analyze_not_covered(experiment):
+        _current(experiment, {p: float(get_path(experiment.preset, p)) for p in tunable})
+
+
+def analyze_not_covered(experiment: Experiment) -> bool:
+    from runtime.course.analysis import not_covered_reason
+
+    return not_covered_reason(experiment) is not None
 
 
 def preview(experiment: Experiment, current_values: dict[str, float], path: str, value: float) -> dict[str, Any]:
