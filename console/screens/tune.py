@@ -74,7 +74,9 @@ class TuneView(Vertical):
         yield Static("Enter: edit the highlighted parameter; Enter again applies, Esc cancels", id="tune-help")
         yield Input(placeholder="new value", id="tune-input", disabled=True)
         yield Static("", id="tune-message")
-        yield Static("", id="tune-prediction")
+        prediction = Static("", id="tune-prediction")
+        prediction.display = False  # takes no line until there is a prediction to show
+        yield prediction
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
@@ -126,7 +128,7 @@ class TuneView(Vertical):
         field = self.query_one("#tune-input", Input)
         field.disabled = True
         self._waiting = self._confirming = None
-        self.query_one("#tune-prediction", Static).update("")
+        self._prediction("")
         self.query_one(DataTable).focus()
 
     # -- the prediction of a typed value ------------------------------------------------
@@ -141,11 +143,11 @@ class TuneView(Vertical):
         try:
             value = check_value(event.value, tunable, self.period_s)
         except TuneRefused:
-            self.query_one("#tune-prediction", Static).update("")
+            self._prediction("")
             return
         key = (tunable.path, value)
         if value == tunable.value:  # the loop as it is: nothing to compare
-            self.query_one("#tune-prediction", Static).update("")
+            self._prediction("")
         elif key in self.predictions:
             self._show(key)
         else:
@@ -154,7 +156,7 @@ class TuneView(Vertical):
     def _ask(self, key: tuple[str, float]) -> None:
         if key in self.predictions:
             return
-        self.query_one("#tune-prediction", Static).update(f"model prediction for {key[0]} = {key[1]:g}: computing...")
+        self._prediction(f"model prediction for {key[0]} = {key[1]:g}: computing...")
         if self._in_flight is None:
             self._in_flight = key
             self.post_message(self.Predict(*key))
@@ -187,11 +189,16 @@ class TuneView(Vertical):
         except TuneRefused:
             return None
 
+    def _prediction(self, text: str) -> None:
+        widget = self.query_one("#tune-prediction", Static)
+        widget.update(text)
+        widget.display = bool(text)
+
     def _show(self, key: tuple[str, float]) -> None:
         prediction = self.predictions[key]
         text = (f"model prediction: none ({prediction['error']})" if "error" in prediction
                 else prediction_text(prediction))
-        self.query_one("#tune-prediction", Static).update(text)
+        self._prediction(text)
 
     # -- applying ---------------------------------------------------------------------
 
