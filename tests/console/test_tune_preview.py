@@ -79,8 +79,9 @@ def test_the_runtime_predicts_over_its_socket(runtime: RuntimeProcess) -> None:
     client.call("heartbeat", client="test-analyze")
     client.call("start", preset="position-cascade", set={"duration_s": 30.0})
     runtime.wait_status(lambda s: s["state"] == "running")
+    with pytest.raises(CommandRefused, match="not tunable in position-cascade"):
+        client.call("analyze", path="controller.velocity.kd", value=0.0)
+    client.call("heartbeat", client="test-analyze")  # no console beats here: the run ends soon after
     reply = client.call("analyze", path=VELOCITY_KP, value=0.2)
     assert reply["unstable"] is True and reply["current"]["stable"] is True
     assert reply["proposed"]["covered"] and reply["current"]["sensitivity_peak"] > 1.0
-    with pytest.raises(CommandRefused, match="not tunable in position-cascade"):
-        client.call("analyze", path="controller.velocity.kd", value=0.0)
