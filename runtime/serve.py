@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import logging
 import os
 import signal
 import stat
@@ -34,6 +35,7 @@ from runtime.config.load import list_presets, load_rig, presets_dir, resolve_pat
 from runtime.demo.host import DemoHost
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError, TelemetryError
 from runtime.ipc.messages import (
+    AnalyzeArgs,
     DemoArgs,
     EstopArgs,
     HeartbeatArgs,
@@ -63,6 +65,9 @@ PRESET_LIST_TIMEOUT_S = 30.0
 
 DEMO_READ_TIMEOUT_S = 60.0
 """Reading a demo and checking every step's preset as a start would (loop models: seconds each)."""
+
+ANALYZE_TIMEOUT_S = 30.0
+"""The Tune preview's two loop analyses (runtime.tune_preview): about a second on a laptop."""
 
 
 VIEWER_PROBE_TIMEOUT_S = 3.0
@@ -213,6 +218,8 @@ class CommandHandler:
             return await self._in_loop_pool(run)
         if cmd == "status":
             return await self._in_loop_pool(self._status)
+        if cmd == "analyze":  # the Tune preview: CPU-bound, in a daemon thread, past nothing the loop needs
+            return await self._outside.run("analyze", ANALYZE_TIMEOUT_S, functools.partial(self._analyze, params))
         if cmd in _LOOP_CALLS:
             try:
                 return await self._in_loop_pool(getattr(self, f"_{cmd}"), params)
@@ -286,6 +293,16 @@ class CommandHandler:
     def _clear_faults(self, _: Any) -> dict[str, Any]:
         return self.runtime.clear_faults()
 
+    def _analyze(self, params: AnalyzeArgs) -> dict[str, Any]:
+        """What the model predicts for the running loop with `path` = `value`, beside now."""
+        from runtime.tune_preview import preview  # python-control: only when asked
+
+        run = self.runtime.run
+        if run is None or run.ended.is_set():
+            raise CommandRefused("analyze refused: no experiment is running")
+        tunable = run.live.as_status()["tunable"] if run.live is not None else {}
+        return preview(run.experiment, {p: spec["value"] for p, spec in tunable.items()}, params.path, params.value)
+
     def client_left(self, client_id: str) -> None:
         """A connection closed (CommandServer.on_disconnect): when it was the last console,
         the runtime stops watching heartbeats once nothing moves (Runtime.console_left)."""
@@ -312,6 +329,9 @@ class CommandHandler:
             run = await self._in_loop_pool(self.runtime.start_run, experiment, save_path)
         except TelemetryError as exc:  # the recording could not be created: nothing started
             raise CommandRefused(str(exc)) from None
+        if experiment.preset.tunable:  # the Tune preview's loop as it starts, analysed before anyone asks
+            threading.Thread(target=_warm_up_preview, args=(run.experiment,), name="serve-analysis-warm-up",
+                             daemon=True).start()
         if experiment.preset.kind == "identify":  # estimated here, in the server, once the run has ended
             from runtime.ident.report import identify_when_ended
 
@@ -357,6 +377,15 @@ def _as(params: Message, model: type[_Args]) -> _Args:
     if not isinstance(params, model):
         raise CommandRefused(f"internal error: arguments {type(params).__name__}, expected {model.__name__}")
     return params
+
+
+def _warm_up_preview(experiment: Any) -> None:
+    from runtime.tune_preview import warm_up
+
+    try:
+        warm_up(experiment)
+    except Exception:  # noqa: BLE001 - a preview asked later computes it again and reports its error
+        logging.getLogger(__name__).exception("warming up the Tune preview of %s failed", experiment.preset.name)
 
 
 def _preset_list() -> dict[str, Any]:

@@ -130,6 +130,13 @@ class SetArgs(Message):
     value: FiniteNumber
 
 
+class AnalyzeArgs(Message):
+    """The Tune preview: the model's prediction for a value before it is set (runtime/tune_preview.py)."""
+
+    path: Name  # a tunable's field path
+    value: FiniteNumber
+
+
 class EstopArgs(Message):
     reason: Text  # shown in the trip and the status' last_estop
 
@@ -160,6 +167,7 @@ ARGS: dict[str, type[Message]] = {
     "stop": NoArgs,
     "abort": NoArgs,
     "set": SetArgs,
+    "analyze": AnalyzeArgs,
     "estop": EstopArgs,
     "reset": NoArgs,
     "connect_viewer": ViewerArgs,
