@@ -1,5 +1,5 @@
 """The Tune preview's text: what the model predicts for the loop now and with the typed
-value (the runtime's `analyze` reply, runtime/tune_preview.py), side by side."""
+value (the runtime's `analyze` reply, runtime/design/preview.py), side by side."""
 
 from __future__ import annotations
 

@@ -67,7 +67,7 @@ DEMO_READ_TIMEOUT_S = 60.0
 """Reading a demo and checking every step's preset as a start would (loop models: seconds each)."""
 
 ANALYZE_TIMEOUT_S = 30.0
-"""The Tune preview's two loop analyses (runtime.tune_preview): about a second on a laptop."""
+"""The Tune preview's two loop analyses (runtime.design.preview): about a second on a laptop."""
 
 
 VIEWER_PROBE_TIMEOUT_S = 3.0
@@ -295,7 +295,7 @@ class CommandHandler:
 
     def _analyze(self, params: AnalyzeArgs) -> dict[str, Any]:
         """What the model predicts for the running loop with `path` = `value`, beside now."""
-        from runtime.tune_preview import preview  # python-control: only when asked
+        from runtime.design.preview import preview  # python-control: only when asked
 
         run = self.runtime.run
         if run is None or run.ended.is_set():
@@ -380,7 +380,7 @@ def _as(params: Message, model: type[_Args]) -> _Args:
 
 
 def _warm_up_preview(experiment: Any) -> None:
-    from runtime.tune_preview import warm_up
+    from runtime.design.preview import warm_up
 
     try:
         warm_up(experiment)

@@ -131,7 +131,7 @@ class SetArgs(Message):
 
 
 class AnalyzeArgs(Message):
-    """The Tune preview: the model's prediction for a value before it is set (runtime/tune_preview.py)."""
+    """The Tune preview: the model's prediction for a value before it is set (runtime/design/preview.py)."""
 
     path: Name  # a tunable's field path
     value: FiniteNumber

@@ -3,7 +3,7 @@ model's prediction for a typed value beside the current loop's, computed by the 
 (`analyze`), and a value it predicts unstable applied only on a second Enter.
 
 position-cascade's velocity kp: 0.05 is stable on the rig's model (Ms about 2.3), 0.2 is
-not (runtime/tune_preview.py on sim-paper; checked in test_the_runtime_predicts_...)."""
+not (runtime/design/preview.py on sim-paper; checked in test_the_runtime_predicts_...)."""
 
 from __future__ import annotations
 
