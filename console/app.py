@@ -17,7 +17,7 @@ from textual.screen import Screen
 from textual.binding import Binding
 from textual.css.query import NoMatches
 from textual.driver import Driver
-from textual.widgets import ContentSwitcher, Footer, Input
+from textual.widgets import ContentSwitcher, Footer, Input, OptionList
 
 from console.collector import IdleCollector, freeze_startup_objects
 from console.keys import INPUT_ACTIONS, QuitConfirm
@@ -28,8 +28,9 @@ from console.presence import OperatorPresence, SessionWatch
 from console.screens.demo import DemoView
 from console.screens.health import HealthView
 from console.screens.help import HelpScreen, help_text
-from console.screens.presets import PresetLoader, PresetsView
+from console.screens.presets import PresetEntry, PresetLoader, PresetsView
 from console.screens.run import RunView, state_line
+from console.screens.start import StartDialog
 from console.screens.tune import TuneView
 from console.status import disconnected, parse_status
 from console.terminal import LOCALE_HINT, ascii_only, monochrome, utf8_locale
@@ -114,6 +115,7 @@ class ConsoleApp(App[None]):
         self.quit_confirm = QuitConfirm()
         self.presence: OperatorPresence | None = None  # set on a real terminal (console.driver)
         self._withheld: str | None = None
+        self.viewer_next: tuple[str | None] | None = None  # (URL,) to forward the next run to (v while idle)
         self.collector = IdleCollector()
         self.link = Link(self.socket_path, self._on_status) if link else None
         self.demo_on_start = (demo, demo_rounds)  # `motionbench demo NAME`: played once attached
@@ -269,6 +271,14 @@ class ConsoleApp(App[None]):
 
     def on_command_done(self, message: CommandDone) -> None:
         self.say(message.text, error=not message.ok)
+        if message.cmd == "start" and isinstance(self.screen, StartDialog):
+            if message.ok:
+                self.screen.dismiss()
+            else:  # the runtime's words, in the dialog, still open to correct the value
+                self.screen.refused(message.text)
+        if message.cmd == "start" and message.ok and self.viewer_next is not None:
+            self._send_connect_viewer(self.viewer_next[0])  # the URL noted while nothing ran
+            self.viewer_next = None
         if message.cmd == "start" and message.ok:
             self.action_tab("run")  # once started: switching at the key press could race a tab switch in flight
         if message.cmd == "set":
@@ -326,21 +336,42 @@ class ConsoleApp(App[None]):
         self.send("reset", "reset: latch cleared, bench idle")
 
     def action_start(self) -> None:
+        """Start the selected preset with the console's overrides (`s`: no questions)."""
+        entry = self._startable()
+        if entry is not None:
+            self._send_start(entry, self.start_overrides)
+
+    def _startable(self) -> PresetEntry | None:
+        """The selected preset if it may start from here, else None (and why, on screen)."""
         entry = self.query_one(PresetsView).selected
         if entry is None:
             self.say("no preset selected (1: Presets)", error=True)
-            return
+            return None
         if not entry.valid:
             self.say(f"{entry.name} has errors and cannot start: {entry.problems[0]}", error=True)
-            return
+            return None
         if self.link is not None and self.link.withheld:  # a run nobody watches: not from this console
             self.say(f"not started: the operator counts as absent ({self.link.withheld})", error=True)
-            return
+            return None
+        return entry
+
+    def _send_start(self, entry: PresetEntry, overrides: dict[str, Any]) -> None:
         save = None
         if self.save_dir is not None:
             save = str((self.save_dir / f"{entry.name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd").resolve())
         self.query_one(RunView).history.clear()
-        self.send("start", "started {preset}", preset=str(entry.path), set=self.start_overrides, save=save)
+        self.send("start", "started {preset}", preset=str(entry.path), set=overrides, save=save)
+
+    @on(OptionList.OptionSelected, "#preset-list")
+    def _open_start_dialog(self, event: OptionList.OptionSelected) -> None:
+        """Enter on a preset: the start dialog, its defaults filled in."""
+        entry = self._startable()
+        if entry is not None and not isinstance(self.screen, StartDialog):
+            self.push_screen(StartDialog(entry, self.start_overrides))
+
+    @on(StartDialog.Start)
+    def _start_from_dialog(self, message: StartDialog.Start) -> None:
+        self._send_start(message.entry, message.overrides)
 
     def action_stop(self) -> None:
         self.send("stop", "stop: braking to standstill")
@@ -355,12 +386,27 @@ class ConsoleApp(App[None]):
         field = self.query_one("#viewer-url", Input)
         self.action_tab("health")
         field.focus()
+        if self._nothing_to_forward():
+            self.say("nothing is being recorded now: Enter keeps this URL, and the next run started "
+                     "here is forwarded to that viewer")
+
+    def _nothing_to_forward(self) -> bool:
+        """No run in progress: the runtime forwards only a run's recording, so a viewer
+        connected now would receive nothing (the runtime refuses it)."""
+        return not self.view.connected or self.view.run_ended
 
     @on(Input.Submitted, "#viewer-url")
     def _connect_viewer(self, event: Input.Submitted) -> None:
         url = self.query_one(HealthView).viewer_url
-        self.send("connect_viewer", "forwarding to the viewer at {url}", url=url)
+        if self._nothing_to_forward():
+            self.viewer_next = (url,)
+            self.say(f"the next run started here is forwarded to {url or 'the local viewer'}")
+        else:
+            self._send_connect_viewer(url)
         # the field keeps the focus: keys typed on after Enter stay text (Escape leaves it)
+
+    def _send_connect_viewer(self, url: str | None) -> None:
+        self.send("connect_viewer", "forwarding to the viewer at {url}", url=url)
 
     def action_disconnect_viewer(self) -> None:
         self.send("disconnect_viewer", "viewer forwarding stopped")

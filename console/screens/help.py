@@ -17,11 +17,12 @@ KEY_NAMES = {"ctrl+e": "ctrl+e", "question_mark": "?", "f1": "F1", "escape": "Es
              "ctrl+p": "ctrl+p"}
 
 SCREEN_KEYS: dict[str, tuple[tuple[str, str], ...]] = {
-    "1 Presets": (("up/down", "choose a preset (its file and checks show beside it)"), ("s", "start it")),
+    "1 Presets": (("up/down", "choose a preset (its file and checks show beside it)"), ("s", "start it"),
+                  ("Enter", "start dialog: duration and overrides, defaults filled; Enter starts, Esc cancels")),
     "2 Run": (("p", "next group of plots (velocity, position, torque)"), ("x / a", "stop (brake) / abort")),
     "3 Tune": (("up/down", "choose a parameter"), ("Enter", "edit it; Enter again applies the value"),
                ("Esc", "leave the value field, nothing applied")),
-    "4 Health": (("v", "viewer URL field: Enter forwards the run to that rerun viewer"),
+    "4 Health": (("v", "viewer URL field: Enter forwards the run (or, at rest, the next one) to that viewer"),
                  ("V", "stop forwarding to the viewer"), ("Esc", "leave the URL field")),
     "5 Demo": (("up/down", "choose a demo"), ("Enter", "play it")),
 }

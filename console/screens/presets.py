@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import yaml
 from textual.app import ComposeResult
@@ -17,7 +18,7 @@ from textual.containers import Horizontal, VerticalScroll
 from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
-from runtime.config.load import Experiment, list_presets, read_preset
+from runtime.config.load import Experiment, get_path, list_presets, read_preset
 from runtime.errors import ConfigError
 
 
@@ -36,6 +37,7 @@ class PresetEntry:
     kind: str = ""
     duration_s: float = 0.0
     tunable: tuple[tuple[str, float, float], ...] = ()
+    start_values: tuple[tuple[str, float], ...] = ()  # each tunable's value in the preset (the start dialog)
     preview: str = ""
     problems: tuple[str, ...] = ()
 
@@ -60,7 +62,20 @@ def _entry(path: Path, name: str, description: str, load: PresetLoader) -> Prese
                              exclude_none=True)
     tunable = tuple((p, b.min, b.max) for p, b in preset.tunable.items())
     return PresetEntry(path, preset.name, preset.description, exp.rig.name, preset.kind, preset.duration_s,
-                       tunable, yaml.safe_dump(body, sort_keys=False, default_flow_style=None, width=70))
+                       tunable, _start_values(preset), yaml.safe_dump(body, sort_keys=False, default_flow_style=None, width=70))
+
+
+def _start_values(preset: Any) -> tuple[tuple[str, float], ...]:
+    """Each tunable parameter's value in the preset (a path the schema leaves unset: left out)."""
+    values = []
+    for path in preset.tunable:
+        try:
+            value = get_path(preset, path)
+        except KeyError:
+            continue
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            values.append((path, float(value)))
+    return tuple(values)
 
 
 def describe(entry: PresetEntry) -> str:
@@ -70,7 +85,8 @@ def describe(entry: PresetEntry) -> str:
         lines = "\n".join(f"[red]- {_escape(p)}[/red]" for p in entry.problems)
         return f"{head}\n[b red]INVALID: this preset cannot start[/b red]\n{lines}"
     tunables = "\n".join(f"  {p}: [{lo:g}, {hi:g}]" for p, lo, hi in entry.tunable) or "  none"
-    return (f"{head}rig {entry.rig} - kind {entry.kind} - {entry.duration_s:g} s\n"
+    return (f"{head}[b]s[/b] starts it, [b]Enter[/b] first asks for the duration and overrides\n"
+            f"rig {entry.rig} - kind {entry.kind} - {entry.duration_s:g} s\n"
             f"[b]tunable live[/b]\n{tunables}\n[b]parameters[/b]\n{_escape(entry.preview)}")
 
 

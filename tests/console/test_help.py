@@ -88,6 +88,17 @@ async def test_escape_leaves_the_viewer_field_and_the_help() -> None:
         assert not isinstance(app.screen, HelpScreen)
 
 
+async def test_v_with_nothing_to_forward_says_so_and_keeps_the_url() -> None:
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("v")
+        assert logged(app, "nothing is being recorded now: Enter keeps this URL")
+        await pilot.press(*"rerun+http://127.0.0.1:9/proxy", "enter")
+        assert app.viewer_next == ("rerun+http://127.0.0.1:9/proxy",)
+        assert logged(app, "the next run started here is forwarded to rerun+http://127.0.0.1:9/proxy")
+        assert not logged(app, "connect_viewer: no runtime link")  # nothing sent: nothing to forward yet
+
+
 async def test_the_palette_runs_an_action() -> None:
     app = ConsoleApp("/nonexistent.sock", link=False)
     async with app.run_test(size=(80, 24)) as pilot:
