@@ -12,7 +12,10 @@ from textual.widgets import Input
 from console.app import ConsoleApp, new_lines
 from console.palette import COMMANDS
 from console.screens.demo import DemoView
-from console.screens.help import HelpScreen, help_text, key_name
+from console.messages import StatusUpdate
+from console.screens.help import SCREEN_KEYS, HelpScreen, help_text, key_name
+from console.screens.start import StartDialog
+from console.status import parse_status
 from console.screens.tune import unit_of
 from tests.console.pilot import logged
 
@@ -108,6 +111,116 @@ async def test_the_palette_runs_an_action() -> None:
         await pilot.press("enter")
         await pilot.pause(0.3)
         assert app.active_tab == "health"
+
+
+TUNABLES = {"tunable": {"controller.velocity.kp": {"min": 0.0, "max": 0.2, "value": 0.04},
+                        "controller.velocity.ki": {"min": 0.0, "max": 2.0, "value": 0.3}}}
+"""A runtime's status with two tunables, for the Tune tab's keys."""
+
+
+async def presets_up_down(pilot, app: ConsoleApp) -> None:
+    browser = app.query_one("PresetsView")
+    await pilot.press("home", "down")
+    second = browser.selected
+    await pilot.press("up")
+    assert browser.selected is browser.entries[0] and second is browser.entries[1]
+    assert browser.entries[0].name in str(app.query_one("#preset-detail").render())
+
+
+async def presets_enter(pilot, app: ConsoleApp) -> None:
+    await pilot.press("enter")
+    assert isinstance(app.screen, StartDialog)
+
+
+async def run_stop_abort(pilot, app: ConsoleApp) -> None:
+    await pilot.press("x", "a")
+    assert logged(app, "stop: no runtime link") and logged(app, "abort: no runtime link")
+
+
+async def tune_up_down(pilot, app: ConsoleApp) -> None:
+    table = app.query_one("#tune-table")
+    await pilot.press("down")
+    assert table.cursor_row == 1
+    await pilot.press("up")
+    assert table.cursor_row == 0
+
+
+async def tune_enter(pilot, app: ConsoleApp) -> None:
+    await pilot.press("down", "enter")
+    field = app.query_one("#tune-input", Input)
+    assert app.focused is field and field.value == "0.3"
+    await pilot.press(*["backspace"] * 5, *"0.5", "enter")
+    assert logged(app, "set: no runtime link")  # a value within bounds goes to the runtime
+
+
+async def tune_escape(pilot, app: ConsoleApp) -> None:
+    await pilot.press("enter", "9", "escape")
+    assert app.focused is app.query_one("#tune-table") and app.query_one("#tune-input", Input).disabled
+    assert not logged(app, "set: no runtime link")
+
+
+async def health_v(pilot, app: ConsoleApp) -> None:
+    await pilot.press("v")
+    assert app.focused is app.query_one("#viewer-url")
+
+
+async def health_shift_v(pilot, app: ConsoleApp) -> None:
+    await pilot.press("V")
+    assert logged(app, "disconnect_viewer: no runtime link")
+
+
+async def health_escape(pilot, app: ConsoleApp) -> None:
+    await pilot.press("v", "x", "escape")
+    assert app.focused is None and not logged(app, "stop: no runtime link")  # x was text in the field
+
+
+async def demo_up_down(pilot, app: ConsoleApp) -> None:
+    options = app.query_one("#demo-list")
+    await pilot.press("down")
+    assert options.highlighted == 1
+    await pilot.press("up")
+    assert options.highlighted == 0
+
+
+async def demo_enter(pilot, app: ConsoleApp) -> None:
+    await pilot.press("enter")
+    assert logged(app, "demo: no runtime link")
+
+
+async def presets_s(pilot, app: ConsoleApp) -> None:
+    await pilot.press("s")
+    assert logged(app, "start: no runtime link")
+
+
+async def run_p(pilot, app: ConsoleApp) -> None:
+    await pilot.press("p")
+    assert logged(app, "plots: position")
+
+
+SCREEN_KEY_EFFECTS = {
+    ("1 Presets", "up/down"): presets_up_down, ("1 Presets", "s"): presets_s,
+    ("1 Presets", "Enter"): presets_enter,
+    ("2 Run", "p"): run_p, ("2 Run", "x / a"): run_stop_abort,
+    ("3 Tune", "up/down"): tune_up_down, ("3 Tune", "Enter"): tune_enter, ("3 Tune", "Esc"): tune_escape,
+    ("4 Health", "v"): health_v, ("4 Health", "V"): health_shift_v, ("4 Health", "Esc"): health_escape,
+    ("5 Demo", "up/down"): demo_up_down, ("5 Demo", "Enter"): demo_enter,
+}
+"""A Pilot check of every key the help lists per screen, on a console with no runtime."""
+
+
+def test_every_key_the_help_lists_per_screen_has_a_pilot_test() -> None:
+    assert set(SCREEN_KEY_EFFECTS) == {(screen, key) for screen, keys in SCREEN_KEYS.items() for key, _ in keys}
+
+
+@pytest.mark.parametrize("screen, key", list(SCREEN_KEY_EFFECTS), ids=lambda v: str(v).replace(" ", "_"))
+async def test_each_screen_key_does_what_the_help_says(screen: str, key: str) -> None:
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press(screen[0])
+        app.post_message(StatusUpdate(parse_status({"state": "idle", **TUNABLES})))
+        app.query_one(DemoView).show_list([{"name": "tour", "description": "a"}, {"name": "lab2", "description": "b"}])
+        await pilot.pause()
+        await SCREEN_KEY_EFFECTS[screen, key](pilot, app)
 
 
 def test_the_runtime_log_comes_in_once_and_in_order() -> None:
