@@ -61,7 +61,8 @@ class RunView(Vertical):
         self.query_one("#run-state", Line).show(state_line(view))
         reason = view.trip_reason if view.tripped else None
         self.query_one("#run-trip", Line).show(Text(f"first fault: {reason}", style="b red") if reason else "")
-        self.query_one("#run-progress", ProgressBar).update(progress=view.progress)
+        # in whole percent, as it reads: a bar redrawn at every status cost CPU and showed nothing new
+        self.query_one("#run-progress", ProgressBar).update(progress=round(view.progress, 2))
         self._show_result(result_lines(view))
         added = self.keep(view)
         current, self.current = self.current, dict(view.signals) if view.connected else {}

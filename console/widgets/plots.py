@@ -10,7 +10,9 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-from rich.text import Text
+from rich.segment import Segment
+from rich.style import Style
+from textual.strip import Strip
 from textual.widget import Widget
 
 HISTORY_SAMPLES = 240
@@ -111,23 +113,23 @@ def band_chart(bands: list[Band], width: int, rows: int, ascii_only: bool = Fals
         return [" " * width] * max(rows, 0)
     low, high = min(b[0] for b in shown), max(b[1] for b in shown)
     span = high - low if high - low > 1e-12 * max(1.0, abs(high)) else 0.0
-    grid = [[" "] * len(shown) for _ in range(rows)]
     top = rows - 1e-6  # the highest value lands in the top row, not just above it
-    for x, (lo, hi) in enumerate(shown):
+    columns = []
+    for lo, hi in shown:
         a, b = (min((lo - low) / span * rows, top), min((hi - low) / span * rows, top)) if span else (0.0, 0.0)
-        for r in range(rows):  # r = 0: the bottom row
-            grid[r][x] = _cell(a - r, b - r, blocks)
+        columns.append(_column(a, b, rows, blocks))
     pad = " " * (width - len(shown))
-    return [pad + "".join(grid[r]) for r in reversed(range(rows))]
+    by_row = list(zip(*columns))  # by_row[0]: the bottom row
+    return [pad + "".join(by_row[r]) for r in reversed(range(rows))]
 
 
-def _cell(a: float, b: float, blocks: str) -> str:
-    """One cell spanning [0, 1) of a band [a, b] in cell units: full, partly, or empty."""
-    if b < 0 or a >= 1:
-        return " "
-    if a <= 0 and b >= 1:
-        return blocks[8]
-    return blocks[max(1, min(8, round(min(b, 1.0) * 8)))]
+def _column(a: float, b: float, rows: int, blocks: str) -> str:
+    """One column, bottom first, of a band [a, b] in cell units (0 <= a <= b < rows): empty
+    below a's cell, full up to b's cell, and b's cell filled to b in eighths (at least one,
+    so a flat line shows). Built whole: per cell this was most of the chart's cost."""
+    fa, fb = int(a), int(b)
+    level = max(1, min(8, round((b - fb) * 8)))
+    return " " * fa + blocks[8] * (fb - fa) + blocks[level] + " " * (rows - fb - 1)
 
 
 def nice(value: float) -> str:
@@ -159,6 +161,9 @@ class PlotRow(Widget):
         self.current: float | None = None
         self.times: list[float] = []
         self.ascii_only = False
+        self._version = 0  # counts `show` calls: the strips are rebuilt when it or the size changes
+        self._strips_key: tuple[int, int, int] | None = None
+        self._strips: list[Strip] = []
 
     def show(self, channel: str, label: str, bands: list[Band], current: float | None = None,
              times: list[float] | None = None) -> None:
@@ -166,6 +171,7 @@ class PlotRow(Widget):
         (the bench now) or else the newest column's top."""
         self.channel, self.label, self.bands, self.current = channel, label, bands, current
         self.times = times or []
+        self._version += 1
         self.refresh()
 
     def _head(self, width: int) -> str:
@@ -179,9 +185,24 @@ class PlotRow(Widget):
             head += f"  last {times[-1] - times[0]:.1f} s"
         return head
 
-    def render(self) -> Text:
-        width = self.size.width
-        lines = band_chart(self.bands, width, self.size.height - 1, self.ascii_only)
-        text = Text(self._head(width) + "\n", style="bold")
-        text.append("\n".join(lines), style="green")
-        return text
+    def render_line(self, y: int) -> Strip:
+        """Line `y` of the head and chart, built once per change and size as plain strips:
+        Textual's content pipeline (markup, wrapping, per-cell styles) cost most of the
+        console's CPU at 120x40 when the rows were handed to it as a Text."""
+        width, height = self.size
+        if self._strips_key != (width, height, self._version):
+            self._strips = self._build_strips(width, height)
+            self._strips_key = (width, height, self._version)
+        return self._strips[y] if y < len(self._strips) else Strip.blank(width, self.rich_style)
+
+    def _build_strips(self, width: int, height: int) -> list[Strip]:
+        base = self.rich_style
+        head, chart = base + Style(bold=True), base + Style(color="green")
+        lines = [(self._head(width), head)] + [(line, chart) for line in
+                                                  band_chart(self.bands, width, height - 1, self.ascii_only)]
+        return [Strip([Segment(text, style)]).adjust_cell_length(width, base) for text, style in lines]
+
+    def plain(self) -> str:
+        """What the row shows now, as text (its head, then the chart's rows)."""
+        width, height = self.size
+        return "\n".join(strip.text for strip in self._build_strips(width, height))

@@ -38,5 +38,5 @@ async def test_a_posix_locale_draws_ascii_and_says_how_to_fix_it(monkeypatch) ->
             app.post_message(StatusUpdate(parse_status({"state": "running", "signals": {
                 "time_s": 0.1 * k, "motor.velocity_rad_s": float(k % 3)}})))
             await pilot.pause()
-        chart = str(app.query_one("#plot-1").render())
+        chart = app.query_one("#plot-1").plain()
         assert chart.isascii() and "#" in chart

@@ -73,12 +73,12 @@ async def test_lab_2s_oscillation_is_visible_at_80x24_and_120x40() -> None:
             await pilot.pause(0.2)
             plot = app.query_one("#plot-2")  # load vel
             assert plot.display and plot.region.height >= 3
-            chart = str(plot.render()).splitlines()[1:]
+            chart = plot.plain().splitlines()[1:]
             assert len(chart) == plot.region.height - 1  # the plot uses the height it has
             full = sum(line.count("█") for line in chart[1:-1])
             assert full > 0.9 * 60 * max(len(chart) - 2, 1), chart  # a band over the middle rows
-            assert "ref pos" not in str(app.query_one("#plot-0").render())
-            head = str(plot.render()).splitlines()[0]
+            assert "ref pos" not in app.query_one("#plot-0").plain()
+            head = plot.plain().splitlines()[0]
             assert "load vel  rad/s" in head and "last " in head
 
 
