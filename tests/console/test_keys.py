@@ -84,13 +84,13 @@ async def test_the_run_view_shows_the_bench_now_after_any_tab_switch(make_app, r
     async with app.run_test(size=(80, 24)) as pilot:
         await start(pilot, "velocity-pi")
         motor = app.query_one("#plot-1")
-        await until(pilot, lambda: "+10.0" in str(motor.render()), what="the motor at speed in the run view")
+        await until(pilot, lambda: "+10.0" in motor.plain(), what="the motor at speed in the run view")
         await pilot.press("4", "ctrl+e")
         await until(pilot, lambda: app.view.tripped and app.view.run_ended and not app.view.torque_on
                     and abs(app.view.signals["motor.velocity_rad_s"]) < 0.5, what="standstill after the E-stop")
         app.link.close()  # no status arrives from here on: what the Run view shows comes from the tab switch
         await pilot.press("2")
-        head = str(motor.render()).splitlines()[0]
+        head = motor.plain().splitlines()[0]
         now = app.view.signals["motor.velocity_rad_s"]
         assert nice(now) in head and "+10.0" not in head.split("range")[0], head  # the plot's own number format
         assert "TRIPPED" in str(app.query_one("#run-state").render())
