@@ -85,7 +85,7 @@ def describe(entry: PresetEntry) -> str:
         lines = "\n".join(f"[red]- {_escape(p)}[/red]" for p in entry.problems)
         return f"{head}\n[b red]INVALID: this preset cannot start[/b red]\n{lines}"
     tunables = "\n".join(f"  {p}: [{lo:g}, {hi:g}]" for p, lo, hi in entry.tunable) or "  none"
-    return (f"{head}[b]s[/b] starts it, [b]Enter[/b] first asks for the duration and overrides\n"
+    return (f"{head}[b]s[/b] starts; [b]Enter[/b]: duration and overrides first\n"
             f"rig {entry.rig} - kind {entry.kind} - {entry.duration_s:g} s\n"
             f"[b]tunable live[/b]\n{tunables}\n[b]parameters[/b]\n{_escape(entry.preview)}")
 

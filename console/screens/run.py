@@ -9,6 +9,7 @@ from textual.widgets import ProgressBar, Static
 
 from console.screens.result import result_lines
 from console.status import StatusView
+from console.widgets.banner import banner_lines
 from console.widgets.line import Line
 from console.widgets.plots import PLOT_SETS, PlotRow, SignalHistory
 
@@ -60,7 +61,9 @@ class RunView(Vertical):
         has just come on screen: what it shows must be now, not when it was last seen)."""
         self.query_one("#run-state", Line).show(state_line(view))
         reason = view.trip_reason if view.tripped else None
-        self.query_one("#run-trip", Line).show(Text(f"first fault: {reason}", style="b red") if reason else "")
+        trip = self.query_one("#run-trip", Line)
+        trip.show(Text(f"first fault: {reason}", style="b red") if reason else "")
+        trip.display = bool(reason) and banner_lines(view) is None  # the banner says it already: rows for the plots
         # in whole percent, as it reads: a bar redrawn at every status cost CPU and showed nothing new
         self.query_one("#run-progress", ProgressBar).update(progress=round(view.progress, 2))
         self._show_result(result_lines(view))

@@ -145,12 +145,16 @@ class PlotRow(Widget):
     """One signal: a head line (name, latest value, range, time span), then a band chart
     over the rest of its height.
 
+    At least the head line (min-height 1): when the rows of four plots with a larger
+    minimum did not fit beside a banner and a run's result at 80x24, Textual gave each
+    plot 11 rows and the screen showed one and a half of them.
+
     Drawn as plain text of one style, refreshed without a layout pass: at 10 Hz with
     four of these the console stays well inside its CPU budget (Textual's Sparkline
     styles every cell and cost several times more)."""
 
     DEFAULT_CSS = """
-    PlotRow { height: 1fr; min-height: 3; }
+    PlotRow { height: 1fr; min-height: 1; }
     """
 
     def __init__(self, index: int) -> None:
