@@ -45,13 +45,13 @@ def console(runtime: RuntimeProcess, folder: Path, seconds: float) -> FakeTermin
 def one_run(runtime: RuntimeProcess, terminal: FakeTerminal, seconds: float, freeze_at_s: float | None) -> dict:
     """Start velocity-pi from the console's keys; the run's end (and the freeze's run time)."""
     terminal.type("1" + HOME + DOWN + "s")
-    runtime.wait_status(lambda s: s["state"] == "running", timeout_s=60)
+    runtime.wait_status(lambda s: s["state"] == "running" and "run" in s, timeout_s=60)  # the run's record is up
     frozen_at_s = None
     if freeze_at_s is not None:
-        runtime.wait_status(lambda s: s["live"]["run_time_s"] >= freeze_at_s or s["run"]["ended"], timeout_s=60)
+        runtime.wait_status(lambda s: s["live"]["run_time_s"] >= freeze_at_s or s.get("run", {}).get("ended"), timeout_s=60)
         terminal.stop_reading()
         frozen_at_s = runtime.status()["live"]["run_time_s"]
-    status = runtime.wait_status(lambda s: s["run"]["ended"], timeout_s=seconds + 60)
+    status = runtime.wait_status(lambda s: s.get("run", {}).get("ended"), timeout_s=seconds + 60)
     trips = status["run"]["trips"]
     return {"tripped": bool(trips), "trip": trips[0] if trips else None, "frozen_at_s": frozen_at_s,
             "run_s": status["run"].get("duration_s", 0.0)}
@@ -71,14 +71,18 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--load", action="store_true", help="run under benchmarks/load.py")
+    parser.add_argument("--spinners", type=int, default=1,
+                        help="load.py's normal-priority spinners (with --load; one per core: --spinners $(nproc))")
     args = parser.parse_args()
+    print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())}", flush=True)
     with tempfile.TemporaryDirectory() as folder:
         runtime = RuntimeProcess(Path(folder), rig=RIG)
         terminal = load = None
         try:
             terminal = console(runtime, Path(folder), args.seconds)
             if args.load:
-                load = subprocess.Popen([sys.executable, str(Path(__file__).with_name("load.py"))])
+                load = subprocess.Popen([sys.executable, str(Path(__file__).with_name("load.py")),
+                                         "--spinners", str(args.spinners)])
             print(f"{'run':>4} {'length s':>9} {'tripped':>8}  trip   (floor: no trip)")
             spurious = 0
             for index in range(args.runs):
@@ -92,7 +96,8 @@ def main() -> None:
             print(f"\nspurious trips: {spurious} of {args.runs} runs (floor 0)")
             print(f"terminal stops reading: trip {result['trip'] and result['trip']['interlock']} "
                   f"{delay_s:.2f} s of run time after the freeze (floor <= {TIMEOUT_S + 0.5:.2f} s); "
-                  f"load average {os.getloadavg()[0]:.1f}{' with load.py' if load else ''}")
+                  f"load average after {' '.join(f'{x:.1f}' for x in os.getloadavg())}"
+                  f"{f' with load.py --spinners {args.spinners}' if load else ''}")
         finally:
             if load is not None:
                 load.terminate()
