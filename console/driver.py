@@ -8,7 +8,8 @@ from textual import events
 from textual.drivers.linux_driver import LinuxDriver
 from textual.message import Message
 
-from console.presence import TerminalRoundTrip, raise_thread_priority
+from console.presence import TerminalRoundTrip
+from runtime.ipc.priority import raise_heartbeat_thread
 
 
 class PresenceDriver(LinuxDriver):
@@ -17,7 +18,7 @@ class PresenceDriver(LinuxDriver):
     round_trip: TerminalRoundTrip | None = None
 
     def run_input_thread(self) -> None:
-        raise_thread_priority()  # the answers are parsed here: a busy machine must not hold them
+        raise_heartbeat_thread()  # the answers are parsed here: a busy machine must not hold them
         super().run_input_thread()
 
     def process_message(self, message: Message) -> None:
@@ -32,5 +33,5 @@ class PresenceDriver(LinuxDriver):
         self.round_trip = TerminalRoundTrip(self.write)
         writer = getattr(self, "_writer_thread", None)  # carries the queries: raise it with the rest
         if writer is not None and writer.native_id is not None:
-            raise_thread_priority(writer.native_id)
+            raise_heartbeat_thread(writer.native_id)
         return self.round_trip

@@ -34,16 +34,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from console.presence import raise_thread_priority
 from runtime.errors import CommandRefused, IpcError
 from runtime.ipc.client import Probe, RuntimeClient, check_socket_dir, foreign_runtime_message, listener_uid, probe
+from runtime.ipc.priority import raise_heartbeat_thread
 from runtime.ipc.protocol import default_socket_path
 
-HEARTBEAT_PERIOD_S = 0.1
-"""Between heartbeats; the default rig times the console out after 0.5 s."""
+HEARTBEAT_PERIOD_S = 0.05
+"""Between heartbeats, on a steady schedule; the default rig times the console out after
+0.5 s, so a heartbeat may be up to 0.45 s late (a starved moment, a slow reply) and the
+run goes on."""
 
 STARVED_LATE_S = 0.2
-"""A heartbeat thread waking this late (s) was starved of CPU, whatever the operator did."""
+"""A heartbeat going out this late (s) was held up by the machine, whatever the operator did."""
 
 REFRESH_PERIOD_S = 0.1
 """Between status polls (10 Hz): the plots' sample period."""
@@ -249,17 +251,20 @@ class Link:
         done(outcome)
 
     def _beat(self) -> None:
-        raise_thread_priority()  # a loaded machine must not starve the heartbeat (console.presence)
+        raise_heartbeat_thread()  # a loaded machine must not starve the heartbeat (runtime.ipc.priority)
+        due_s = time.monotonic()
         while not self._stop.is_set():
             self.withheld = self.presence() if self.presence is not None else None
             if self.withheld is None:
                 self._send_heartbeat()
-            asleep_s = time.monotonic()
-            self._stop.wait(self.heartbeat_period_s)
-            late_s = time.monotonic() - asleep_s - self.heartbeat_period_s
-            if late_s > STARVED_LATE_S:  # the thread itself got no CPU in time: say so, a trip may follow
-                self.starved = (f"the console's heartbeat woke {late_s:.2f} s late (a busy machine): "
+            due_s += self.heartbeat_period_s
+            late_s = time.monotonic() - due_s
+            if late_s > STARVED_LATE_S:  # a late wake or a slow reply: say so, a trip may follow
+                self.starved = (f"the console's heartbeat fell {late_s:.2f} s behind (a busy machine): "
                                 "a heartbeat trip now would be starvation, not an absent operator")
+            # a steady schedule: a slow reply delays this heartbeat, not the period after it too
+            due_s = max(due_s, time.monotonic())
+            self._stop.wait(due_s - time.monotonic())
 
     def _send_heartbeat(self) -> None:
         try:

@@ -19,8 +19,10 @@ sends one only while it has proof that its terminal is reachable:
 The query goes out through Textual's writer thread, in order with the frames (never
 inside one of their escape sequences), and the answer is taken in Textual's input
 thread, so neither waits for the UI's event loop: a busy UI is not an absent operator.
-The whole console asks for a raised priority where the machine allows (console.cli; its
-presence threads ask again, for a console started some other way).
+The whole console asks for nice -10 where the machine allows (console.cli); the threads
+that carry presence (the query, Textual's input and writer threads, the heartbeat
+sender) run SCHED_RR 1 where allowed (runtime.ipc.priority), so that a loaded machine
+does not hold them up: they sleep between a few hundred microseconds of work each.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ import threading
 import time
 from pathlib import Path
 from typing import Callable, Mapping
+
+from runtime.ipc.priority import raise_heartbeat_thread
 
 QUERY = "\x1b[6n"
 """DSR 6, the cursor position report: its answer `ESC[r;cR` is parsed by Textual."""
@@ -53,9 +57,9 @@ SESSION_CHECK_PERIOD_S = 0.25
 costs a few ms): a detach stops the heartbeats within 0.25 s, the run within 0.85 s."""
 
 PRESENCE_NICE = -10
-"""Nice value of the threads that carry presence (query, answer, heartbeat): under a
-normal-priority load they get about nine tenths of a contended core, so a busy machine
-does not silence them; it needs CAP_SYS_NICE or RLIMIT_NICE, else they stay at 0."""
+"""Nice value of the whole console (console.cli): under a normal-priority load its threads
+get about nine tenths of a contended core, so the one holding the interpreter lock is
+not preempted for long; it needs CAP_SYS_NICE or RLIMIT_NICE, else they stay at 0."""
 
 
 def raise_thread_priority(native_id: int | None = None, nice: int = PRESENCE_NICE) -> bool:
@@ -121,7 +125,7 @@ class TerminalRoundTrip:
         return f"the terminal has not answered for {waited_s:.2f} s (limit {self.window_s:.2f} s)"
 
     def _query(self) -> None:
-        raise_thread_priority()
+        raise_heartbeat_thread()
         while not self._stop.is_set():
             self.sent()
             self.write(QUERY)  # blocks while the terminal does not read: no answers, no heartbeat

@@ -8,7 +8,10 @@ Nothing a command waits for may delay the E-stop, so requests take one of four p
 - the E-stop (the socket command and SIGUSR1) is sent to the loop by a thread of its own,
   past any ordinary command in flight (`Runtime.send_estop`), and its reply is awaited
   on the event loop: it reaches the loop within its next poll (one cycle) plus the pipe;
-- heartbeats are answered on the event loop: two writes and one read of shared memory;
+- heartbeats are answered on the event loop: two writes and one read of shared memory.
+  The event loop's thread runs SCHED_RR 1 where allowed (runtime.ipc.priority), the
+  threads relaying loop commands at nice -10, so a loaded machine does not hold the
+  heartbeat's answer up (starvation is not absence; docs/safety.md);
 - commands relayed to the loop (status, stop, reset, set, inject, the start itself) run in
   a pool of their own, each bounded by the Runtime's timeouts;
 - work outside the process that may hang (reading a preset or the preset folder,
@@ -33,6 +36,7 @@ from typing import Any, Callable
 from runtime.config.load import list_presets, load_rig, presets_dir, resolve_path
 from runtime.demo.host import DemoHost
 from runtime.errors import CommandRefused, ConfigError, MotionbenchError, TelemetryError
+from runtime.ipc.priority import HEARTBEAT_NICE, nice_thread, raise_heartbeat_thread
 from runtime.ipc.protocol import Request, default_socket_path
 from runtime.ipc.server import CommandServer
 from runtime.presets import load_preset
@@ -158,8 +162,12 @@ class CommandHandler:
         self.shutdown = asyncio.Event()
         self.consoles: set[str] = set()  # clients that heartbeat (by their name)
         self.last_estop: dict[str, Any] | None = None  # the latest E-stop's account, for status
-        self._loop_calls = ThreadPoolExecutor(LOOP_CALL_WORKERS, thread_name_prefix="serve-loop-call")
-        self._estop_sender = ThreadPoolExecutor(1, thread_name_prefix="serve-estop")
+        # raised (not real-time: a start may take a second): they hold the interpreter lock the
+        # event loop needs, and must not sit preempted by normal-priority load while holding it
+        raised = functools.partial(nice_thread, HEARTBEAT_NICE)
+        self._loop_calls = ThreadPoolExecutor(LOOP_CALL_WORKERS, thread_name_prefix="serve-loop-call",
+                                              initializer=raised)
+        self._estop_sender = ThreadPoolExecutor(1, thread_name_prefix="serve-estop", initializer=raised)
         self._outside = OutsideWork(OUTSIDE_WORKERS)
         self._status_cache = SharedStatus(runtime.status, STATUS_MAX_AGE_S)
 
@@ -358,15 +366,17 @@ def _refuse_special_file(path: Path, field: str) -> None:
 async def serve(rig: str, socket_path: Path | None = None) -> None:
     """Run the runtime server until SIGINT, SIGTERM or a shutdown command."""
     rig_obj, rig_path, _ = load_rig(rig)
+    nice_thread(HEARTBEAT_NICE)  # inherited by the runtime's own threads (the loop's pipe reader)
     runtime = Runtime(rig_obj)
     runtime.start()
     handler = CommandHandler(runtime, rig_path)
+    scheduling = raise_heartbeat_thread() or "normal"  # the event loop answers heartbeats; what it starts is not raised
     path = socket_path or default_socket_path()
     server = CommandServer(path, handler, on_disconnect=handler.client_left)
     try:
         await server.start()
         print(f"motionbench runtime: rig {rig_obj.name}, socket {path}, "
-              f"real-time: {runtime.realtime_report.get('mode')}", flush=True)
+              f"real-time: {runtime.realtime_report.get('mode')}, event loop: {scheduling}", flush=True)
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, handler.shutdown.set)

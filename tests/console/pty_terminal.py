@@ -1,21 +1,53 @@
 """A fake operator's terminal on a real pty: it runs a command (the console, or a tmux
 client), drains what it draws, answers its cursor position queries (ESC[6n) as every
-terminal does, and can "stop reading", as a frozen SSH client or a suspended laptop."""
+terminal does, and can "stop reading", as a frozen SSH client or a suspended laptop.
+
+The draining and answering run in a process of their own (`RELAY`) at normal priority,
+as sshd relays a real operator's terminal on the bench: a thread of the test's process
+would share its interpreter lock with the test's status polls, and a loaded machine
+would hold the answers up behind them, which no real terminal does. Stopping it
+(SIGSTOP) is the frozen client: nothing is read, nothing answered."""
 
 from __future__ import annotations
 
 import fcntl
 import os
 import pty
-import select
+import signal
 import struct
 import subprocess
+import sys
 import termios
-import threading
 from pathlib import Path
 
 CPR_QUERY = b"\x1b[6n"
 CPR_ANSWER = b"\x1b[1;1R"
+
+RELAY = r"""
+import os, sys
+master, answers = int(sys.argv[1]), int(sys.argv[2])
+os.setpriority(os.PRIO_PROCESS, 0, 0)  # sshd's priority: a normal process
+os.set_blocking(answers, False)
+query, answer, tail = %r, %r, b""
+while True:
+    try:
+        data = os.read(master, 65536)
+    except OSError:  # EIO: the command has gone
+        break
+    if not data:
+        break
+    seen = tail + data
+    count = seen.count(query)
+    for _ in range(count):
+        os.write(master, answer)
+    if count:
+        try:
+            os.write(answers, b"." * count)  # one byte per answer, for the test to count
+        except BlockingIOError:  # nobody counting: the answers matter, not the tally
+            pass
+    tail = seen[-(len(query) - 1):]  # a query split over two reads
+""" % (CPR_QUERY, CPR_ANSWER)
+"""The terminal's side of the pty, run as `python -c RELAY master_fd answers_fd`."""
 
 
 def _controlling_tty() -> None:
@@ -24,82 +56,67 @@ def _controlling_tty() -> None:
 
 
 class FakeTerminal:
-    """`command` on a new pty of `rows` x `cols`, with a reader thread.
-
-    Attributes:
-        answers: how many queries it has answered.
-        output: everything read so far (bytes, escape sequences and all).
-    """
+    """`command` on a new pty of `rows` x `cols`, drained and answered by a relay process."""
 
     def __init__(self, command: list[str], env: dict[str, str], cwd: Path, rows: int = 24, cols: int = 80) -> None:
         self._master, slave = pty.openpty()
+        self._answers_read, answers_write = os.pipe()
+        os.set_blocking(self._answers_read, False)
+        self._answers = 0
+        self.relay: subprocess.Popen | None = None
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
         try:
+            self.relay = subprocess.Popen([sys.executable, "-I", "-S", "-c", RELAY, str(self._master),
+                                           str(answers_write)], pass_fds=(self._master, answers_write))
             self.proc = subprocess.Popen(command, stdin=slave, stdout=slave, stderr=slave, env=env, cwd=cwd,
                                          start_new_session=True, preexec_fn=_controlling_tty, close_fds=True)
         except BaseException:
-            os.close(self._master)
+            self._kill_relay()
+            self._close_fds()
             raise
         finally:
             os.close(slave)
-        self.answers = 0
-        self.output = bytearray()
-        self._reading = threading.Event()
-        self._reading.set()
-        self._closed = threading.Event()
-        self._lock = threading.Lock()
-        self._thread = threading.Thread(target=self._read, name="fake-terminal", daemon=True)
-        self._thread.start()
+            os.close(answers_write)
+
+    @property
+    def answers(self) -> int:
+        """How many queries the terminal has answered so far."""
+        try:
+            while chunk := os.read(self._answers_read, 65536):
+                self._answers += len(chunk)
+        except BlockingIOError:
+            pass
+        return self._answers
 
     def type(self, data: str) -> None:
         """Keys, as the terminal sends them."""
         os.write(self._master, data.encode())
 
     def stop_reading(self) -> None:
-        """From now on nothing is read and nothing answered (the process is left running)."""
-        self._reading.clear()
-
-    def text(self) -> str:
-        with self._lock:
-            return self.output.decode("utf-8", "replace")
-
-    def _read(self) -> None:
-        # the operator's terminal runs on another machine, which the test's load does not slow
-        try:
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), -10)
-        except OSError:
-            pass
-        tail = b""
-        while not self._closed.is_set():
-            if not self._reading.is_set():
-                self._closed.wait(0.1)
-                continue
-            ready, _, _ = select.select([self._master], [], [], 0.1)
-            if not ready or not self._reading.is_set():
-                continue
-            try:
-                data = os.read(self._master, 65536)
-            except OSError:  # the command has gone (EIO on the master)
-                return
-            with self._lock:
-                self.output += data
-            seen = tail + data
-            for _ in range(seen.count(CPR_QUERY)):
-                os.write(self._master, CPR_ANSWER)
-                self.answers += 1
-            tail = seen[-(len(CPR_QUERY) - 1):]  # a query split over two reads
+        """From now on nothing is read and nothing answered (the command is left running)."""
+        assert self.relay is not None
+        self.relay.send_signal(signal.SIGSTOP)
 
     def close(self) -> None:
-        """Kill the command (its whole session) and close the pty; safe to call twice."""
-        self._closed.set()
+        """Kill the command (its whole session) and the relay, close the pty; safe to call twice."""
         if self.proc.poll() is None:
             try:
-                os.killpg(self.proc.pid, 9)
+                os.killpg(self.proc.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
         self.proc.wait(10)
-        self._thread.join(5)
-        try:
-            os.close(self._master)
-        except OSError:
-            pass
+        self._kill_relay()
+        self._close_fds()
+
+    def _kill_relay(self) -> None:
+        if self.relay is not None and self.relay.poll() is None:
+            self.relay.kill()  # SIGKILL ends a stopped process too
+        if self.relay is not None:
+            self.relay.wait(10)
+
+    def _close_fds(self) -> None:
+        for fd in (self._master, self._answers_read):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
