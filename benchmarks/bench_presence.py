@@ -44,8 +44,9 @@ def console(runtime: RuntimeProcess, folder: Path, seconds: float) -> FakeTermin
 
 def one_run(runtime: RuntimeProcess, terminal: FakeTerminal, seconds: float, freeze_at_s: float | None) -> dict:
     """Start velocity-pi from the console's keys; the run's end (and the freeze's run time)."""
+    before = runtime.status().get("run")  # the last run's record, final once settled
     terminal.type("1" + HOME + DOWN + "s")
-    runtime.wait_status(lambda s: s["state"] == "running" and "run" in s, timeout_s=60)  # the run's record is up
+    runtime.wait_status(lambda s: s.get("run") not in (None, before), timeout_s=60)  # this run's record is up
     frozen_at_s = None
     if freeze_at_s is not None:
         runtime.wait_status(lambda s: s["live"]["run_time_s"] >= freeze_at_s or s.get("run", {}).get("ended"), timeout_s=60)
@@ -84,16 +85,20 @@ def main() -> None:
                 load = subprocess.Popen([sys.executable, str(Path(__file__).with_name("load.py")),
                                          "--spinners", str(args.spinners)])
             print(f"{'run':>4} {'length s':>9} {'tripped':>8}  trip   (floor: no trip)")
-            spurious = 0
+            spurious = other = 0
             for index in range(args.runs):
                 result = one_run(runtime, terminal, args.seconds, None)
-                spurious += result["tripped"]
-                text = f"{result['trip']['interlock']} {result['trip']['value']:.2f} s" if result["trip"] else "-"
+                interlock = result["trip"]["interlock"] if result["trip"] else None
+                spurious += interlock == "console_heartbeat"
+                other += interlock not in (None, "console_heartbeat")
+                text = f"{interlock} {result['trip']['value']:.2f}" if result["trip"] else "-"
                 print(f"{index + 1:>4} {result['run_s']:>9.2f} {str(result['tripped']):>8}  {text}", flush=True)
                 settle(runtime)
             result = one_run(runtime, terminal, args.seconds, freeze_at_s=2.0)
             delay_s = result["trip"]["time_s"] - result["frozen_at_s"] if result["trip"] else float("nan")
-            print(f"\nspurious trips: {spurious} of {args.runs} runs (floor 0)")
+            print(f"\nspurious console_heartbeat trips: {spurious} of {args.runs} runs (floor 0)")
+            if other:  # the loop itself starved (e.g. other real-time work on its core): not presence
+                print(f"runs ended by other interlocks: {other} of {args.runs}")
             print(f"terminal stops reading: trip {result['trip'] and result['trip']['interlock']} "
                   f"{delay_s:.2f} s of run time after the freeze (floor <= {TIMEOUT_S + 0.5:.2f} s); "
                   f"load average after {' '.join(f'{x:.1f}' for x in os.getloadavg())}"
