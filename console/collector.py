@@ -7,6 +7,14 @@ same moment of every run. So: what is alive after the first draw is frozen (neve
 scanned again), automatic full collections are off, and the console collects fully
 only while nothing moves, at most every `FULL_COLLECT_EVERY_S`. The young
 generations are still collected automatically (a few ms each).
+
+Even at rest a full collection is a silence: under load.py with a spinner on every core
+(bench_presence) the ones at rest took 0.13-1.37 s, the heartbeat with them (a start
+typed then waits for it, and the loop refuses a start whose heartbeat is missing). So
+what survives a collection at rest is frozen too: the next one scans only what was
+made since, not the plots' histories and Textual's caches again. What is frozen and
+later dropped is still freed by its reference count; only a reference cycle among
+frozen objects outlives its last use (the console's widgets live as long as it does).
 """
 
 from __future__ import annotations
@@ -49,5 +57,6 @@ class IdleCollector:
         if bench_moving or now - self.last_s < self.every_s:
             return False
         gc.collect()
+        gc.freeze()  # the survivors are not scanned again (module docstring)
         self.last_s = self.clock()
         return True

@@ -49,12 +49,12 @@ ANSWER_WINDOW_S = 0.3
 silence is counted from the first query sent after the last answer, not from the
 answer itself: a console that was starved (no CPU, so neither sending nor reading)
 finds the answer waiting when it runs again, and that is not absence. A terminal that
-stops reading is noticed within 0.05 + 0.3 s; with the 0.1 s heartbeat period and the
-runtime's 0.5 s timeout the run trips within 0.95 s, inside heartbeat_timeout_s + 0.5 s."""
+stops reading is noticed within 0.05 + 0.3 s; with the 0.05 s heartbeat period and the
+runtime's 0.5 s timeout the run trips within 0.9 s, inside heartbeat_timeout_s + 0.5 s."""
 
 SESSION_CHECK_PERIOD_S = 0.25
 """Between asks of the multiplexer whether the session has a client (a `tmux display`
-costs a few ms): a detach stops the heartbeats within 0.25 s, the run within 0.85 s."""
+costs a few ms): a detach stops the heartbeats within 0.25 s, the run within 0.8 s."""
 
 PRESENCE_NICE = -10
 """Nice value of the whole console (console.cli): under a normal-priority load its threads

@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import shutil
 import stat
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Iterator
@@ -21,6 +22,7 @@ import pytest
 
 from console.presence import OperatorPresence, SessionWatch, TerminalRoundTrip, screen_attached, tmux_attached
 from runtime.config.load import presets_dir
+from runtime.ipc.priority import raise_heartbeat_thread
 from runtime.ipc.client import RuntimeClient
 from tests.console.conftest import RuntimeProcess, StatusWatch
 from tests.console.pty_terminal import FakeTerminal
@@ -173,6 +175,47 @@ def test_a_console_whose_terminal_stops_reading_loses_the_run_to_a_safe_stop(
         assert_runs_on(default_runtime)  # while the terminal answers
         assert_safe_stop_within_bound(default_runtime, terminal.stop_reading)
         assert terminal.answers > 0  # it was the round trip that kept the run going
+    finally:
+        terminal.close()
+
+
+def realtime_allowed() -> bool:
+    """Whether this machine lets a thread take SCHED_RR (tried in a thread that then ends)."""
+    got: list[str] = []
+    thread = threading.Thread(target=lambda: got.append(raise_heartbeat_thread()))
+    thread.start()
+    thread.join()
+    return got == ["SCHED_RR 1"]
+
+
+def round_robin_threads(pid: int) -> int:
+    """How many threads of process `pid` run SCHED_RR."""
+    policies = []
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            policies.append(os.sched_getscheduler(int(tid)) & ~os.SCHED_RESET_ON_FORK)
+        except OSError:  # the thread ended meanwhile
+            pass
+    return policies.count(os.SCHED_RR)
+
+
+@pytest.mark.slow
+@pytest.mark.rt
+def test_the_heartbeats_path_runs_above_normal_load(default_runtime: RuntimeProcess, tmp_path: Path) -> None:
+    """Starvation is not absence: the runtime's event loop (its main thread) and the
+    console's four presence threads (query, input, writer, heartbeat) run SCHED_RR 1, so
+    normal-priority load cannot hold the heartbeat up (bench_presence measures it)."""
+    if not realtime_allowed():
+        pytest.skip("this machine does not allow SCHED_RR (no CAP_SYS_NICE or RLIMIT_RTPRIO)")
+    env, _ = console_env(tmp_path, term="xterm-256color")
+    env = {key: value for key, value in os.environ.items() if key not in ("TMUX", "TMUX_PANE", "STY")} | env
+    terminal = FakeTerminal([*console_command(), "console", "--attach", str(default_runtime.socket), "--no-save"],
+                            env, tmp_path)
+    try:
+        default_runtime.wait_status(lambda s: s["live"]["heartbeat_required"] == 1.0, timeout_s=60)
+        assert os.sched_getscheduler(default_runtime.proc.pid) & ~os.SCHED_RESET_ON_FORK == os.SCHED_RR
+        assert round_robin_threads(default_runtime.proc.pid) == 1  # the event loop only: its workers are normal
+        assert round_robin_threads(terminal.proc.pid) == 4
     finally:
         terminal.close()
 
