@@ -10,6 +10,10 @@ the runtime and the console are up, and stops it at the end; a runtime started u
 that load may take longer than its 30 s to bring its loop up on a 2-core machine):
 
     python benchmarks/bench_presence.py --runs 10 --seconds 30 --load
+    python benchmarks/bench_presence.py --runs 10 --seconds 30 --load --spinners $(nproc)
+
+The second keeps every core busy with normal-priority spinners besides the stalls.
+docs/safety.md ("Operator presence") has the figures.
 """
 
 from __future__ import annotations
