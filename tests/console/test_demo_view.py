@@ -20,15 +20,18 @@ description: three short runs for the Demo tab's test
 rest_s: 1.0
 steps:
   - preset: velocity-pi
-    set: {duration_s: 2.0}
+    set: {duration_s: 8.0}
     caption: first, a velocity step
   - preset: velocity-pi
     set: {duration_s: 2.0}
     caption: second, the same again
   - preset: position-cascade
-    set: {duration_s: 2.0}
+    set: {duration_s: 8.0}
     caption: third, a move
 """
+"""The first and the last run are long enough for the pause and the end keys to land in
+them on a loaded machine (the key, the console's command thread and the runtime take
+seconds there; with 2 s runs the pause landed in the second run)."""
 
 
 def demo_state(app: ConsoleApp) -> str | None:
