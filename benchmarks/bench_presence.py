@@ -10,6 +10,10 @@ the runtime and the console are up, and stops it at the end; a runtime started u
 that load may take longer than its 30 s to bring its loop up on a 2-core machine):
 
     python benchmarks/bench_presence.py --runs 10 --seconds 30 --load
+    python benchmarks/bench_presence.py --runs 10 --seconds 30 --load --spinners $(nproc)
+
+The second keeps every core busy with normal-priority spinners besides the stalls.
+docs/safety.md ("Operator presence") has the figures.
 """
 
 from __future__ import annotations
@@ -44,14 +48,15 @@ def console(runtime: RuntimeProcess, folder: Path, seconds: float) -> FakeTermin
 
 def one_run(runtime: RuntimeProcess, terminal: FakeTerminal, seconds: float, freeze_at_s: float | None) -> dict:
     """Start velocity-pi from the console's keys; the run's end (and the freeze's run time)."""
+    before = runtime.status().get("run")  # the last run's record, final once settled
     terminal.type("1" + HOME + DOWN + "s")
-    runtime.wait_status(lambda s: s["state"] == "running", timeout_s=60)
+    runtime.wait_status(lambda s: s.get("run") not in (None, before), timeout_s=60)  # this run's record is up
     frozen_at_s = None
     if freeze_at_s is not None:
-        runtime.wait_status(lambda s: s["live"]["run_time_s"] >= freeze_at_s or s["run"]["ended"], timeout_s=60)
+        runtime.wait_status(lambda s: s["live"]["run_time_s"] >= freeze_at_s or s.get("run", {}).get("ended"), timeout_s=60)
         terminal.stop_reading()
         frozen_at_s = runtime.status()["live"]["run_time_s"]
-    status = runtime.wait_status(lambda s: s["run"]["ended"], timeout_s=seconds + 60)
+    status = runtime.wait_status(lambda s: s.get("run", {}).get("ended"), timeout_s=seconds + 60)
     trips = status["run"]["trips"]
     return {"tripped": bool(trips), "trip": trips[0] if trips else None, "frozen_at_s": frozen_at_s,
             "run_s": status["run"].get("duration_s", 0.0)}
@@ -71,28 +76,37 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--load", action="store_true", help="run under benchmarks/load.py")
+    parser.add_argument("--spinners", type=int, default=1,
+                        help="load.py's normal-priority spinners (with --load; one per core: --spinners $(nproc))")
     args = parser.parse_args()
+    print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())}", flush=True)
     with tempfile.TemporaryDirectory() as folder:
         runtime = RuntimeProcess(Path(folder), rig=RIG)
         terminal = load = None
         try:
             terminal = console(runtime, Path(folder), args.seconds)
             if args.load:
-                load = subprocess.Popen([sys.executable, str(Path(__file__).with_name("load.py"))])
+                load = subprocess.Popen([sys.executable, str(Path(__file__).with_name("load.py")),
+                                         "--spinners", str(args.spinners)])
             print(f"{'run':>4} {'length s':>9} {'tripped':>8}  trip   (floor: no trip)")
-            spurious = 0
+            spurious = other = 0
             for index in range(args.runs):
                 result = one_run(runtime, terminal, args.seconds, None)
-                spurious += result["tripped"]
-                text = f"{result['trip']['interlock']} {result['trip']['value']:.2f} s" if result["trip"] else "-"
+                interlock = result["trip"]["interlock"] if result["trip"] else None
+                spurious += interlock == "console_heartbeat"
+                other += interlock not in (None, "console_heartbeat")
+                text = f"{interlock} {result['trip']['value']:.2f}" if result["trip"] else "-"
                 print(f"{index + 1:>4} {result['run_s']:>9.2f} {str(result['tripped']):>8}  {text}", flush=True)
                 settle(runtime)
             result = one_run(runtime, terminal, args.seconds, freeze_at_s=2.0)
             delay_s = result["trip"]["time_s"] - result["frozen_at_s"] if result["trip"] else float("nan")
-            print(f"\nspurious trips: {spurious} of {args.runs} runs (floor 0)")
+            print(f"\nspurious console_heartbeat trips: {spurious} of {args.runs} runs (floor 0)")
+            if other:  # the loop itself starved (e.g. other real-time work on its core): not presence
+                print(f"runs ended by other interlocks: {other} of {args.runs}")
             print(f"terminal stops reading: trip {result['trip'] and result['trip']['interlock']} "
                   f"{delay_s:.2f} s of run time after the freeze (floor <= {TIMEOUT_S + 0.5:.2f} s); "
-                  f"load average {os.getloadavg()[0]:.1f}{' with load.py' if load else ''}")
+                  f"load average after {' '.join(f'{x:.1f}' for x in os.getloadavg())}"
+                  f"{f' with load.py --spinners {args.spinners}' if load else ''}")
         finally:
             if load is not None:
                 load.terminate()
