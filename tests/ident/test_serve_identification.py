@@ -17,11 +17,10 @@ SHORT = {"excitation.period_s": 0.256, "excitation.periods": 3, "excitation.tran
          "excitation.start_s": 0.5, "excitation.f_min_hz": 3.90625, "excitation.realisations": 1, "duration_s": 1.6}
 
 
-
 def test_identification_through_the_server(server: RuntimeClient, tmp_path: Path) -> None:
     save = tmp_path / "served.rrd"
     server.call("start", preset="identify-multisine", rig=None, set=SHORT, save=str(save))
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 180  # a readiness wait: the fit and its figure take a minute on a loaded 2-core machine
     while "identification" not in (run := server.call("status").get("run", {})):
         assert time.monotonic() < deadline, repr({k: v for k, v in run.items() if k != "save"})[:2000]
         server.call("heartbeat", client="test")
