@@ -51,7 +51,7 @@ from runtime.config.load import load_rig
 from runtime.headless import run_headless
 from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
 from runtime.virtual import control, frames, veth
-from runtime.virtual.server import build_line
+from runtime.virtual.drives_process import build_line
 
 ROOT = Path(__file__).resolve().parents[1]
 MASTER, DRIVES = "mbbench0", "mbbench1"

@@ -206,7 +206,7 @@ def memory(durations_s: tuple[float, ...] = (60.0, 600.0)) -> list[tuple[float, 
     one after another in one runtime (this process is the server)."""
     from runtime.config.load import load_rig
     from runtime.presets import load_preset
-    from runtime.server import Runtime
+    from runtime.loop_host import Runtime
 
     rig, _, _ = load_rig("sim-paper")
     runtime = Runtime(rig, as_fast_as_possible=True, realtime=False)

@@ -1,4 +1,4 @@
-"""The console app: wiring only. Views live in `console.screens`, the runtime link in
+"""The console app: wiring only. Views live in `console.views`, the runtime link in
 `console.link`; every command runs in a link thread and comes back as a message.
 The tabs are a plain ContentSwitcher under a one-line tab bar: switching is immediate
 (TabbedContent could be left on the old tab when keys came fast in a real terminal)."""
@@ -25,18 +25,18 @@ from console.palette import palette_commands
 from console.link import CommandOutcome, Link
 from console.messages import CommandDone, DemoList, PredictionDone, StatusUpdate
 from console.presence import OperatorPresence, SessionWatch
-from console.screens.demo import DemoView
-from console.screens.health import HealthView
-from console.screens.help import HelpScreen, help_text
-from console.screens.presets import PresetEntry, PresetLoader, PresetsView
-from console.screens.run import RunView, state_line
-from console.screens.start import StartDialog
-from console.screens.tune import TuneView
+from console.views.demo import DemoView
+from console.views.health import HealthView
+from console.views.help import HelpScreen, help_text
+from console.views.presets import PresetEntry, PresetLoader, PresetsView
+from console.views.run import RunView, state_line
+from console.views.start import StartDialog
+from console.views.tune import TuneView
 from console.status import disconnected, parse_status
 from console.terminal import LOCALE_HINT, ascii_only, monochrome, utf8_locale
 from console.widgets.banner import Banner
 from console.widgets.line import Line
-from runtime.config.load import read_preset
+from runtime.config.load import read_checked_experiment
 from runtime.errors import IpcError
 
 ESTOP_KEY = "ctrl+e"
@@ -102,7 +102,7 @@ class ConsoleApp(App[None]):
 
     def __init__(self, socket_path: Path, presets_folder: Path | None = None, save_dir: Path | None = None,
                  start_overrides: dict[str, Any] | None = None, link: bool = True,
-                 load_preset: PresetLoader = read_preset, demo: str | None = None,
+                 load_preset: PresetLoader = read_checked_experiment, demo: str | None = None,
                  demo_rounds: int | None = None) -> None:
         super().__init__()
         self.socket_path = Path(socket_path)

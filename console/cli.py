@@ -18,7 +18,7 @@ from runtime.config.load import parse_assignment
 from runtime.errors import ConfigError
 
 if TYPE_CHECKING:  # the screens import textual, which must wait for prepare_colors
-    from console.screens.presets import PresetLoader
+    from console.views.presets import PresetLoader
 
 DEFAULT_SAVE_DIR = Path.home() / "motionbench-recordings"
 

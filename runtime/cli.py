@@ -112,7 +112,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "serve":
         import asyncio
 
-        from runtime.serve import serve
+        from runtime.daemon import serve
 
         asyncio.run(serve(args.rig, args.socket))
         return 0
@@ -170,11 +170,11 @@ def _analyze(args: argparse.Namespace) -> int:
     import json
 
     from runtime.design.analysis import analyze, format_analysis
-    from runtime.design.models import load_model
+    from runtime.design.models import load_plant_params
     from runtime.presets import load_preset
 
     experiment = load_preset(args.preset, args.rig, tuple(args.overrides))
-    plant = load_model(args.model) if args.model else None
+    plant = load_plant_params(args.model) if args.model else None
     result = analyze(experiment, plant)
     print(json.dumps(result.as_dict(), indent=2) if args.json else format_analysis(result))
     if args.png is not None and result.covered:

@@ -40,10 +40,11 @@ class ExperimentChain:
         inertia = rig.plant.motor_inertia_kg_m2 + rig.plant.total_load_inertia_kg_m2
         if self.is_position:
             self.controller = build_cascade(spec, rig.period_s, limit, inertia)
-            self.pid = self.controller.velocity_loop.pid
+            # the velocity feedback law, whose gains are tuned: the PID, or LQR, MIMO, H-infinity in its place
+            self.velocity_law = self.controller.velocity_loop.pid
         else:
             self.controller = build_velocity_loop(spec, rig.period_s, limit)
-            self.pid = self.controller.pid
+            self.velocity_law = self.controller.pid
         self.reference = make_reference(preset.reference)
         self.load_torque = make_reference(preset.load_torque) if preset.load_torque else _Zero()
         source = spec.velocity_source
@@ -55,11 +56,11 @@ class ExperimentChain:
         if self.course is not None:
             self.reference = self.course.reference
             if self.course.state_feedback is not None:  # LQR + observer in the place of the velocity PID
-                self.controller = self.pid = self.course.state_feedback
+                self.controller = self.velocity_law = self.course.state_feedback
             if self.course.mimo is not None:  # both motors, modal: in the place of the velocity PID
-                self.controller = self.pid = self.course.mimo
+                self.controller = self.velocity_law = self.course.mimo
             if self.course.robust is not None:  # H-infinity / H2 in the place of the velocity PID
-                self.controller = self.pid = self.course.robust
+                self.controller = self.velocity_law = self.course.robust
 
     def start(self, sensors: Sensors) -> None:
         """Initialise every block from the measured state, so nothing jumps."""
@@ -69,7 +70,7 @@ class ExperimentChain:
         if self.is_position:
             self.controller.reset(sensors.motor_position_rad, sensors.motor_velocity_rad_s)
         else:
-            self.pid.reset(0.0)
+            self.velocity_law.reset(0.0)
         if self.excitation is not None:
             self.excitation.reset()
         if self.course is not None:
@@ -97,7 +98,7 @@ class ExperimentChain:
         if course is not None:
             torque = course.control(torque)
             course.publish(row, self.origin_rad)
-        pid = self.pid
+        pid = self.velocity_law
         row[ch.ERR_VEL] = velocity_ref - velocity
         row[ch.CTRL_VREF] = velocity_ref
         row[ch.CTRL_VEST] = velocity
@@ -123,7 +124,7 @@ class ExperimentChain:
             raise CommandRefused(f"{path} cannot be tuned live")
         section, name = path.split(".")[1:]
         if section == "velocity":
-            self.pid.set_gain(name, value)
+            self.velocity_law.set_gain(name, value)
         elif self.is_position:
             self.controller.set_position_param(name, value)
         else:

@@ -17,7 +17,7 @@ from runtime.errors import CommandRefused, MotionbenchError
 from runtime.metrics import experiment_metrics, timing_stats
 from runtime.presets import load_preset
 from runtime.safety.supervisor import describe_trip
-from runtime.server import Runtime, RunRecord
+from runtime.loop_host import Runtime, RunRecord
 
 
 def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, ...] = (),

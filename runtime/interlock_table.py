@@ -4,7 +4,7 @@ and trips in words with units.
 The server builds this at every status call from what it already holds (the effective
 limits of the run, the decimated latest row, the heartbeat slot, the trips seen as events):
 the loop is not asked, and nothing here runs in the cycle. A console shows the rows as they
-come (console/screens/health.py); it needs no knowledge of the interlocks.
+come (console/views/health.py); it needs no knowledge of the interlocks.
 
 Stdlib only; no textual, no rerun.
 """

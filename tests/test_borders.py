@@ -100,7 +100,7 @@ def test_console_imports_only_the_runtime_protocol_and_config(path: Path) -> Non
 def test_the_console_pulls_in_nothing_of_the_loop() -> None:
     code = ("import sys, console.app, console.cli; "
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rerun', 'pysoem') "
-            "or m.startswith(('runtime.loop', 'runtime.server', 'runtime.backends', 'runtime.telemetry'))); "
+            "or m.startswith(('runtime.loop', 'runtime.loop_host', 'runtime.backends', 'runtime.telemetry'))); "
             "print(','.join(bad))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == ""

@@ -308,7 +308,7 @@ def read_experiment(
     overrides: list[str] | tuple[str, ...] = (),
 ) -> Experiment:
     """Read, override and validate a preset and its rig, each against its schema only:
-    not yet against each other (read_preset, runtime.presets.load_preset do that).
+    not yet against each other (read_checked_experiment, runtime.presets.load_preset do that).
 
     Args:
         name_or_path: a preset file, or a name under presets_dir().
@@ -338,7 +338,7 @@ def read_experiment(
     return Experiment(preset, rig_obj, path, rig_path, text, rig_text, applied)
 
 
-def read_preset(
+def read_checked_experiment(
     name_or_path: str | Path,
     rig: str | Path | None = None,
     overrides: list[str] | tuple[str, ...] = (),

@@ -17,7 +17,7 @@ from typing import TextIO
 from runtime.demo.host import DemoHost
 from runtime.demo.schema import LoadedDemo, load_demo
 from runtime.errors import ConfigError, IpcError, MotionbenchError
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 
 EXIT_OK, EXIT_TRIPPED, EXIT_INTERRUPTED = 0, 2, 130
 
@@ -68,8 +68,8 @@ def run_demo_headless(name: str, *, rig: str | None = None, save_dir: Path | Non
 async def _play(runtime: Runtime, host: DemoHost, loaded: LoadedDemo, save_dir: Path | None,
                 socket_path: Path | None, serve: bool, out: TextIO) -> int:
     from runtime.ipc.protocol import default_socket_path
-    from runtime.ipc.server import CommandServer
-    from runtime.serve import CommandHandler, _signal_estop
+    from runtime.ipc.socket_server import CommandServer
+    from runtime.daemon import CommandHandler, _signal_estop
 
     server = None
     if serve:

@@ -8,7 +8,7 @@ from runtime.blocks.profiles import check_smooth_enough
 from runtime.channels import INDEX
 from runtime.config.sampling_rules import dob_delay_problems, filter_problems
 from runtime.config.schema import Preset, Rig
-from runtime.design.models import design_plant, load_model
+from runtime.design.models import design_plant, load_plant_params
 from runtime.design.preset_blocks import make_course_filter, make_reference
 from runtime.errors import ConfigError
 
@@ -85,7 +85,7 @@ def _lesson_problems(preset: Preset, source: str) -> list[str]:
 
 def _model_problems(model: str, path: Path, field: str) -> list[str]:
     try:
-        load_model(model, path)
+        load_plant_params(model, path)
     except ConfigError as exc:
         return [f"{path}: {field}: {line}" for line in exc.problems]
     return []

@@ -20,7 +20,7 @@ def model_path(name_or_path: str, preset_path: Path | None = None) -> Path:
     return path
 
 
-def load_model(name_or_path: str, preset_path: Path | None = None) -> PlantParams:
+def load_plant_params(name_or_path: str, preset_path: Path | None = None) -> PlantParams:
     """The two-mass parameters of a model file (the format: runtime.config.model_file).
 
     Raises:
@@ -38,4 +38,4 @@ def design_plant(model: str | None, rig: Rig, preset_path: Path | None = None) -
     rig's mounted flywheel is kept when the model file names none."""
     if model is None:
         return rig.plant
-    return load_model(model, preset_path)
+    return load_plant_params(model, preset_path)

@@ -4,7 +4,7 @@ current one, before the value is applied (issue 14).
 The console may import only runtime.ipc, runtime.config and runtime.errors, and the
 analysis (python-control, seconds on a small machine) must not run on its UI thread, so
 the console asks the runtime: `analyze {path, value}` on the command socket, answered by
-`preview` in one of the server's daemon threads (runtime/serve.py, OutsideWork), never on
+`preview` in one of the server's daemon threads (runtime/daemon.py, OutsideWork), never on
 the path of the E-stop.
 
 The current loop is the running preset with every tunable at the value the loop has now

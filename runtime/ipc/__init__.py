@@ -4,7 +4,7 @@
 - `runtime.ipc.status`: the status reply and its interlock list (pydantic).
 - `runtime.ipc.protocol`: the wire format (newline-delimited JSON) and its validation.
 - `runtime.ipc.client`: a blocking, thread-safe client (the console uses it).
-- `runtime.ipc.server`: the asyncio server the runtime runs.
+- `runtime.ipc.socket_server`: the asyncio server the runtime runs.
 
 All but `server` import only the standard library, pydantic and `runtime.errors`, so
 the console can use them without pulling in the loop, numpy, textual or rerun.

@@ -1,6 +1,6 @@
 """The `status` reply and its interlock list, declared once (pydantic, strict, finite).
 
-The runtime checks every status it sends against `StatusReply` (runtime/serve.py), the
+The runtime checks every status it sends against `StatusReply` (runtime/daemon.py), the
 console reads a status through it (`read_status`: console/status.py) and so do the shell
 verbs (runtime/shell.py). A status grows as the runtime does: keys this model does not
 name pass through (`extra="allow"`), and `read_status` leaves out a key it cannot read
@@ -88,7 +88,7 @@ class RuntimeHeartbeat(Part):
 
 
 class StatusReply(Part):
-    """The result of `status` (runtime/server.py: Runtime.status, runtime/serve.py)."""
+    """The result of `status` (runtime/loop_host.py: Runtime.status, runtime/daemon.py)."""
 
     state: str = "unknown"  # idle / running / stopping / tripped / loop_dead
     rig: str = ""

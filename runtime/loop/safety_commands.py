@@ -61,7 +61,7 @@ class SafetyCommands:
 
     def _unstable_gains(self: Loop, spec: FaultSpec) -> None:
         """Velocity-loop kp set to `value` beyond any tunable bound (a teaching fault)."""
-        self.chain.pid.set_gain("kp", spec.value)
+        self.chain.velocity_law.set_gain("kp", spec.value)
         self._event("inject", spec.describe(), {"kind": spec.kind, "kp": spec.value})
 
     def _lose_heartbeat(self: Loop, spec: FaultSpec) -> None:
@@ -106,7 +106,7 @@ class SafetyCommands:
     def _trip_data(self: Loop, trip: Any) -> dict[str, Any]:
         data = trip.record()  # with the words of a drive fault's code
         if trip.interlock.startswith("oscillation") and self.chain is not None:
-            pid = self.chain.pid  # the gains that oscillated, flagged for the operator
+            pid = self.chain.velocity_law  # the gains that oscillated, flagged for the operator
             data["gains_flagged"] = {name: getattr(pid, name, None) for name in ("kp", "ki", "kd")}
         return data
 

@@ -20,7 +20,7 @@ from runtime.config.schema import Rig
 from runtime.virtual import veth
 from runtime.virtual.drive import Quirks
 from runtime.virtual.esc import STANDARD_WD_DIVIDER
-from runtime.virtual.server import Server, build_line
+from runtime.virtual.drives_process import Server, build_line
 
 
 def run_virtual_drives(ifname: str, rig_name: str, product_code: int | None = None,

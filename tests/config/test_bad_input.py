@@ -263,7 +263,7 @@ def test_the_presets_command_lists_a_bad_file_as_its_error(folder_with_bad_files
 
 
 def test_the_consoles_browser_shows_a_bad_file_as_its_error(folder_with_bad_files: Path) -> None:
-    from console.screens.presets import read_presets
+    from console.views.presets import read_presets
 
     entries = {entry.path.stem: entry for entry in read_presets(folder_with_bad_files)}
     assert entries["velocity-pi"].valid and not entries["deep"].valid and not entries["pipe"].valid

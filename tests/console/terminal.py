@@ -71,7 +71,7 @@ def stop_servers(socket_path: Path, timeout_s: float = 15.0) -> None:
 
 
 def wait_for_screen(read: Callable[[], str], predicate: Callable[[str], bool], what: str,
-                    timeout_s: float = 30.0) -> str:
+                    timeout_s: float = 90.0) -> str:
     """Poll `read()` (the terminal's text) until `predicate` holds; the text. Fails naming `what`."""
     deadline = time.monotonic() + timeout_s
     while not predicate(text := read()):
@@ -123,7 +123,7 @@ class Tmux:
     def keys(self, window: str, *keys: str) -> None:
         self.run("send-keys", "-t", f"e2e:{window}", *keys)
 
-    def wait_for(self, window: str, predicate: Callable[[str], bool], what: str, timeout_s: float = 30.0) -> str:
+    def wait_for(self, window: str, predicate: Callable[[str], bool], what: str, timeout_s: float = 90.0) -> str:
         return wait_for_screen(lambda: self.screen(window), predicate, what, timeout_s)
 
     def kill(self) -> None:

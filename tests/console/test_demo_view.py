@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from console.app import ConsoleApp
-from console.screens.demo import DemoView, demo_text
+from console.views.demo import DemoView, demo_text
 from console.status import parse_status
 from tests.console.conftest import RuntimeProcess
 from tests.console.pilot import connected, until

@@ -11,12 +11,12 @@ from textual.widgets import Input
 
 from console.app import ConsoleApp, new_lines
 from console.palette import COMMANDS
-from console.screens.demo import DemoView
+from console.views.demo import DemoView
 from console.messages import StatusUpdate
-from console.screens.help import SCREEN_KEYS, HelpScreen, help_text, key_name
-from console.screens.start import StartDialog
+from console.views.help import SCREEN_KEYS, HelpScreen, help_text, key_name
+from console.views.start import StartDialog
 from console.status import parse_status
-from console.screens.tune import unit_of
+from console.views.tune import unit_of
 from tests.console.pilot import logged
 
 

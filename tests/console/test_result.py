@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from console.app import ConsoleApp
 from console.messages import StatusUpdate
-from console.screens.result import result_lines
+from console.views.result import result_lines
 from console.status import parse_status
 
 RESULT = {"tripped": False, "duration_s": 3.0, "cycles": 3000, "trips": [],

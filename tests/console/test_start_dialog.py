@@ -8,7 +8,7 @@ import pytest
 from textual.widgets import Input
 
 from console.app import ConsoleApp
-from console.screens.start import StartDialog, field_id, parse_extra
+from console.views.start import StartDialog, field_id, parse_extra
 from tests.console.conftest import RuntimeProcess
 from tests.console.pilot import connected, logged, until
 

@@ -15,7 +15,7 @@ from runtime.cli import main
 from runtime.demo.host import DemoHost
 from runtime.demo.schema import load_demo
 from runtime.ipc.client import RuntimeClient
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 
 
 def write_demo(folder: Path, steps: str, extra: str = "") -> Path:

@@ -17,7 +17,7 @@ from runtime.backends.pdo import Scaling
 from runtime.config.load import load_rig
 from runtime.virtual import frames as f
 from runtime.virtual.line import Line
-from runtime.virtual.server import build_line
+from runtime.virtual.drives_process import build_line
 
 CST_RX = (0x60400010, 0x60710010, 0x60B20010, 0x60600008)
 CST_TX = (0x60410010, 0x60640020, 0x606C0020, 0x60770010, 0x603F0010)

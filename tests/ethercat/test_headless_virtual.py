@@ -23,7 +23,7 @@ from runtime.config.schema import Rig
 from runtime.errors import BackendError, CommandRefused
 from runtime.headless import run_headless
 from runtime.presets import load_preset
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 from runtime.telemetry.readback import read_recording
 from runtime.virtual import control, veth
 

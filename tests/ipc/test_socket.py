@@ -25,7 +25,7 @@ import pytest
 from runtime.errors import CommandRefused, IpcError
 from runtime.ipc.client import RuntimeClient, runtime_running
 from runtime.ipc.protocol import MAX_LINE_BYTES, Request
-from runtime.ipc.server import CommandServer
+from runtime.ipc.socket_server import CommandServer
 
 WAIT_S = 1.5  # longest any single step may take before the test fails
 PROCESS_START_S = 60.0  # a fresh interpreter importing the client (pydantic: seconds on a loaded machine)
@@ -237,7 +237,7 @@ async def test_refused_command_is_ok_false_on_the_wire(server: CommandServer, so
 
 async def test_handler_exception_is_an_error_reply_and_server_keeps_serving(
         server: CommandServer, sock_path: Path, caplog: pytest.LogCaptureFixture) -> None:
-    with caplog.at_level(logging.ERROR, logger="runtime.ipc.server"):
+    with caplog.at_level(logging.ERROR, logger="runtime.ipc.socket_server"):
         with RuntimeClient(sock_path) as client:
             with pytest.raises(CommandRefused, match=r"^internal error: RuntimeError: boom$"):
                 await call(client, "abort")

@@ -20,7 +20,7 @@ from runtime.config.load import Experiment, load_rig
 from runtime.errors import CommandRefused, MotionbenchError
 from runtime.presets import load_preset
 from runtime.safety.supervisor import EffectiveLimits
-from runtime.server import Runtime, RunRecord
+from runtime.loop_host import Runtime, RunRecord
 from runtime.telemetry.readback import read_recording
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]

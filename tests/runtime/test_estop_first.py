@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime import serve as serve_module
+from runtime import daemon as serve_module
 from runtime.ipc.client import RuntimeClient
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]

@@ -27,7 +27,7 @@ def test_position_parameters_are_tunable_live(path: str, attribute: str) -> None
 def test_velocity_gain_reaches_the_pid() -> None:
     chain = ExperimentChain(load_preset("velocity-pi"))
     chain.set_param("controller.velocity.kp", 0.123)
-    assert chain.pid.kp == pytest.approx(0.123)
+    assert chain.velocity_law.kp == pytest.approx(0.123)
 
 
 def test_position_parameter_of_a_velocity_experiment_is_refused() -> None:

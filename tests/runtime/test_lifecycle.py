@@ -15,7 +15,7 @@ from runtime.config.load import load_rig
 from runtime.errors import MotionbenchError
 from runtime.ipc.client import RuntimeClient
 from runtime.rowstore import RowStore
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 
 
 def test_startup_waits_long_for_readiness_and_says_what_it_waited_for() -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime.config.load import check_against_rig, presets_dir, read_experiment, read_preset
+from runtime.config.load import check_against_rig, presets_dir, read_experiment, read_checked_experiment
 from runtime.errors import ConfigError
 from runtime.presets import load_preset, preset_problems
 
@@ -25,7 +25,7 @@ def test_an_identification_problem_stands_between_config_problems() -> None:
 
 def test_config_alone_sees_only_its_own_problems() -> None:
     with pytest.raises(ConfigError) as err:
-        read_preset("identify-multisine", overrides=MIXED)
+        read_checked_experiment("identify-multisine", overrides=MIXED)
     assert [line.split(": ")[1] for line in err.value.problems] == [
         "safety.overspeed_rad_s", "safety.following_error_min_rad"]
 

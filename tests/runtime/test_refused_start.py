@@ -15,7 +15,7 @@ from runtime.config.load import load_rig
 from runtime.errors import CommandRefused
 from runtime.experiment import build_chain
 from runtime.presets import load_preset
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 from runtime.telemetry.readback import read_recording
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]

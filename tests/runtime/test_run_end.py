@@ -17,7 +17,7 @@ import pytest
 from runtime.config.load import load_rig
 from runtime.headless import build_summary, run_headless
 from runtime.presets import load_preset
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 from runtime.telemetry.readback import read_recording
 
 pytestmark = pytest.mark.slow

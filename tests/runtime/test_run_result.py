@@ -10,7 +10,7 @@ import pytest
 
 from runtime.config.load import load_rig
 from runtime.presets import load_preset
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 
 pytestmark = [pytest.mark.slow]
 

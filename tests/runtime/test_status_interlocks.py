@@ -12,7 +12,7 @@ import pytest
 from runtime.config.load import load_rig
 from runtime.interlock_table import INTERLOCKS, TableInputs, interlock_rows, trip_words
 from runtime.safety.supervisor import EffectiveLimits
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 
 SAFETY_MD = Path(__file__).resolve().parents[2] / "docs" / "safety.md"
 

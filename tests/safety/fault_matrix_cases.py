@@ -28,7 +28,7 @@ import numpy as np
 
 from runtime.backends.faults import parse_fault
 from runtime.presets import load_preset
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 from safety_bench import Bench
 
 PRESETS = ("velocity-pi", "position-cascade")

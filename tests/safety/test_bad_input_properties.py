@@ -193,14 +193,14 @@ TUNE_VALUES = st.one_of(st.floats(), st.integers(min_value=-10**40, max_value=10
 def test_tuning_commands_change_nothing_unless_valid(running_bench: Bench, path: str, value: Any) -> None:
     bench = running_bench
     chain = bench.loop.chain
-    before = (chain.pid.kp, chain.pid.ki, chain.pid.kd, chain.controller.position_kp
+    before = (chain.velocity_law.kp, chain.velocity_law.ki, chain.velocity_law.kd, chain.controller.position_kp
               if hasattr(chain.controller, "position_kp") else None)
     bounds = chain.preset.tunable.get(path)
     try:
         result = bench.command("set", path, value)
     except CommandRefused as exc:
         assert str(exc)
-        after = (chain.pid.kp, chain.pid.ki, chain.pid.kd, chain.controller.position_kp
+        after = (chain.velocity_law.kp, chain.velocity_law.ki, chain.velocity_law.kd, chain.controller.position_kp
                  if hasattr(chain.controller, "position_kp") else None)
         assert after == before  # nothing changed
         return

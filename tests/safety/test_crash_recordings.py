@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from runtime.presets import load_preset
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 from runtime.telemetry.readback import read_recording
 
 pytestmark = pytest.mark.slow
@@ -64,7 +64,7 @@ CHILD = textwrap.dedent("""
     from pathlib import Path
     from runtime.backends.faults import parse_fault
     from runtime.presets import load_preset
-    from runtime.server import Runtime
+    from runtime.loop_host import Runtime
 
     def main():
         exp = load_preset("velocity-pi", None, ("duration_s=30", "safety.following_error_min_rad=0.3",

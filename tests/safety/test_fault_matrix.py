@@ -22,7 +22,7 @@ from fault_matrix_cases import Case, Outcome, cases, run_case
 
 from runtime.backends.faults import parse_fault
 from runtime.presets import load_preset
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 
 SENSOR_TRIPS = {"shaft_twist", "following_error", "oscillation_twist", "oscillation_chatter", "torque_saturation"}
 # the interlocks allowed to fire first, per kind; None: no trip, the run ends normally

@@ -36,7 +36,7 @@ CHILD = textwrap.dedent("""
     import sys, time
     from pathlib import Path
     from runtime.presets import load_preset
-    from runtime.server import Runtime
+    from runtime.loop_host import Runtime
 
     exp = load_preset("velocity-pi", None, ("duration_s=30",))
     runtime = Runtime(exp.rig, exit_when_idle=True)

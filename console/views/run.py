@@ -7,7 +7,7 @@ from textual.containers import Vertical
 from rich.text import Text
 from textual.widgets import ProgressBar, Static
 
-from console.screens.result import result_lines
+from console.views.result import result_lines
 from console.status import StatusView
 from console.widgets.banner import banner_lines
 from console.widgets.line import Line

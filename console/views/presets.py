@@ -18,7 +18,7 @@ from textual.containers import Horizontal, VerticalScroll
 from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
-from runtime.config.load import Experiment, get_path, list_presets, read_preset
+from runtime.config.load import Experiment, get_path, list_presets, read_checked_experiment
 from runtime.errors import ConfigError
 
 
@@ -46,9 +46,9 @@ class PresetEntry:
         return not self.problems
 
 
-def read_presets(folder: Path | None = None, load: PresetLoader = read_preset) -> list[PresetEntry]:
+def read_presets(folder: Path | None = None, load: PresetLoader = read_checked_experiment) -> list[PresetEntry]:
     """Load and validate every preset of a folder (`presets_dir()` when None) with `load`
-    (by default config's checks only: runtime.config.load.read_preset)."""
+    (by default config's checks only: runtime.config.load.read_checked_experiment)."""
     return [_entry(path, name, description, load) for path, name, description in list_presets(folder)]
 
 
@@ -97,7 +97,7 @@ def _escape(text: str) -> str:
 class PresetsView(Horizontal):
     """Preset list (left) and the selected preset's details (right)."""
 
-    def __init__(self, folder: Path | None = None, load: PresetLoader = read_preset) -> None:
+    def __init__(self, folder: Path | None = None, load: PresetLoader = read_checked_experiment) -> None:
         super().__init__(id="presets-view")
         self.folder = folder
         self.load = load

@@ -17,7 +17,7 @@ from textual.message import Message
 from textual.screen import ModalScreen
 from textual.widgets import Input, Static
 
-from console.screens.presets import PresetEntry
+from console.views.presets import PresetEntry
 
 EXTRA_FIELD = "start-extra"
 """The free field for any other override: `path=value; path=value` (as `--set`)."""

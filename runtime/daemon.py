@@ -51,10 +51,10 @@ from runtime.ipc.messages import (
 from runtime.ipc.priority import HEARTBEAT_NICE, nice_thread, raise_heartbeat_thread
 from runtime.ipc.protocol import Request, default_socket_path, parse_args
 from runtime.ipc.status import checked_status
-from runtime.ipc.server import CommandServer
+from runtime.ipc.socket_server import CommandServer
 from runtime.presets import load_preset
 from runtime.safety.supervisor import STATE_NAMES
-from runtime.server import Runtime
+from runtime.loop_host import Runtime
 from runtime.telemetry.forwarder import DEFAULT_VIEWER_URL
 from runtime.telemetry.viewer_probe import check_viewer
 
