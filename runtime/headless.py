@@ -11,13 +11,11 @@ from typing import Any, TextIO
 
 from runtime.backends.faults import parse_fault
 from runtime.config.load import Experiment
-from runtime.course.figures import lesson_figures
-from runtime.course.lessons import lesson_metrics
 from runtime.errors import CommandRefused, MotionbenchError
-from runtime.metrics import experiment_metrics, timing_stats
 from runtime.presets import load_preset
 from runtime.safety.supervisor import describe_trip
 from runtime.loop_host import Runtime, RunRecord
+from runtime.summary import build_summary
 
 
 def run_headless(preset: str, *, rig: str | None = None, overrides: tuple[str, ...] = (),
@@ -138,31 +136,6 @@ def _progress(out: TextIO, done_s: float, total_s: float) -> None:
     bar = "#" * int(share * 30)
     out.write(f"\r  [{bar:<30}] {done_s:6.2f} / {total_s:.2f} s")
     out.flush()
-
-
-def build_summary(experiment: Experiment, run: RunRecord, realtime: dict[str, Any]) -> dict[str, Any]:
-    """The run's account: trips, step metrics per axis, loop timing."""
-    signals = run.signals()
-    info = run.info
-    preset = experiment.preset
-    cycles = len(signals["cycle"])
-    metrics = experiment_metrics(preset.kind, signals, preset.metrics, preset.duration_s) if cycles else {}
-    timing = timing_stats(signals["timing.lateness_us"], signals["timing.compute_us"]) if cycles else {}
-    timing.update({"overruns": int(info.get("overruns", 0)), "realtime_mode": realtime.get("mode"),
-                   "realtime": realtime})
-    lesson = lesson_metrics(experiment, signals) if cycles and preset.lesson else {}
-    figures = lesson_figures(experiment, lesson, signals) if lesson else {}
-    trips = [{"interlock": t["interlock"], "time_s": t["time_s"], "value": t["value"],
-              "threshold": t["threshold"], "cycle": t["cycle"], "text": describe_trip(t)}
-             for t in info.get("trips", [])]
-    return {"preset": preset.name, "rig": experiment.rig.name, "kind": preset.kind,
-            "cycles": cycles, "duration_s": cycles * experiment.rig.period_s,
-            "tripped": bool(info.get("tripped", False)), "trips": trips,
-            "fault": info.get("fault"), "end": info.get("end"), "metrics": metrics, "lesson": lesson,
-            "lesson_figures": figures, "timing": timing,
-            "dropped_rows": int(info.get("dropped", 0)),
-            "recording": str(run.save_path) if run.save_path else None,
-            "overrides": {k: v for k, v in experiment.overrides}, "finished_at": time.time()}
 
 
 def format_summary(summary: dict[str, Any]) -> str:

@@ -35,6 +35,7 @@ from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
 from runtime.rowstore import RowStore
 from runtime.safety.supervisor import STATE_NAMES
+from runtime.summary import build_summary
 from runtime.telemetry.blueprint import warm_up_layout
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
@@ -529,10 +530,8 @@ class Runtime:
         return run.result or {}
 
     def _compute_result(self, run: RunRecord) -> None:
-        """The run's summary (runtime.headless.build_summary: step metrics, lesson numbers,
+        """The run's summary (runtime.summary.build_summary: step metrics, lesson numbers,
         trips, recording) for the console's Run screen, as plain JSON values."""
-        from runtime.headless import build_summary  # headless builds on this module
-
         try:
             summary = build_summary(run.experiment, run, self.realtime_report)
             run.result = json.loads(json.dumps(summary, default=float))

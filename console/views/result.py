@@ -1,6 +1,6 @@
 """The run's result on the Run screen once it has ended: finished or tripped, the step
 metrics, the lesson's numbers, and where the recording is with the command to open it.
-The numbers are the runtime's (status `run.result`, runtime.headless.build_summary)."""
+The numbers are the runtime's (status `run.result`, runtime.summary.build_summary)."""
 
 from __future__ import annotations
 

@@ -62,7 +62,7 @@ class RunStatus(Part):
     save: Union[str, None] = None
     notes: list[str] = Field(default_factory=list)
     trips: list[TripRecord] = Field(default_factory=list)
-    result: Union[dict[str, Any], None] = None  # the ended run's summary (runtime.headless.build_summary)
+    result: Union[dict[str, Any], None] = None  # the ended run's summary (runtime.summary.build_summary)
 
 
 class TunableStatus(Part):

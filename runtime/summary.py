@@ -1,0 +1,51 @@
+"""A run's summary: trips in words, step metrics per axis, the lesson's numbers measured
+beside predicted, loop timing and the recording. Headless runs write it (`--summary`),
+the console's Run screen shows it (status `run.result`, computed by `Runtime`)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from runtime.config.load import Experiment
+from runtime.course.figures import lesson_figures
+from runtime.course.lessons import lesson_metrics
+from runtime.metrics import experiment_metrics, timing_stats
+from runtime.safety.supervisor import describe_trip
+
+
+class FinishedRun(Protocol):
+    """What a summary reads of a run (runtime.loop_host.RunRecord)."""
+
+    info: dict[str, Any]
+    save_path: Path | None
+
+    def signals(self) -> dict[str, np.ndarray]: ...
+
+
+def build_summary(experiment: Experiment, run: FinishedRun, realtime: dict[str, Any]) -> dict[str, Any]:
+    """The run's account: trips, step metrics per axis, loop timing."""
+    signals = run.signals()
+    info = run.info
+    preset = experiment.preset
+    cycles = len(signals["cycle"])
+    metrics = experiment_metrics(preset.kind, signals, preset.metrics, preset.duration_s) if cycles else {}
+    timing = timing_stats(signals["timing.lateness_us"], signals["timing.compute_us"]) if cycles else {}
+    timing.update({"overruns": int(info.get("overruns", 0)), "realtime_mode": realtime.get("mode"),
+                   "realtime": realtime})
+    lesson = lesson_metrics(experiment, signals) if cycles and preset.lesson else {}
+    figures = lesson_figures(experiment, lesson, signals) if lesson else {}
+    trips = [{"interlock": t["interlock"], "time_s": t["time_s"], "value": t["value"],
+              "threshold": t["threshold"], "cycle": t["cycle"], "text": describe_trip(t)}
+             for t in info.get("trips", [])]
+    return {"preset": preset.name, "rig": experiment.rig.name, "kind": preset.kind,
+            "cycles": cycles, "duration_s": cycles * experiment.rig.period_s,
+            "tripped": bool(info.get("tripped", False)), "trips": trips,
+            "fault": info.get("fault"), "end": info.get("end"), "metrics": metrics, "lesson": lesson,
+            "lesson_figures": figures, "timing": timing,
+            "dropped_rows": int(info.get("dropped", 0)),
+            "recording": str(run.save_path) if run.save_path else None,
+            "overrides": {k: v for k, v in experiment.overrides}, "finished_at": time.time()}
