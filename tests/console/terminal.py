@@ -149,8 +149,8 @@ def run_estop_kill_and_reattach(term: Any, press: Callable[..., None], keys: dic
                   and "plots (p)" in s, "the run in the run view")
     press("first", keys["ctrl_e"])
     term.wait_for("first", lambda s: "TRIPPED" in s, "the trip")
-    term.wait_for("first", lambda s: "first fault: E-stop pressed" in s and "torque off" in s, "the latched E-stop")
-    # the banner and first fault show at the trip; R resets once the bench stands still,
+    term.wait_for("first", lambda s: "!! TRIPPED !! E-stop pressed" in s and "torque off" in s, "the latched E-stop")
+    # the banner (which stands for the first fault line while it shows) says it at the trip; R resets once the bench stands still,
     # which the run's result (shown once the run has ended, at rest) says
     term.wait_for("first", lambda s: "TRIPPED velocity-pi after" in s, "the tripped run's result, at rest")
     press("first", "R")
@@ -174,6 +174,6 @@ def run_estop_kill_and_reattach(term: Any, press: Callable[..., None], keys: dic
     assert len(serve_pids(sock)) == 1
     time.sleep(0.5)
     press("second", "2")
-    term.wait_for("second", lambda s: "first fault: console_heartbeat" in s, "the heartbeat trip")
+    term.wait_for("second", lambda s: "!! TRIPPED !!" in s and "console_heartbeat" in s, "the heartbeat trip")
     press("second", "R")
     term.wait_for("second", lambda s: "IDLE" in s, "idle after the reset from the new console")

@@ -173,7 +173,7 @@ def test_console_through_a_screen_display_renders_and_takes_ctrl_e(screen: tuple
         outer.keys("first", "1", "Home", "Down", "s")
         outer.wait_for("first", lambda s: "RUNNING" in s and "velocity-pi" in s, "the run started at the display")
         outer.keys("first", "C-e")
-        outer.wait_for("first", lambda s: "first fault: E-stop pressed" in s and "TRIPPED" in s, "the E-stop typed at the display")
+        outer.wait_for("first", lambda s: "!! TRIPPED !! E-stop pressed" in s, "the E-stop typed at the display")
     finally:
         outer.kill()
     rows = text.rstrip("\n").split("\n")
