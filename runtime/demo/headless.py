@@ -72,8 +72,8 @@ async def _play(runtime: Runtime, host: DemoHost, loaded: LoadedDemo, save_dir: 
     from runtime.daemon import CommandHandler, _signal_estop
 
     server = None
+    handler = CommandHandler(runtime, loaded.rig_path, demos=host)  # the E-stop's path, served or not
     if serve:
-        handler = CommandHandler(runtime, loaded.rig_path, demos=host)
         path = socket_path or default_socket_path()
         server = CommandServer(path, handler)
         try:
@@ -96,7 +96,7 @@ async def _play(runtime: Runtime, host: DemoHost, loaded: LoadedDemo, save_dir: 
             asyncio.ensure_future(asyncio.to_thread(_quiet, runtime, "abort"))
 
     loop.add_signal_handler(signal.SIGINT, interrupt)
-    loop.add_signal_handler(signal.SIGUSR1, lambda: asyncio.ensure_future(_signal_estop(runtime)))
+    loop.add_signal_handler(signal.SIGUSR1, lambda: asyncio.ensure_future(_signal_estop(handler)))
     try:
         host.start(loaded, save_dir)
         while host.active:
@@ -106,6 +106,7 @@ async def _play(runtime: Runtime, host: DemoHost, loaded: LoadedDemo, save_dir: 
         loop.remove_signal_handler(signal.SIGUSR1)
         if server is not None:
             await server.stop()
+        handler.close()
     state = host.runner.state
     if interrupts:
         return EXIT_INTERRUPTED

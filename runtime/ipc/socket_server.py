@@ -288,6 +288,11 @@ class CommandServer:
             await self._converse(conn, reader)
         except (ConnectionError, OSError) as exc:
             log.debug("client %s: connection error %s", conn.client_id, exc)
+        except asyncio.CancelledError:
+            if not self._stopping:
+                raise
+            # cancelled by stop(): end as a finished task, since asyncio's stream callback
+            # asks a cancelled one for its exception and prints a traceback at every exit
         finally:
             self._conns.pop(conn.conn_id, None)
             writer.close()
