@@ -50,7 +50,7 @@ from runtime.ipc.messages import (
 )
 from runtime.ipc.priority import HEARTBEAT_NICE, nice_thread, raise_heartbeat_thread
 from runtime.ipc.protocol import Request, default_socket_path, parse_args
-from runtime.ipc.status import checked_status
+from runtime.ipc.status import checked_status, finite_for_the_wire
 from runtime.ipc.socket_server import CommandServer
 from runtime.presets import load_preset
 from runtime.safety.supervisor import STATE_NAMES
@@ -279,7 +279,7 @@ class CommandHandler:
         demo = self.demos.status()
         if demo is not None:
             status["demo"] = demo
-        return checked_status(status)
+        return checked_status(finite_for_the_wire(status))
 
     # each takes its command's arguments model (runtime/ipc/messages.py: ARGS)
 

@@ -11,6 +11,7 @@ Imports only pydantic, the standard library and `runtime.errors`: the console im
 
 from __future__ import annotations
 
+import math
 from typing import Any, Union
 
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, ValidationError, field_validator
@@ -119,6 +120,29 @@ class StatusReply(Part):
         if isinstance(raw, dict):
             return [({"name": k, **v} if isinstance(v, dict) else {"name": k, "state": v}) for k, v in raw.items()]
         return raw
+
+
+def finite_for_the_wire(status: dict[str, Any]) -> dict[str, Any]:
+    """`status` with every non-finite number (a NaN the plant reported, an infinite torque a
+    design asked for, a trip's value) said as null, and left out of `live`, whose values are
+    numbers only: JSON has no NaN, and one such value must not turn the whole status,
+    which then shows that very trip, into an error. Finite values are kept as they are."""
+    return {key: (_finite_live(value) if key == "live" and isinstance(value, dict) else _finite(value))
+            for key, value in status.items()}
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(item) for item in value]
+    return value
+
+
+def _finite_live(live: dict[str, Any]) -> dict[str, Any]:
+    return {key: value for key, value in live.items() if not (isinstance(value, float) and not math.isfinite(value))}
 
 
 def checked_status(status: dict[str, Any]) -> dict[str, Any]:

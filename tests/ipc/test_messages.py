@@ -96,6 +96,30 @@ def test_the_runtime_refuses_to_send_a_status_off_its_model() -> None:
         assert where in str(info.value), (bad, str(info.value))
 
 
+def test_a_non_finite_value_is_sent_as_null_not_as_a_refused_status() -> None:
+    """Before: a NaN speed from the plant (the non_finite_sensor trip) or a trip's infinite
+    value made every status call an internal error, while the console should show that trip."""
+    from runtime.ipc.status import checked_status, finite_for_the_wire, read_status
+
+    nan, inf = float("nan"), float("inf")
+    status = {"state": "tripped", "live": {"run_time_s": 1.5, "motor_velocity_rad_s": nan},
+              "interlocks": [{"name": "non_finite_sensor", "state": "tripped", "value": nan, "limit": None,
+                              "unit": "", "margin": None}],
+              "trips": [{"interlock": "non_finite_command", "value": inf, "threshold": 0.0, "time_s": 1.2,
+                         "cycle": 1200, "words": "non_finite_command: a value is inf at t=1.200 s"}],
+              "run": {"result": {"metrics": {"motor": {"rms_error": nan, "rise_time_s": 0.05}}}}}
+    with pytest.raises(IpcError):
+        checked_status(status)
+    sent = checked_status(finite_for_the_wire(status))
+    assert sent["live"] == {"run_time_s": 1.5} and sent["interlocks"][0]["value"] is None
+    assert sent["trips"][0]["value"] is None and sent["trips"][0]["threshold"] == 0.0
+    assert sent["run"]["result"]["metrics"]["motor"] == {"rms_error": None, "rise_time_s": 0.05}
+    reply = read_status(sent)
+    assert reply.trips[0].words.startswith("non_finite_command") and reply.state == "tripped"
+    finite = {"state": "idle", "live": {"run_time_s": 0.0}, "trips": [{"interlock": "estop", "value": 1.0}]}
+    assert finite_for_the_wire(finite) == finite
+
+
 def test_a_reader_leaves_out_only_what_it_cannot_read() -> None:
     from runtime.ipc.status import read_status
 
