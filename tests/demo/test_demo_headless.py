@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -87,8 +88,9 @@ def test_the_duty_limit_inserts_rests(tmp_path: Path) -> None:
         runtime.close()
 
 
-@pytest.mark.slow
-def test_an_estop_from_a_second_session_ends_a_headless_demo(tmp_path: Path) -> None:
+def e_stopped_headless_demo(tmp_path: Path, e_stop: Callable[[subprocess.Popen, Path], None]) -> tuple[int, str]:
+    """A headless demo of three 2 s runs, E-stopped by `e_stop(demo, socket)` once its first
+    run moves the bench; (exit code, output)."""
     path = write_demo(tmp_path, "  - preset: velocity-pi\n    set: {duration_s: 2.0}\n    repeat: 3\n")
     sock = tmp_path / "s" / "rt.sock"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -106,13 +108,19 @@ def test_an_estop_from_a_second_session_ends_a_headless_demo(tmp_path: Path) -> 
                 if (status.get("demo") or {}).get("state") == "running" and status["live"]["run_time_s"] > 0.5:
                     break
             time.sleep(0.05)
-        assert main(["estop", "--socket", str(sock)]) == 0
+        e_stop(demo, sock)
         out, _ = demo.communicate(timeout=120)
     finally:
         if demo.poll() is None:
             demo.kill()
             demo.wait()
-    assert demo.returncode == 2, out
+    return demo.returncode, out
+
+
+@pytest.mark.slow
+def test_an_estop_from_a_second_session_ends_a_headless_demo(tmp_path: Path) -> None:
+    code, out = e_stopped_headless_demo(tmp_path, lambda demo, sock: assert_ok(main(["estop", "--socket", str(sock)])))
+    assert code == 2, out
     assert "TRIPPED" in out and "estop" in out
     assert len(list((tmp_path / "rec").glob("*.rrd"))) == 1  # later steps never started
 
@@ -121,30 +129,12 @@ def test_an_estop_from_a_second_session_ends_a_headless_demo(tmp_path: Path) -> 
 def test_sigusr1_e_stops_a_headless_demo(tmp_path: Path) -> None:
     # before: the signal's handler called `.estop` on the Runtime, which has none: the task
     # raised, nothing stopped, and the demo played on to its end (exit 0)
-    path = write_demo(tmp_path, "  - preset: velocity-pi\n    set: {duration_s: 2.0}\n    repeat: 3\n")
-    sock = tmp_path / "s" / "rt.sock"
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    demo = subprocess.Popen([sys.executable, "-m", "runtime.cli", "demo", str(path), "--headless", "--socket", str(sock),
-                             "--save-dir", str(tmp_path / "rec")], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            env=env, text=True)
-    try:
-        client = RuntimeClient(sock, timeout_s=10.0)
-        deadline = time.monotonic() + 120
-        while True:  # until the first run moves the bench (a loaded machine: no fixed time)
-            assert demo.poll() is None, demo.stdout.read()
-            assert time.monotonic() < deadline, "the demo never started its first run"
-            if sock.exists():
-                status = client.call("status")
-                if (status.get("demo") or {}).get("state") == "running" and status["live"]["run_time_s"] > 0.5:
-                    break
-            time.sleep(0.05)
-        demo.send_signal(signal.SIGUSR1)
-        out, _ = demo.communicate(timeout=120)
-    finally:
-        if demo.poll() is None:
-            demo.kill()
-            demo.wait()
-    assert demo.returncode == 2, out
+    code, out = e_stopped_headless_demo(tmp_path, lambda demo, _: demo.send_signal(signal.SIGUSR1))
+    assert code == 2, out
     assert "TRIPPED" in out and "estop" in out
     assert "Traceback" not in out  # a client still connected at the end is closed quietly
     assert len(list((tmp_path / "rec").glob("*.rrd"))) == 1  # later steps never started
+
+
+def assert_ok(exit_code: int) -> None:
+    assert exit_code == 0
