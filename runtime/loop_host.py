@@ -264,6 +264,8 @@ class Runtime:
         if experiment.rig.backend != self.rig.backend:
             raise CommandRefused(f"preset {experiment.preset.name} is for a {experiment.rig.backend} rig; "
                                  f"this runtime drives {self.rig.name}")
+        if self.rig.backend == "sim" and experiment.rig.plant != self.rig.plant:
+            raise CommandRefused(_other_plant(experiment, self.rig))
         if self.run is not None and not self.run.ended.is_set():
             raise CommandRefused(f"{self.run.experiment.preset.name} is still running; stop it first")
         run = RunRecord(experiment, None)
@@ -590,6 +592,18 @@ def _check_save_folder(save_path: Path | None) -> None:
         raise CommandRefused(f"save {save_path}: cannot create its folder: {folder} is a file, not a folder")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise CommandRefused(f"save {save_path}: the folder {folder} is not writable")
+
+
+def _other_plant(experiment: Experiment, rig: Rig) -> str:
+    """Why a run on another simulated plant than the one this runtime simulates is refused:
+    the loop process built its simulator from the rig at launch, so the run would move that
+    plant while its summary and predictions spoke of the other one."""
+    ours, theirs = rig.plant.model_dump(), experiment.rig.plant.model_dump()
+    fields = ", ".join(f"plant.{k} {theirs[k]!r} (this runtime: {ours[k]!r})" for k in ours if ours[k] != theirs[k])
+    return (f"{experiment.preset.name}: this runtime simulates the plant of rig {rig.name} as it was started, "
+            f"and the run asks for another one ({fields}); a rig.plant override needs a bench of its own: "
+            f"`motionbench run {experiment.preset.name} --set rig.plant.FIELD=value` starts one, or serve a rig "
+            "file that holds that plant")
 
 
 def _unused_save_path(save_path: Path | None, notes: list[str]) -> Path | None:

@@ -123,3 +123,16 @@ def test_a_save_folder_that_cannot_be_written_is_refused_before_anything_moves(r
         runtime.start_run(load_preset("velocity-pi"), blocked / "run.rrd")
     assert runtime.run is None and runtime.status()["state"] == "idle"
     assert blocked.read_text() == "x"
+
+
+def test_a_run_on_another_simulated_plant_is_refused_naming_the_field(runtime: Runtime, tmp_path: Path) -> None:
+    # the loop process simulates the plant it was started with: a rig.plant override would
+    # move that plant while the summary and the predictions spoke of the other one
+    other = load_preset("velocity-pi", overrides=("rig.plant.load_inertia_kg_m2=0.002", "duration_s=0.2"))
+    save = tmp_path / "other.rrd"
+    with pytest.raises(CommandRefused, match=r"plant\.load_inertia_kg_m2 0\.002 .*rig\.plant override needs a bench"):
+        runtime.start_run(other, save)
+    assert not save.exists()
+    run = runtime.start_run(load_preset("velocity-pi", overrides=("duration_s=0.2",)))  # its own plant still starts
+    runtime.wait_run(timeout_s=60)
+    assert run.info is not None and not run.info["trips"], run.info
