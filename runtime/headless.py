@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -15,7 +14,8 @@ from runtime.errors import CommandRefused, MotionbenchError
 from runtime.paired import Side, side_save_path
 from runtime.presets import load_preset, paired_sides
 from runtime.safety.supervisor import describe_trip
-from runtime.loop_host import Runtime, RunRecord
+from runtime.loop_host import Runtime
+from runtime.run_record import RunRecord
 from runtime.summary import add_sides, build_summary, study_lines
 
 

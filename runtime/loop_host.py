@@ -10,17 +10,13 @@ from __future__ import annotations
 import collections
 import contextlib
 import multiprocessing as mp
-import os
-import subprocess
 import threading
 import time
 from concurrent.futures import CancelledError, Future
 from concurrent.futures import TimeoutError as FutureTimeout
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import runtime
 from runtime.channels import CHANNELS
 from runtime.config.load import Experiment
 from runtime.config.schema import Rig
@@ -32,17 +28,14 @@ from runtime.livestatus import LiveStatus
 from runtime.safety.supervisor import EffectiveLimits
 from runtime.loop.control import ControlBlock
 from runtime.loop.process import LoopSpec, loop_main
-from runtime.rowstore import RowStore
+from runtime.run_record import (RunRecord, check_save_folder, other_plant_refusal, recording_properties,
+                                 unused_save_path)
 from runtime.safety.supervisor import STATE_NAMES
 from runtime.telemetry.blueprint import warm_up_layout
 from runtime.telemetry.events import Event, EventRing
 from runtime.telemetry.forwarder import Forwarder, ForwarderConfig
-from runtime.telemetry.private_files import make_private_folders
 from runtime.telemetry.ring import SignalRing
 from runtime.worker import DesignWorker, summary_job
-
-if TYPE_CHECKING:
-    import numpy as np
 
 # the longest a start may take to answer: the loop receives the chain (ILC: megabytes) and
 # arms the supervisor; generous, for a busy machine
@@ -60,28 +53,6 @@ _SNAPSHOT_CHANNELS = {"motor_position_rad": "motor.position_rad", "motor_velocit
                       "load_position_rad": "load.position_rad", "load_velocity_rad_s": "load.velocity_rad_s",
                       "twist_rad": "shaft.twist_rad"}
 """The loop's live snapshot slots as channels: the interlock table's values between runs."""
-
-
-@dataclass
-class RunRecord:
-    """What a run left behind: the loop's account and its recorded rows (on disk)."""
-
-    experiment: Experiment
-    save_path: Path | None
-    info: dict[str, Any] = field(default_factory=dict)
-    rows: RowStore = field(default_factory=lambda: RowStore(CHANNELS))
-    ended: threading.Event = field(default_factory=threading.Event)
-    live: LiveStatus | None = None  # decimated view for consoles (runtime.livestatus)
-    notes: list[str] = field(default_factory=list)  # what the runtime chose for the run (a new save name)
-    end_info: dict[str, Any] | None = field(default=None, repr=False)  # the loop's account, once it came
-    forwarder: Forwarder | None = field(default=None, repr=False)
-    finishing: bool = field(default=False, repr=False)  # claimed by the one thread that ends it
-    result: dict[str, Any] | None = field(default=None, repr=False)  # the run's summary, once computed
-    result_job: Future[Any] | None = field(default=None, repr=False)  # computing it, in the design worker
-
-    def signals(self) -> dict[str, np.ndarray]:
-        """Every channel's column (read-only, backed by the run's row file)."""
-        return self.rows.signals()
 
 
 class Runtime:
@@ -265,12 +236,12 @@ class Runtime:
             raise CommandRefused(f"preset {experiment.preset.name} is for a {experiment.rig.backend} rig; "
                                  f"this runtime drives {self.rig.name}")
         if self.rig.backend == "sim" and experiment.rig.plant != self.rig.plant:
-            raise CommandRefused(_other_plant(experiment, self.rig))
+            raise CommandRefused(other_plant_refusal(experiment, self.rig))
         if self.run is not None and not self.run.ended.is_set():
             raise CommandRefused(f"{self.run.experiment.preset.name} is still running; stop it first")
         run = RunRecord(experiment, None)
-        run.save_path = _unused_save_path(save_path, run.notes)
-        _check_save_folder(run.save_path)
+        run.save_path = unused_save_path(save_path, run.notes)
+        check_save_folder(run.save_path)
         if self.result_on_end:
             self.worker.start()  # ready (python-control imported) by the first preview or the result
         # the designs (a robust synthesis, lifted ILC matrices) are done here, not in the loop
@@ -560,7 +531,7 @@ class Runtime:
     def _make_forwarder(self, run: RunRecord, connect_url: str | None) -> Forwarder:
         exp = run.experiment
         config = ForwarderConfig(save_path=run.save_path, connect_url=connect_url,
-                                 recording_id=None, properties=_recording_properties(exp))
+                                 recording_id=None, properties=recording_properties(exp))
         forwarder = Forwarder(self.ring, self.events, config, exp.rig.period_s)
         forwarder.add_listener(run.rows.append, self._log_events)
         run.live = LiveStatus(exp)
@@ -577,62 +548,3 @@ class Runtime:
         self.log.extend(e.text for e in events)
         self.history.extend((e.kind, e.text) for e in events)
         del self.log[:-200]  # the status shows the last 20; the server keeps a bounded tail
-
-
-def _check_save_folder(save_path: Path | None) -> None:
-    """Refuse, before anything starts, a recording whose folder cannot be written."""
-    if save_path is None:
-        return
-    folder = save_path.parent
-    try:
-        make_private_folders(folder)  # 0700: recordings are the operator's alone
-    except OSError as exc:
-        raise CommandRefused(f"save {save_path}: cannot create its folder ({exc.strerror})") from None
-    if not folder.is_dir():  # a file (or a link to one) of the folder's name is in the way
-        raise CommandRefused(f"save {save_path}: cannot create its folder: {folder} is a file, not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise CommandRefused(f"save {save_path}: the folder {folder} is not writable")
-
-
-def _other_plant(experiment: Experiment, rig: Rig) -> str:
-    """Why a run on another simulated plant than the one this runtime simulates is refused:
-    the loop process built its simulator from the rig at launch, so the run would move that
-    plant while its summary and predictions spoke of the other one."""
-    ours, theirs = rig.plant.model_dump(), experiment.rig.plant.model_dump()
-    fields = ", ".join(f"plant.{k} {theirs[k]!r} (this runtime: {ours[k]!r})" for k in ours if ours[k] != theirs[k])
-    return (f"{experiment.preset.name}: this runtime simulates the plant of rig {rig.name} as it was started, "
-            f"and the run asks for another one ({fields}); a rig.plant override needs a bench of its own: "
-            f"`motionbench run {experiment.preset.name} --set rig.plant.FIELD=value` starts one, or serve a rig "
-            "file that holds that plant")
-
-
-def _unused_save_path(save_path: Path | None, notes: list[str]) -> Path | None:
-    """`save_path`, or when a file is there already the first free `<stem>-<n><suffix>`
-    beside it: an existing recording is never overwritten (a note says which name)."""
-    if save_path is None or not save_path.exists():
-        return save_path
-    for n in range(2, 10_000):
-        candidate = save_path.with_name(f"{save_path.stem}-{n}{save_path.suffix}")
-        if not candidate.exists():
-            notes.append(f"{save_path} exists; recording to {candidate} instead")
-            return candidate
-    raise CommandRefused(f"{save_path} and its numbered variants exist; give another save path")
-
-
-def _recording_properties(exp: Experiment) -> dict[str, dict[str, str]]:
-    """What the recording carries about its run (DESIGN section 6)."""
-    parameters = {path: str(value) for path, value in exp.overrides}
-    return {"preset": {"name": exp.preset.name, "file": str(exp.preset_path), "yaml": exp.preset_text},
-            "rig": {"name": exp.rig.name, "file": str(exp.rig_path), "yaml": exp.rig_text},
-            "code": {"version": runtime.__version__, "commit": _git_commit()},
-            "parameters": {"values": exp.preset.model_dump_json(), **parameters}}
-
-
-def _git_commit() -> str:
-    root = Path(runtime.__file__).resolve().parents[1]
-    try:
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-                             capture_output=True, text=True, timeout=2)
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"

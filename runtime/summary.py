@@ -18,7 +18,7 @@ from runtime.safety.supervisor import describe_trip
 
 
 class FinishedRun(Protocol):
-    """What a summary reads of a run (runtime.loop_host.RunRecord)."""
+    """What a summary reads of a run (runtime.run_record.RunRecord)."""
 
     info: dict[str, Any]
     save_path: Path | None

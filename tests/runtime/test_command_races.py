@@ -17,10 +17,11 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from runtime.config.load import Experiment, load_rig
-from runtime.errors import CommandRefused, MotionbenchError
+from runtime.errors import CommandRefused
 from runtime.presets import load_preset
 from runtime.safety.supervisor import EffectiveLimits
-from runtime.loop_host import Runtime, RunRecord
+from runtime.loop_host import Runtime
+from runtime.run_record import RunRecord
 from runtime.telemetry.readback import read_recording
 
 pytestmark = [pytest.mark.slow, pytest.mark.rt]
