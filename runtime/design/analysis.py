@@ -33,8 +33,6 @@ from runtime.design import loopmodel
 NOT_COVERED = {
     "state_feedback": "state feedback with an observer",
     "robust": "the H-infinity / H2 controller",
-    "mimo": "the two-motor MIMO controller",
-    "disturbance_observer": "the disturbance observer",
     "repetitive": "the repetitive controller",
     "ilc": "iterative learning control",
 }
@@ -64,6 +62,9 @@ class LoopAnalysis:
     torque_step: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per N*m added to the command
     omega_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     loop_gain: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))  # L(e^{jw dt})
+    # numbers only some controller kinds have (key, words for a person, value, unit), e.g. the
+    # DOB's load-step peak with and without it, the MIMO loop at the second motor's input
+    kind_figures: tuple[tuple[str, str, float | None, str], ...] = ()
 
     def as_dict(self) -> dict:
         """The numbers (not the curves), for JSON and the console."""
@@ -73,6 +74,7 @@ class LoopAnalysis:
         out["flexible_mode"] = (None if self.flexible_mode is None else
                                 {"frequency_rad_s": self.flexible_mode[0], "damping": self.flexible_mode[1]})
         out["modes"] = [{"frequency_rad_s": w, "damping": z} for w, z in self.modes]
+        out.update({key: {"value": value, "unit": unit} for key, _words, value, unit in self.kind_figures})
         return out
 
 
@@ -92,6 +94,14 @@ def analyze(experiment: Experiment, plant: PlantParams | None = None, points: in
     reason = not_covered_reason(experiment)
     if reason is not None:
         return LoopAnalysis(experiment.preset.name, covered=False, note=reason)
+    if experiment.preset.mimo is not None:
+        from runtime.design.analysis_mimo import analyze_mimo
+
+        return analyze_mimo(experiment, plant, points, step_s)
+    if experiment.preset.disturbance_observer is not None:
+        from runtime.design.analysis_dob import analyze_dob
+
+        return analyze_dob(experiment, plant, points, step_s)
     rig = experiment.rig
     plant = plant or rig.plant
     dt = rig.period_s
@@ -248,8 +258,11 @@ def format_analysis(a: LoopAnalysis) -> str:
              f"gain margin {num(a.gain_margin_db, 'dB', '.1f')} at {num(a.phase_crossover_rad_s, 'rad/s')}",
              f"  sensitivity peak Ms {num(a.sensitivity_peak, '', '.2f')}at {num(a.sensitivity_peak_rad_s, 'rad/s')}",
              f"  bandwidth of {a.output} {num(a.bandwidth_rad_s, 'rad/s')}"]
+    if a.note:  # which loop the margins are of, where the controller has more than one input
+        lines.insert(1, f"  ({a.note})")
     if a.flexible_mode is not None:
         lines.append(f"  flexible mode {a.flexible_mode[0]:.4g} rad/s, damping {a.flexible_mode[1]:.3g}")
+    lines.extend(f"  {words} {num(value, unit, '.4g')}" for _key, words, value, unit in a.kind_figures)
     if len(a.step):  # every covered loop has integral action: the step settles at 1 per unit
         final, over = float(a.step[-1]), 100.0 * (float(np.max(a.step)) - 1.0)
         settled = "settled" if abs(final - 1.0) < 0.02 else f"not settled yet ({final:.3g} per unit)"

@@ -86,6 +86,14 @@ def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float
     reason = not_covered_reason(experiment)
     if reason is not None:
         return Prediction(why_not=reason)
+    if experiment.preset.mimo is not None:
+        from runtime.design.analysis_mimo import predict_mimo
+
+        return predict_mimo(experiment, cycles, origin_rad, plant)
+    if experiment.preset.disturbance_observer is not None:
+        from runtime.design.analysis_dob import predict_dob
+
+        return predict_dob(experiment, cycles, origin_rad, plant)
     model = "the given model"
     if plant is None:
         plant, model = prediction_plant(experiment)
