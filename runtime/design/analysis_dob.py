@@ -156,6 +156,9 @@ def predict_dob(experiment: Experiment, cycles: int, origin_rad: tuple[float, fl
     drive = twoinput.forced(dob[:, 0], t, command)[0] if np.any(command) else np.zeros(len(t))
     k = controller_with_dob(spec, dob, dt)
     closed = control.feedback(plant2_ss(plant, dt), twoinput.pad_load_row(k), sign=+1)
+    unstable = twoinput.unstable_reason(experiment, closed)
+    if unstable is not None:
+        return Prediction(why_not=unstable)
     y = twoinput.forced(closed, t, np.vstack([drive, inputs.load_nm]))
     torque = drive + twoinput.forced(k, t, y)[0]
     return Prediction(_channels(experiment, spec, t, y, torque, inputs, origin_rad), model)

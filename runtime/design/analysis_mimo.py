@@ -211,7 +211,11 @@ def predict_mimo(experiment: Experiment, cycles: int, origin_rad: tuple[float, f
         drive = twoinput.forced(reference_path(experiment, spec, dt), t, inputs.value)
     drive[0] += inputs.feedforward_nm  # added after the control-action filter (CourseStages.control)
     k = mimo_controller_ss(experiment, spec, dt)
-    y = twoinput.forced(control.feedback(plant2_ss(plant, dt), k, sign=+1), t, drive + np.vstack([0 * t, inputs.load_nm]))
+    closed = control.feedback(plant2_ss(plant, dt), k, sign=+1)
+    unstable = twoinput.unstable_reason(experiment, closed)
+    if unstable is not None:
+        return Prediction(why_not=unstable)
+    y = twoinput.forced(closed, t, drive + np.vstack([np.zeros(len(t)), inputs.load_nm]))
     torques = drive + twoinput.forced(k, t, y)
     signals = _channels(experiment, spec, t, y, torques[0], inputs, origin_rad)
     signals["load.torque_cmd_nm"] = inputs.load_nm + torques[1]  # the disturbance plus the second motor's share

@@ -80,6 +80,15 @@ def poles(plant_sys: control.StateSpace, controller: control.StateSpace) -> np.n
     return np.linalg.eigvals(np.asarray(control.feedback(plant_sys, controller, sign=+1).A))
 
 
+def unstable_reason(experiment: Experiment, closed: control.StateSpace) -> str | None:
+    """Why nothing is predicted when the closed loop is unstable: its linear signals grow
+    without bound (the bench trips), so no figure of them means anything."""
+    if loopmodel.is_stable(np.linalg.eigvals(np.asarray(closed.A))):
+        return None
+    return (f"{experiment.preset.name}: the loop model predicts an UNSTABLE loop (motionbench analyze "
+            f"{experiment.preset.name} shows it); its signals diverge, nothing is predicted")
+
+
 def response(system: control.StateSpace, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
     """The frequency response as (outputs, inputs, frequencies)."""
     value = np.asarray(system(np.exp(1j * omega_rad_s * dt_s)))

@@ -35,9 +35,9 @@ pytestmark = pytest.mark.slow
 
 RELATIVE_TOLERANCE = 1e-3  # ideal rig: the linear model is the simulator's (see the docstring)
 COVERED_LABS = ("collocated-pi", "high-gain-paradox", "non-collocated", "lowpass-noise", "notch-prefilter",
-                "notch-control", "shaper-zv", "shaper-zvd", "shaper-ei", "feedforward-snap")
-NOT_COVERED_LABS = {"lqr-observer": "state feedback", "dob-disturbance": "disturbance observer",
-                    "mimo-two-motors": "MIMO", "hinf-mixed": "H-infinity"}
+                "notch-control", "shaper-zv", "shaper-zvd", "shaper-ei", "feedforward-snap", "dob-disturbance",
+                "mimo-two-motors")
+NOT_COVERED_LABS = {"lqr-observer": "state feedback", "hinf-mixed": "H-infinity"}
 
 
 def figures(preset: str, *overrides: str, rig: str = "sim-paper") -> dict:
@@ -110,11 +110,13 @@ def test_a_shaper_designed_on_a_20_percent_wrong_model_predicts_less_vibration_t
     assert residual["measured"] > 10.0 * residual["predicted"]
 
 
-@pytest.mark.parametrize("preset", ["collocated-pi", "notch-prefilter", "non-collocated"])
+@pytest.mark.parametrize("preset", ["collocated-pi", "notch-prefilter", "non-collocated", "dob-disturbance",
+                                    "mimo-two-motors"])
 def test_predicted_velocity_is_the_analysis_step_response_scaled_and_delayed(preset: str) -> None:
     """Two constructions of the same loop: the two-input closed loop of runtime.design.predicted
     driven by the 10 rad/s step at 0.1 s, and the analysis' unit step response (the one-input
-    loop of runtime.design.loopmodel, through the prefilter): equal to rounding (1e-9)."""
+    loop of runtime.design.loopmodel, through the prefilter; for the DOB and MIMO the
+    reference path of runtime.design.analysis_dob / analysis_mimo): equal to rounding (1e-9)."""
     experiment = load_preset(preset, "sim-paper")
     analysis = analyze(experiment, points=50, step_s=0.4)
     prediction = predict_signals(experiment, 500)
