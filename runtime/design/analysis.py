@@ -12,9 +12,12 @@ reference response but not the loop.
 
 Covered: the velocity PI(D) and the position/velocity cascade with their feedback, torque,
 measurement and control-action filters and the velocity source (drive or encoder), collocated
-or not. Presets whose controller this model does not hold (state feedback, H-infinity/H2,
-MIMO, disturbance observer, repetitive, ILC) are reported as not covered, with the reason,
-never with numbers of another loop.
+or not; the disturbance observer inside that loop (runtime.design.analysis_dob) and the
+two-motor modal controller (runtime.design.analysis_mimo: the margins of the motor's input
+with the second motor's loop closed, the second motor's input and the singular-value peak
+in `kind_figures`). Presets whose controller this model does not hold (state feedback,
+H-infinity/H2, repetitive, ILC) are reported as not covered, with the reason, never with
+numbers of another loop.
 """
 
 from __future__ import annotations
