@@ -39,6 +39,7 @@ from runtime.design.predicted import Prediction, _channels, plant2_ss, predictio
 
 WORDS = "the two-motor MIMO controller"
 OUTPUT = (3, "load.velocity_rad_s")  # the controlled output the steps show: the load, the lesson's side
+Figures = tuple[tuple[str, str, float | None, str], ...]  # LoopAnalysis.kind_figures
 
 
 def shares(experiment: Experiment) -> tuple[float, float]:
@@ -46,12 +47,6 @@ def shares(experiment: Experiment) -> tuple[float, float]:
     plant = experiment.rig.plant
     total = plant.motor_inertia_kg_m2 + plant.total_load_inertia_kg_m2
     return plant.motor_inertia_kg_m2 / total, plant.total_load_inertia_kg_m2 / total
-
-
-def static(gain: np.ndarray, dt_s: float) -> control.StateSpace:
-    gain = np.atleast_2d(np.asarray(gain, dtype=float))
-    rows, cols = gain.shape
-    return control.ss(np.zeros((0, 0)), np.zeros((0, cols)), np.zeros((rows, 0)), gain, dt_s)
 
 
 def pid_ss(spec: loopmodel.LoopSpec, dt_s: float, on_reference: bool) -> control.StateSpace:
@@ -69,7 +64,7 @@ def pid_ss(spec: loopmodel.LoopSpec, dt_s: float, on_reference: bool) -> control
 def _with_control_filter(spec: loopmodel.LoopSpec, dt_s: float) -> control.StateSpace:
     """(tau_m, tau_l) -> (CF tau_m, tau_l)."""
     cf = control.ss(loopmodel.filter_tf(spec.control_filter, dt_s))
-    return control.append(cf, static(np.eye(1), dt_s))
+    return control.append(cf, twoinput.gain_ss(np.eye(1), dt_s))
 
 
 def mimo_controller_ss(experiment: Experiment, spec: loopmodel.LoopSpec, dt_s: float) -> control.StateSpace:
@@ -79,21 +74,21 @@ def mimo_controller_ss(experiment: Experiment, spec: loopmodel.LoopSpec, dt_s: f
     measurement = control.ss(loopmodel.filter_tf(spec.measurement_filter, dt_s))
     v = control.series(twoinput.velocity_path(spec, dt_s, spec.feedback_side), measurement)
     sensed = twoinput.stack(v, _load_drive_velocity(dt_s))
-    modal = control.series(sensed, static([[s_m, s_l], [1.0, -1.0]], dt_s))  # (rigid, v - w_l)
-    pid = control.append(pid_ss(spec, dt_s, on_reference=False), static(np.eye(1), dt_s))  # (total, v - w_l)
-    split = static([[s_m, -c], [s_l, c]], dt_s)
+    modal = control.series(sensed, twoinput.gain_ss([[s_m, s_l], [1.0, -1.0]], dt_s))  # (rigid, v - w_l)
+    pid = control.append(pid_ss(spec, dt_s, on_reference=False), twoinput.gain_ss(np.eye(1), dt_s))  # (total, v - w_l)
+    split = twoinput.gain_ss([[s_m, -c], [s_l, c]], dt_s)
     return control.series(modal, pid, split, _with_control_filter(spec, dt_s))
 
 
 def _load_drive_velocity(dt_s: float) -> control.StateSpace:
     """(pm, wm, pl, wl) -> w_l: the load drive's velocity (CourseStages.measure), always the drive's."""
-    return static([[0.0, 0.0, 0.0, 1.0]], dt_s)
+    return twoinput.gain_ss([[0.0, 0.0, 0.0, 1.0]], dt_s)
 
 
 def reference_path(experiment: Experiment, spec: loopmodel.LoopSpec, dt_s: float) -> control.StateSpace:
     """r -> (tau_m, tau_l): the PI on the reference, split in proportion to the inertias."""
     s_m, s_l = shares(experiment)
-    split = control.series(pid_ss(spec, dt_s, on_reference=True), static([[s_m], [s_l]], dt_s))
+    split = control.series(pid_ss(spec, dt_s, on_reference=True), twoinput.gain_ss([[s_m], [s_l]], dt_s))
     return control.series(split, _with_control_filter(spec, dt_s))
 
 
@@ -142,9 +137,6 @@ def _prefiltered(experiment: Experiment, spec: loopmodel.LoopSpec, dt_s: float) 
     from runtime.design.analysis import _prefilter_tf  # noqa: PLC0415 - the covered loop's own prefilter
 
     return control.series(control.ss(_prefilter_tf(experiment, dt_s)), reference_path(experiment, spec, dt_s))
-
-
-Figures = tuple[tuple[str, str, float | None, str], ...]
 
 
 def _load_loop_figures(load: np.ndarray, omega: np.ndarray, evaluate: Callable) -> Figures:

@@ -41,6 +41,13 @@ def z_tf(dt_s: float) -> control.TransferFunction:
     return control.tf([1.0, 0.0], [1.0], dt_s)
 
 
+def gain_ss(gain: np.ndarray | list, dt_s: float) -> control.StateSpace:
+    """A static gain matrix as a system without states."""
+    gain = np.atleast_2d(np.asarray(gain, dtype=float))
+    rows, cols = gain.shape
+    return control.ss(np.zeros((0, 0)), np.zeros((0, cols)), np.zeros((rows, 0)), gain, dt_s)
+
+
 def stack(*systems: control.StateSpace) -> control.StateSpace:
     """The systems side by side on the same inputs, their outputs one below the other."""
     dt = systems[0].dt

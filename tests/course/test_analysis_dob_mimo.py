@@ -145,6 +145,32 @@ def test_the_cutoff_the_model_calls_unstable_trips_the_bench() -> None:
     assert figure["predicted"] is None and "UNSTABLE" in figure["why_no_prediction"]
 
 
+ENCODER = ("controller.velocity_source.type=encoder", "measurement_filter.type=lowpass1",
+           "measurement_filter.cutoff_hz=200.0", "controller.velocity.kd=0.0002")
+VARIANTS = {  # every path of the models: the encoder difference, the measurement filter, D, the control filter
+    "dob-disturbance": (*ENCODER, "controller.velocity_source.cutoff_hz=1000.0", "disturbance_observer.cutoff_hz=10",
+                        "reference.value=5"),  # 10 rad/s would clamp the torque with D: not linear
+    "mimo-two-motors": (*ENCODER, "controller.velocity_source.cutoff_hz=300.0", "control_filter.type=lowpass1",
+                        "control_filter.cutoff_hz=300.0"),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", sorted(VARIANTS))
+def test_measured_agrees_with_predicted_on_every_path_of_the_model(preset: str) -> None:
+    """Labs 9 and 10 with the encoder's velocity, a measurement filter, D (and for MIMO a
+    control-action filter) on sim-paper: every signal figure as predicted, to 1e-3, or to
+    1e-8 rad/s absolute for the steady errors near 1e-6 (the encoder difference of positions
+    up to 30 rad carries float rounding of about 1e-11 rad/s per cycle, which the integrators
+    of the loop sum to about 1e-9)."""
+    code, summary = run_headless(preset, rig="sim-paper", overrides=VARIANTS[preset], as_fast_as_possible=True,
+                                 out=io.StringIO(), baseline=False)
+    assert code == 0 and not summary["tripped"], summary["trips"]
+    for name, got in summary["lesson_figures"].items():
+        assert got["predicted"] is not None, (name, got.get("why_no_prediction"))
+        assert got["measured"] == pytest.approx(got["predicted"], rel=1e-3, abs=1e-8), name
+
+
 def test_the_mimo_model_is_the_block() -> None:
     """ModalTwoMotor driven by random velocities and a random reference: its two torques are
     the model's feedback part on (pm, wm, pl, wl) plus its reference path on r (linearity)."""
@@ -214,7 +240,7 @@ def _row_only(k: control.StateSpace, row: int) -> control.StateSpace:
     """The controller with only output `row` kept (the other command zero)."""
     keep = np.zeros((2, 2))
     keep[row, row] = 1.0
-    return control.series(k, control.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), keep, k.dt))
+    return control.series(k, twoinput.gain_ss(keep, k.dt))
 
 
 def test_the_singular_value_peak_is_that_of_python_controls_input_sensitivity() -> None:
@@ -222,8 +248,7 @@ def test_the_singular_value_peak_is_that_of_python_controls_input_sensitivity() 
     a = analyze(exp)
     spec = loopmodel.loop_spec(exp.preset, DT)
     p, k = plant2_ss(exp.rig.plant, DT), analysis_mimo.mimo_controller_ss(exp, spec, DT)
-    sensitivity = control.feedback(control.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), np.eye(2), DT),
-                                   control.series(p, k), sign=+1)  # (I - K P)^-1
+    sensitivity = control.feedback(twoinput.gain_ss(np.eye(2), DT), control.series(p, k), sign=+1)  # (I - K P)^-1
     s = twoinput.response(sensitivity, DT, a.omega_rad_s)
     sigma = np.linalg.svd(np.moveaxis(s, 2, 0), compute_uv=False)[:, 0]
     assert figure(a, "sensitivity_sigma_peak") == pytest.approx(float(np.max(sigma)), rel=1e-9)
@@ -257,3 +282,11 @@ def test_analyze_command_prints_both() -> None:
                              timeout=300)
         assert out.returncode == 0, out.stderr
         assert "phase margin" in out.stdout and "flexible mode" in out.stdout and words in out.stdout
+
+
+def test_the_dob_beside_the_two_motor_controller_is_refused_not_guessed() -> None:
+    exp = load_preset("mimo-two-motors", overrides=("disturbance_observer.type=rigid", "disturbance_observer.cutoff_hz=20"))
+    a = analyze(exp)
+    assert not a.covered and a.phase_margin_deg is None
+    assert "MIMO controller alone, not together with disturbance_observer" in a.note
+    assert predict_signals(exp, 10).why_not == a.note
