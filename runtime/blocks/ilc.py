@@ -69,6 +69,18 @@ class TrialLearning:
     def _step(self, e: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def step_matrix(self) -> np.ndarray:
+        """L (samples, samples): the law's map from a trial's error to its change of the
+        table, column by column from `_step` itself (every law is linear), for the lifted
+        convergence analysis (runtime.design.analysis_learning)."""
+        return np.column_stack([self._step(column) for column in np.eye(self.samples)])
+
+    def filter_matrix(self) -> np.ndarray:
+        """Q (samples, samples): the robustness filter as `learn()` applies it (the forward
+        and backward pass with its edge padding is linear too); the identity without one."""
+        identity = np.eye(self.samples)
+        return identity if self._sos is None else sosfiltfilt(self._sos, identity, axis=0)
+
 
 class IterativeLearning(TrialLearning):
     """PD-type or frequency-domain model-based learning (the module's docstring)."""
@@ -108,6 +120,9 @@ class LiftedLearning(TrialLearning):
 
     def _step(self, e: np.ndarray) -> np.ndarray:
         return self._step_matrix @ e
+
+    def step_matrix(self) -> np.ndarray:
+        return self._step_matrix.copy()
 
 
 def trial_rms_improvement(trial_rms: list[float]) -> float:

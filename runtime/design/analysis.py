@@ -12,9 +12,10 @@ reference response but not the loop.
 
 Covered: the velocity PI(D) and the position/velocity cascade with their feedback, torque,
 measurement and control-action filters and the velocity source (drive or encoder), collocated
-or not. Presets whose controller this model does not hold (state feedback, H-infinity/H2,
-MIMO, disturbance observer, repetitive, ILC) are reported as not covered, with the reason,
-never with numbers of another loop.
+or not. Repetitive control and ILC (runtime.design.analysis_learning): the feedback loop
+underneath, with the learning filter's convergence condition (`learning`). Presets whose
+controller this model does not hold (state feedback, H-infinity/H2, MIMO, disturbance
+observer) are reported as not covered, with the reason, never with numbers of another loop.
 """
 
 from __future__ import annotations
@@ -35,8 +36,6 @@ NOT_COVERED = {
     "robust": "the H-infinity / H2 controller",
     "mimo": "the two-motor MIMO controller",
     "disturbance_observer": "the disturbance observer",
-    "repetitive": "the repetitive controller",
-    "ilc": "iterative learning control",
 }
 
 
@@ -64,6 +63,7 @@ class LoopAnalysis:
     torque_step: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per N*m added to the command
     omega_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     loop_gain: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))  # L(e^{jw dt})
+    learning: object | None = None  # RC, ILC: analysis_learning.Convergence, the learning's condition
 
     def as_dict(self) -> dict:
         """The numbers (not the curves), for JSON and the console."""
@@ -73,6 +73,7 @@ class LoopAnalysis:
         out["flexible_mode"] = (None if self.flexible_mode is None else
                                 {"frequency_rad_s": self.flexible_mode[0], "damping": self.flexible_mode[1]})
         out["modes"] = [{"frequency_rad_s": w, "damping": z} for w, z in self.modes]
+        out["learning"] = None if self.learning is None else self.learning.as_dict()
         return out
 
 
@@ -89,6 +90,10 @@ def not_covered_reason(experiment: Experiment) -> str | None:
 def analyze(experiment: Experiment, plant: PlantParams | None = None, points: int = 2000,
             step_s: float = 0.5) -> LoopAnalysis:
     """The loop analysis of an experiment's loop on `plant` (default: the rig's)."""
+    if experiment.preset.repetitive is not None or experiment.preset.ilc is not None:
+        from runtime.design import analysis_learning  # the feedback underneath, and the learning's condition
+
+        return analysis_learning.analyze_learning(experiment, plant, points, step_s)
     reason = not_covered_reason(experiment)
     if reason is not None:
         return LoopAnalysis(experiment.preset.name, covered=False, note=reason)
@@ -257,4 +262,8 @@ def format_analysis(a: LoopAnalysis) -> str:
                      f"{a.step_time_s[-1]:g} s {settled}")
     lines.append("  closed-loop modes (rad/s, damping): "
                  + ", ".join(f"{w:.4g}/{z:.3f}" for w, z in a.modes if w < 3000.0))
+    if a.learning is not None:
+        from runtime.design.analysis_learning import format_convergence
+
+        lines += format_convergence(a.learning)
     return "\n".join(lines)

@@ -23,8 +23,8 @@ the higher bending modes, the torque limit (the clamp and the integrator's anti-
 live gain changes (the preset's gains are predicted) and the safe stop after a trip (the
 prediction goes on as if none happened; the lesson windows end before the duration's). Where these matter, measured and predicted differ:
 that difference is the lesson. Controllers the loop model does not hold (state feedback,
-robust, MIMO, DOB, repetitive, ILC: runtime.design.analysis.not_covered_reason) get no
-prediction, and the reason says so.
+robust, MIMO, DOB: runtime.design.analysis.not_covered_reason) get no prediction, and the
+reason says so; repetitive control and ILC are runtime.design.predicted_learning's.
 """
 
 from __future__ import annotations
@@ -86,6 +86,10 @@ def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float
     reason = not_covered_reason(experiment)
     if reason is not None:
         return Prediction(why_not=reason)
+    if experiment.preset.repetitive is not None or experiment.preset.ilc is not None:
+        from runtime.design.predicted_learning import predict_learning  # the learning block in the loop model
+
+        return predict_learning(experiment, cycles, origin_rad, plant)
     model = "the given model"
     if plant is None:
         plant, model = prediction_plant(experiment)
