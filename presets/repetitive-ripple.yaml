@@ -6,7 +6,9 @@
 # through the inverse of the loop model's response at its frequency.
 # The PI alone (repetitive: null) runs right after, the `baseline`.
 # and with the plug-in form (one internal model of the whole period, one gain and lead):
-#   --set repetitive.type=plug_in --set repetitive.gain=0.02 --set repetitive.lead_samples=5
+#   --set repetitive.type=plug_in --set repetitive.gain=0.02 --set repetitive.lead_samples=2
+# (`motionbench analyze` gives its condition max |Q (1 - kr z^lead T_rc)| = 0.99993: it
+# converges; with lead_samples=5 it is 1.028 at 208 rad/s and the error grows slowly)
 name: repetitive-ripple
 description: "Lab 11: repetitive control at 1 rev/s against ripple, cogging and imbalance; periodic velocity error"
 rig: sim-paper-ripple

@@ -66,12 +66,16 @@ def lesson_figures(experiment: Experiment, lesson: dict[str, Any], signals: dict
     """name -> {measured, predicted, unit} (and why_no_prediction, model_mode where they
     apply) of every lesson metric whose value is a number."""
     signal_metrics = [m for m in experiment.preset.lesson if isinstance(m, SignalMetric)]
-    prediction = _prediction(experiment, signals) if signal_metrics else None
+    trial_metrics = any(m.type in ("trial_rms", "trial_improvement") for m in experiment.preset.lesson)
+    prediction = _prediction(experiment, signals) if signal_metrics or trial_metrics else None
     modes = _model_modes(experiment) if any(m.type in _MODE_FIGURES for m in signal_metrics) else None
     out: dict[str, dict[str, Any]] = {}
     for metric in experiment.preset.lesson:
         value = lesson.get(metric.name)
-        if isinstance(value, list):  # tables and per-trial lists stay in `lesson`
+        if metric.type in ("trial_rms", "trial_improvement"):
+            out[metric.name] = trial_figure(metric, value, prediction, experiment)
+            continue
+        if isinstance(value, list):  # tables stay in `lesson`
             continue
         unit = unit_of(metric)
         if isinstance(metric, SignalMetric):
@@ -80,16 +84,30 @@ def lesson_figures(experiment: Experiment, lesson: dict[str, Any], signals: dict
                 mode = nearest_mode(modes, _measured_frequency(metric, signals, experiment))
                 out[metric.name]["model_mode"] = (None if mode is None else
                                                   {"frequency_rad_s": mode[0], "damping": mode[1]})
-        elif metric.type in ("trial_rms", "trial_improvement"):
-            from runtime.design.analysis import not_covered_reason  # python-control: after a lesson run
-
-            reason = not_covered_reason(experiment)
-            out[metric.name] = {"measured": value, "predicted": None, "unit": unit,
-                                "why_no_prediction": reason or "trial figures are not predicted"}
         else:
             name = metric.name if metric.name.startswith("model_") else f"model_{metric.name}"
             out[name] = {"measured": None, "predicted": value, "unit": unit}
     return out
+
+
+def trial_figure(metric: Any, value: Any, prediction: Prediction | None, experiment: Experiment) -> dict[str, Any]:
+    """A per-trial figure (the RMS error of every ILC trial, or first over last): the same
+    metric on the predicted run (runtime.design.predicted_learning), trial by trial."""
+    from runtime.course import lessons
+
+    signal = metric.signal or "error.position_rad"
+    unit = "-" if metric.type == "trial_improvement" else next((u for suffix, u in _SIGNAL_UNITS if signal.endswith(suffix)), "-")
+    figure: dict[str, Any] = {"measured": value, "predicted": None, "unit": unit}
+    if prediction is None or prediction.why_not is not None:
+        figure["why_no_prediction"] = prediction.why_not if prediction is not None else "nothing was predicted"
+        return figure
+    rms = lessons.trial_rms(experiment, prediction.signals, signal)
+    if metric.type == "trial_rms":
+        figure["predicted"] = rms
+    elif len(rms) > 1 and rms[-1] > 0:
+        figure["predicted"] = rms[0] / rms[-1]
+    figure["predicted_on"] = prediction.model
+    return figure
 
 
 def _prediction(experiment: Experiment, signals: dict) -> Prediction:

@@ -10,7 +10,9 @@ model's response from v to that velocity with the PI closed, so e = e_d - T_rc v
     plug_in    v = z^-N Q(z) (v + kr z^lead e), Q = (z + 2 + 1/z) / 4 (the block's FIR):
                the error of the learnt part contracts by Q (1 - kr z^lead T_rc) each period,
                so the plug-in condition max_w |Q(e^{jw dt}) (1 - kr e^{jw lead dt} T_rc)| < 1
-               guarantees convergence (it is sufficient, not necessary). At the k-th
+               guarantees convergence; where it exceeds 1 the period's harmonics there grow
+               by that factor per period (with N = 1000 they lie every 6.3 rad/s: it is
+               necessary too, and the run diverges, slowly when the excess is small). At the k-th
                harmonic of the period (z^N = 1) the steady error is e_d (1 - Q)/(1 - Q (1 - kr z^lead T_rc)).
     harmonic   every order h is the exact LTI internal model (from the block's update, u[k]
                from the errors before k): C_h(z) = g (Re(a e^{jW}) z - Re(a)) / (z^2 - 2 cos W z + 1),
@@ -127,9 +129,11 @@ def _plug_in(spec, loop: loopmodel.LoopSpec, plant: PlantParams, dt: float, omeg
     harmonics = tuple({"order": int(h), "frequency_rad_s": float(h * w0), "per_period": float(abs(c)),
                        "steady_attenuation": float(abs((1.0 - qh) / (1.0 - c)))}
                       for h, c, qh in zip(orders, at_harmonics, q))
+    # every w0-spaced harmonic of the period is multiplied by the contraction each period: with a
+    # period of many samples the harmonics lie densely, so above 1 anywhere some of them grow
     ok = bool(value[worst] < 1.0)
     return Convergence("plug-in repetitive", "max |Q (1 - kr z^lead T_rc)| < 1", float(value[worst]), ok,
-                       "converges" if ok else "not guaranteed", float(omega[worst]), harmonics=harmonics)
+                       "converges" if ok else "not convergent", float(omega[worst]), harmonics=harmonics)
 
 
 def harmonic_filter(orders: list[int], w0_rad_s: float, responses: np.ndarray, gain: float,
