@@ -26,7 +26,8 @@ u_{j+1} = Q (u_j + L e_j), e_j = e_0 - G u_j: G the lifted (lower-triangular Toe
 of the loop model's exact impulse response from the correction to the motor position, L and
 Q the matrices the chain's own learner applies (runtime.blocks.ilc step_matrix, filter_matrix).
 The correction converges iff the spectral radius of M = Q (I - L G) is below 1 (asymptotic),
-monotonically in the 2-norm if ||M|| < 1. The predicted error of every trial is that map run
+monotonically in the 2-norm if ||M|| < 1, both on the corrections the learning can reach
+(the range of Q L: a basis-function law's basis, the directions G sees). The predicted error of every trial is that map run
 from the first trial's predicted error (each trial from rest: the run's rest between trials
 is runtime.design.predicted_learning's business).
 """
@@ -212,13 +213,22 @@ def ilc_convergence(experiment: Experiment, plant: PlantParams) -> Convergence:
     g = lifted_matrix(correction_impulse(plant, loop, dt, n), n)
     l_matrix, q_matrix = learner.step_matrix(), learner.filter_matrix()
     m = q_matrix @ (np.eye(n) - l_matrix @ g)
-    eigenvalues = np.linalg.eigvals(m)
-    rho = float(np.max(np.abs(eigenvalues)))
-    norm = float(np.linalg.norm(m, 2))
+    rho, norm = learnable_radius_and_norm(m, q_matrix @ l_matrix)
     rms = trial_errors(first_trial_error(experiment, plant), g, l_matrix, q_matrix, spec.trials)
     verdict = "monotone" if norm < 1.0 else "asymptotic" if rho < 1.0 else "not convergent"
     return Convergence(f"ILC {spec.type}", "spectral radius of Q (I - L G) < 1 (monotone if ||Q (I - L G)|| < 1)",
                        rho, rho < 1.0, verdict, None, norm, rms[1] / rms[0] if rms[0] > 0 else None, tuple(rms))
+
+
+def learnable_radius_and_norm(m: np.ndarray, reach: np.ndarray, tol: float = 1e-9) -> tuple[float, float]:
+    """(spectral radius, 2-norm) of the trial map M on the corrections the learning can
+    reach, the range of Q L (from u_0 = 0 every correction lies there): a basis-function
+    law moves only its basis' directions, a norm-optimal one only those G sees (the trial's
+    last samples act after it ends); the rest stay zero, with eigenvalue 1 and no effect."""
+    u, s, _ = np.linalg.svd(reach)
+    basis = u[:, s > tol * s[0]]
+    reduced = basis.T @ m @ basis
+    return float(np.max(np.abs(np.linalg.eigvals(reduced)))), float(np.linalg.norm(reduced, 2))
 
 
 def trial_errors(e0: np.ndarray, g: np.ndarray, l_matrix: np.ndarray, q_matrix: np.ndarray, trials: int) -> list[float]:

@@ -47,7 +47,7 @@ def test_the_harmonic_filter_is_the_block_exactly() -> None:
     got = np.array([block.update(float(x)) for x in e])
     c = al.harmonic_filter(orders, w0, np.array(responses), 0.01, dt)
     want = control.forced_response(control.ss(c), T=np.arange(len(e)) * dt, U=e).outputs
-    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-7 * float(np.max(np.abs(got))))  # seen 1.5e-8: t sums dt
 
 
 def test_the_harmonic_rc_converges_with_the_averaged_time_constant() -> None:
@@ -77,7 +77,8 @@ def test_the_norm_optimal_map_is_symmetric_with_its_closed_form_radius() -> None
     g = lifted_matrix(al.correction_impulse(exp.rig.plant, spec, dt, n), n)
     s = np.linalg.svd(g, compute_uv=False)
     w = 0.01 * float(np.mean(s * s))
-    assert c.value == pytest.approx(w / (s[-1] ** 2 + w), rel=1e-6)
+    seen = s[s > 1e-9 * s[0]]  # the trial's last samples act after it ends: G nulls them
+    assert c.value == pytest.approx(w / (seen[-1] ** 2 + w), rel=1e-6)
     assert c.norm == pytest.approx(c.value, rel=1e-6) and c.verdict == "monotone"
 
 
@@ -100,7 +101,6 @@ def test_pd_ilc_learns_for_20_trials_but_its_lifted_map_diverges() -> None:
 
 def test_the_preview_carries_the_learning_verdict() -> None:
     exp = load_preset("ilc-pd")
-    exp = with_values(exp, {})
     got = figures(analyze(with_values(exp, {"ilc.kp": 3.0}), points=300))
     assert got["covered"] and got["stable"] is False  # the learning diverges: the preview warns
 
@@ -144,9 +144,9 @@ def test_a_learning_gain_that_breaks_the_condition_diverges_as_predicted() -> No
 
 @pytest.mark.slow
 def test_a_plug_in_rc_past_its_condition_grows_slowly_as_predicted() -> None:
-    """lead 5: the condition is 1.03 at 208 rad/s; the error 50 s on is larger than 10 s on,
-    measured and predicted alike."""
-    late = ("repetitive.lead_samples=5", "duration_s=40", "lesson.1.from_s=36", "lesson.1.to_s=40")
+    """lead 5: the condition is 1.03 at 208 rad/s; the periodic error over 50-60 s is larger
+    than over 10-14 s (seen: 10 % larger), measured and predicted alike."""
+    late = ("repetitive.lead_samples=5", "duration_s=60", "lesson.1.from_s=50", "lesson.1.to_s=60")
     exp = load_preset("repetitive-ripple", overrides=PLUG_IN[:2] + late)
     assert analyze(exp, points=300).learning.verdict == "not convergent"
     early = _summary("repetitive-ripple", *PLUG_IN[:2], "repetitive.lead_samples=5")["periodic_error_after_rad_s"]
