@@ -23,6 +23,13 @@ def _stable(side: dict[str, Any]) -> str:
     return "yes" if side.get("stable") else "[b red]NO[/]"
 
 
+def _learning(condition: Any) -> str:
+    """The learning filter's convergence condition (RC, ILC): its value and verdict."""
+    if not isinstance(condition, dict):
+        return "none"
+    return f"{condition['value']:.4g} {condition['verdict']}"
+
+
 ROWS = (
     ("stable", _stable),
     ("gain margin", lambda s: _number(s.get("gain_margin_db"), "dB", s.get("phase_crossover_rad_s"))),
@@ -30,6 +37,7 @@ ROWS = (
     ("sensitivity peak Ms", lambda s: _number(s.get("sensitivity_peak"), "")),
     ("flexible mode", lambda s: _flexible(s.get("flexible_mode"))),
 )
+LEARNING_ROW = ("learning condition", lambda s: _learning(s.get("learning")))
 
 
 def prediction_text(result: dict[str, Any]) -> str:
@@ -38,7 +46,8 @@ def prediction_text(result: dict[str, Any]) -> str:
     if not proposed.get("covered", False):
         return f"model prediction: none ({proposed.get('note') or 'not covered'})"
     head = f"{'model predicts':20s} {'now':30s} {result['path'].rsplit('.', 1)[-1]} = {result['value']:g}"
-    lines = [head] + [f"{name:20s} {show(current):30s} {show(proposed)}" for name, show in ROWS]
+    rows = ROWS + ((LEARNING_ROW,) if proposed.get("learning") is not None else ())
+    lines = [head] + [f"{name:20s} {show(current):30s} {show(proposed)}" for name, show in rows]
     if result.get("unstable"):
         lines.append("[b red]the model predicts this value UNSTABLE: Enter asks once more before applying[/]")
     return "\n".join(lines)

@@ -55,7 +55,9 @@ def figures(analysis: LoopAnalysis) -> dict[str, Any]:
             "gain_margin_db": analysis.gain_margin_db, "phase_crossover_rad_s": analysis.phase_crossover_rad_s,
             "phase_margin_deg": analysis.phase_margin_deg, "gain_crossover_rad_s": analysis.gain_crossover_rad_s,
             "sensitivity_peak": analysis.sensitivity_peak,
-            "flexible_mode": None if flexible is None else {"frequency_rad_s": flexible[0], "damping": flexible[1]}}
+            "flexible_mode": None if flexible is None else {"frequency_rad_s": flexible[0], "damping": flexible[1]},
+            "learning": None if analysis.learning is None else  # RC, ILC: the convergence condition
+            {k: getattr(analysis.learning, k) for k in ("law", "value", "at_rad_s", "verdict", "converges")}}
 
 
 _CURRENT_LOCK = threading.Lock()

@@ -19,16 +19,20 @@ import math
 import subprocess
 import sys
 
+from dataclasses import replace
+
 import control
 import numpy as np
 import pytest
 
+from console.prediction import prediction_text
 from runtime.blocks.repetitive import HarmonicCanceller
+from runtime.config.schema import Bounds
 from runtime.design import analysis_learning as al
 from runtime.design import loopmodel
 from runtime.design.analysis import analyze, format_analysis
 from runtime.design.ilc_lifted import lifted_matrix
-from runtime.design.preview import figures, with_values
+from runtime.design.preview import preview
 from runtime.headless import run_headless
 from runtime.presets import load_preset
 from runtime.stages import build_ilc
@@ -100,9 +104,15 @@ def test_pd_ilc_learns_for_20_trials_but_its_lifted_map_diverges() -> None:
 
 
 def test_the_preview_carries_the_learning_verdict() -> None:
-    exp = load_preset("ilc-pd")
-    got = figures(analyze(with_values(exp, {"ilc.kp": 3.0}), points=300))
-    assert got["covered"] and got["stable"] is False  # the learning diverges: the preview warns
+    """The Tune preview of a velocity gain under the plug-in RC: the condition is the loop's
+    (T_rc moves with the PI), a value the learning diverges with is flagged unstable."""
+    exp = load_preset("repetitive-ripple", overrides=PLUG_IN)
+    tunable = {"controller.velocity.kp": Bounds(min=0.0, max=0.2)}
+    exp = replace(exp, preset=exp.preset.model_copy(update={"tunable": tunable}))
+    got = preview(exp, {"controller.velocity.kp": 0.04}, "controller.velocity.kp", 0.004)
+    assert got["current"]["learning"]["verdict"] == "converges" and got["current"]["stable"]
+    assert got["proposed"]["learning"]["verdict"] == "not convergent" and got["unstable"]
+    assert "learning condition" in prediction_text(got) and "not convergent" in prediction_text(got)
 
 
 def test_analyze_command_prints_the_learning_condition() -> None:
