@@ -11,7 +11,6 @@ runtime/blocks/; every per-cycle method is plain float arithmetic.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 from runtime import channels as ch
@@ -20,14 +19,13 @@ from runtime.blocks.biquad import Biquad
 from runtime.blocks.dob import DisturbanceObserver
 from runtime.blocks.estimators import EncoderVelocity
 from runtime.blocks.filters import LowPass1, LowPass2, Passthrough
-from runtime.blocks.ilc import IterativeLearning
 from runtime.blocks.mimo import ModalTwoMotor
 from runtime.blocks.references import Reference
-from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
 from runtime.blocks.shapers import ShapedReference
 from runtime.config import schema
 from runtime.config.load import Experiment
 from runtime.design.feedforward import default_lead_s, model_inverse_feedforward
+from runtime.design.learning_blocks import build_ilc, build_repetitive  # design-time builders, shared with the analysis
 from runtime.design.models import design_plant
 from runtime.design.preset_blocks import make_course_filter, pid_from_params
 from runtime.design.shapers import shaper_impulses
@@ -35,7 +33,6 @@ from runtime.design.statefeedback import design_state_feedback, observer_state_f
 from runtime.errors import CommandRefused
 
 if TYPE_CHECKING:  # for the hints: the builders below import what a preset needs
-    from runtime.blocks.ilc import LiftedLearning
     from runtime.blocks.statespace import StateSpaceController
 
 Filter = LowPass1 | LowPass2 | Biquad | Passthrough
@@ -222,43 +219,12 @@ class StateFeedbackLoop:
         raise CommandRefused(f"state feedback has no live {name}: its gains come from the LQR design")
 
 
-def build_ilc(experiment: Experiment) -> IterativeLearning:
-    """The preset's learning controller; the model-based one inverts the reference response
-    T of its loop model at the trial's FFT frequencies."""
-    spec, rig = experiment.preset.ilc, experiment.rig
-    dt = rig.period_s
-    samples = int(round(spec.trial_s / dt))
-    if spec.type in ("norm_optimal", "basis"):
-        return build_lifted_ilc(experiment, samples)
-    sensitivity = None
-    if spec.type == "model":
-        from runtime.design.ilc_lifted import model_sensitivity
-
-        sensitivity = model_sensitivity(experiment, samples)
-    return IterativeLearning(spec.type, samples, dt, kp=spec.kp, kd=spec.kd, lead=spec.lead_samples,
-                             alpha=spec.alpha, q_cutoff_hz=spec.q_cutoff_hz, sensitivity=sensitivity)
-
-
 def build_mimo(experiment: Experiment, torque_limit_nm: float) -> ModalTwoMotor:
     """The two-motor modal controller on the rig's inertias, its rigid PID from the preset."""
     preset, rig = experiment.preset, experiment.rig
     pid = pid_from_params(preset.controller.velocity, rig.period_s, 2.0 * torque_limit_nm)  # both motors push
     return ModalTwoMotor(pid, rig.plant.motor_inertia_kg_m2, rig.plant.total_load_inertia_kg_m2,
                          preset.mimo.twist_damping_nm_s_per_rad, torque_limit_nm)
-
-
-def build_repetitive(experiment: Experiment) -> RepetitiveController | HarmonicCanceller:
-    """The preset's repetitive controller; the harmonic one inverts the loop model's torque
-    to velocity response at each harmonic."""
-    spec, rig = experiment.preset.repetitive, experiment.rig
-    dt = rig.period_s
-    if spec.type == "plug_in":
-        return RepetitiveController(int(round(spec.period_s / dt)), spec.gain, spec.lead_samples, dt)
-    from runtime.design.loopmodel import harmonic_responses
-
-    w0 = 2.0 * math.pi / spec.period_s
-    responses = harmonic_responses(experiment, w0)
-    return HarmonicCanceller(list(spec.orders), w0, [complex(r) for r in responses], spec.gain, dt)
 
 
 def build_robust(experiment: Experiment, torque_limit_nm: float) -> RobustLoop:
@@ -293,14 +259,3 @@ class RobustLoop:
 
     def set_gain(self, name: str, value: float) -> None:
         raise CommandRefused(f"the robust controller has no live {name}: it comes from the synthesis")
-
-
-def build_lifted_ilc(experiment: Experiment, samples: int) -> LiftedLearning:
-    """Norm-optimal or basis-function ILC on the impulse response of the loop model's
-    reference response T (runtime.design.ilc_lifted)."""
-    from runtime.design.ilc_lifted import lifted_impulse_response, lifted_learning
-
-    spec, rig = experiment.preset.ilc, experiment.rig
-    h = lifted_impulse_response(experiment, samples)
-    return lifted_learning(spec.type, h, samples, rig.period_s, weight=spec.weight, basis_count=spec.basis_count,
-                           q_cutoff_hz=spec.q_cutoff_hz)

@@ -204,7 +204,7 @@ def correction_impulse(plant: PlantParams, loop: loopmodel.LoopSpec, dt: float, 
 def ilc_convergence(experiment: Experiment, plant: PlantParams) -> Convergence:
     from runtime.design.ilc_lifted import lifted_matrix
     from runtime.design.predicted_learning import first_trial_error
-    from runtime.stages import build_ilc
+    from runtime.design.learning_blocks import build_ilc
 
     spec, dt = experiment.preset.ilc, experiment.rig.period_s
     learner = build_ilc(experiment)  # the chain's own law, designed on its own model

@@ -3,7 +3,7 @@ for the rest): the loop model with the chain's own learning block in it.
 
 ILC (lab 12): every trial runs the preset's reference from the trial's start, the learnt
 correction on the position reference during the learning window, the rest at the start under
-feedback; between trials the chain's own learner (runtime.stages.build_ilc) learns from the
+feedback; between trials the chain's own learner (runtime.design.learning_blocks.build_ilc) learns from the
 predicted error. The loop is linear, so the run is the response to the nominal reference plus
 that of the corrections, each trial's added by convolution with the loop model's impulse
 response from the correction to the motor position. On `sim-paper` (the model's own exact
@@ -22,7 +22,6 @@ sticking at rest, the torque limit.
 
 from __future__ import annotations
 
-import math
 
 import control
 import numpy as np
@@ -89,7 +88,7 @@ def first_trial_error(experiment: Experiment, plant: PlantParams) -> np.ndarray:
 
 def _ilc_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, float],
                  plant: PlantParams) -> dict[str, np.ndarray]:
-    from runtime.stages import build_ilc
+    from runtime.design.learning_blocks import build_ilc
 
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt
@@ -162,7 +161,7 @@ def _plant_with_extra(plant: PlantParams, dt: float) -> control.StateSpace:
 
 def _rc_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, float],
                 plant: PlantParams) -> dict[str, np.ndarray]:
-    from runtime.stages import build_repetitive
+    from runtime.design.learning_blocks import build_repetitive
 
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt

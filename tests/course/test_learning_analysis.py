@@ -35,7 +35,7 @@ from runtime.design.ilc_lifted import lifted_matrix
 from runtime.design.preview import preview
 from runtime.headless import run_headless
 from runtime.presets import load_preset
-from runtime.stages import build_ilc
+from runtime.design.learning_blocks import build_ilc
 
 ILC_PRESETS = ("ilc-pd", "ilc-model", "ilc-norm-optimal", "ilc-basis")
 PLUG_IN = ("repetitive.type=plug_in", "repetitive.gain=0.02", "repetitive.lead_samples=2")
