@@ -244,7 +244,7 @@ def trial_errors(e0: np.ndarray, g: np.ndarray, l_matrix: np.ndarray, q_matrix: 
 
 def format_convergence(c: Convergence) -> list[str]:
     """The lines format_analysis adds for a learning controller."""
-    lines = [f"  learning ({c.law}): {c.condition}: {c.value:.4g}"
+    lines = [f"  learning ({c.law}): {c.condition}: {c.value:.6g}"
              + ("" if c.at_rad_s is None else f" at {c.at_rad_s:.4g} rad/s") + f" -> {c.verdict.upper()}"]
     if c.norm is not None:
         lines.append(f"  ||Q (I - L G)||_2 {c.norm:.4g}; predicted error contraction trial 1 / trial 0 "
