@@ -141,6 +141,17 @@ def test_every_trial_measured_agrees_with_its_prediction(preset: str) -> None:
 
 
 @pytest.mark.slow
+def test_pd_ilc_past_its_condition_grows_again_in_a_long_run() -> None:
+    """Lab 12a's radius 1.003: over 150 trials the measured error is least near trial 50
+    (7.2e-4 rad) and grows after it (7.6e-4 at trial 149), trial by trial as predicted."""
+    trials = _summary("ilc-pd", "ilc.trials=150", "duration_s=150")["trial_error_rms_rad"]
+    measured = np.array(trials["measured"])
+    assert len(measured) == 150 and 20 < int(np.argmin(measured)) < 100
+    assert measured[-1] > 1.05 * measured.min()
+    np.testing.assert_allclose(measured, trials["predicted"], rtol=1e-6)
+
+
+@pytest.mark.slow
 def test_a_learning_gain_that_breaks_the_condition_diverges_as_predicted() -> None:
     """kp = 3 learns 3 times the error where T is near 1: |1 - 3| = 2 per trial (the run
     trips in its third trial; two trials show it)."""
