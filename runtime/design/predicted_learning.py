@@ -46,7 +46,9 @@ def predict_learning(experiment: Experiment, cycles: int, origin_rad: tuple[floa
         plant, model = predicted.prediction_plant(experiment)
     if preset.ilc is not None:
         return predicted.Prediction(_ilc_signals(experiment, cycles, origin_rad, plant), model)
-    return predicted.Prediction(_rc_signals(experiment, cycles, origin_rad, plant), model)
+    rig = "the rig's ripple, cogging, imbalance and friction along the path predicted without them"
+    return predicted.Prediction(_rc_signals(experiment, cycles, origin_rad, plant),
+                                f"{model}, {rig} (not their dependence on the run's own error)")
 
 
 # --------------------------------------------------------------------------- ILC

@@ -182,5 +182,6 @@ def test_lab_11_periodic_error_before_and_with_the_plug_in_rc() -> None:
     assert before["measured"] == pytest.approx(before["predicted"], rel=0.01)
     after = plug_in["periodic_error_after_rad_s"]
     assert after["measured"] == pytest.approx(after["predicted"], rel=0.03)
+    assert "not their dependence on the run's own error" in before["predicted_on"]
     residue = harmonic["periodic_error_after_rad_s"]  # the side bands the linear model leaves out
     assert residue["predicted"] < 1e-3 * residue["measured"] < 1e-3 * before["measured"]
