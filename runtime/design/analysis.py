@@ -15,9 +15,10 @@ measurement and control-action filters and the velocity source (drive or encoder
 or not; the disturbance observer inside that loop (runtime.design.analysis_dob) and the
 two-motor modal controller (runtime.design.analysis_mimo: the margins of the motor's input
 with the second motor's loop closed, the second motor's input and the singular-value peak
-in `kind_figures`). Presets whose controller this model does not hold (state feedback,
-H-infinity/H2, repetitive, ILC) are reported as not covered, with the reason, never with
-numbers of another loop.
+in `kind_figures`). Repetitive control and ILC (runtime.design.analysis_learning): the
+feedback loop underneath, with the learning filter's convergence condition (`learning`).
+Presets whose controller this model does not hold (state feedback, H-infinity/H2) are
+reported as not covered, with the reason, never with numbers of another loop.
 """
 
 from __future__ import annotations
@@ -36,8 +37,6 @@ from runtime.design import loopmodel
 NOT_COVERED = {
     "state_feedback": "state feedback with an observer",
     "robust": "the H-infinity / H2 controller",
-    "repetitive": "the repetitive controller",
-    "ilc": "iterative learning control",
 }
 
 
@@ -68,6 +67,7 @@ class LoopAnalysis:
     # numbers only some controller kinds have (key, words for a person, value, unit), e.g. the
     # DOB's load-step peak with and without it, the MIMO loop at the second motor's input
     kind_figures: tuple[tuple[str, str, float | None, str], ...] = ()
+    learning: object | None = None  # RC, ILC: analysis_learning.Convergence, the learning's condition
 
     def as_dict(self) -> dict:
         """The numbers (not the curves), for JSON and the console."""
@@ -78,6 +78,7 @@ class LoopAnalysis:
                                 {"frequency_rad_s": self.flexible_mode[0], "damping": self.flexible_mode[1]})
         out["modes"] = [{"frequency_rad_s": w, "damping": z} for w, z in self.modes]
         out.update({key: {"value": value, "unit": unit} for key, _words, value, unit in self.kind_figures})
+        out["learning"] = None if self.learning is None else self.learning.as_dict()
         return out
 
 
@@ -94,6 +95,10 @@ def not_covered_reason(experiment: Experiment) -> str | None:
 def analyze(experiment: Experiment, plant: PlantParams | None = None, points: int = 2000,
             step_s: float = 0.5) -> LoopAnalysis:
     """The loop analysis of an experiment's loop on `plant` (default: the rig's)."""
+    if experiment.preset.repetitive is not None or experiment.preset.ilc is not None:
+        from runtime.design import analysis_learning  # the feedback underneath, and the learning's condition
+
+        return analysis_learning.analyze_learning(experiment, plant, points, step_s)
     reason = not_covered_reason(experiment)
     if reason is not None:
         return LoopAnalysis(experiment.preset.name, covered=False, note=reason)
@@ -273,4 +278,8 @@ def format_analysis(a: LoopAnalysis) -> str:
                      f"{a.step_time_s[-1]:g} s {settled}")
     lines.append("  closed-loop modes (rad/s, damping): "
                  + ", ".join(f"{w:.4g}/{z:.3f}" for w, z in a.modes if w < 3000.0))
+    if a.learning is not None:
+        from runtime.design.analysis_learning import format_convergence
+
+        lines += format_convergence(a.learning)
     return "\n".join(lines)

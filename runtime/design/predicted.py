@@ -24,9 +24,10 @@ live gain changes (the preset's gains are predicted) and the safe stop after a t
 prediction goes on as if none happened; the lesson windows end before the duration's). Where these matter, measured and predicted differ:
 that difference is the lesson. The DOB and the two-motor controller are predicted by their
 own models (runtime.design.analysis_dob, analysis_mimo; an unstable loop there gets no
-prediction, and the reason says so). Controllers the loop model does not hold (state feedback,
-robust, repetitive, ILC: runtime.design.analysis.not_covered_reason) get no
-prediction, and the reason says so.
+prediction, and the reason says so); repetitive control and ILC are
+runtime.design.predicted_learning's. Controllers the loop model does not hold (state
+feedback, robust: runtime.design.analysis.not_covered_reason) get no prediction, and the
+reason says so.
 """
 
 from __future__ import annotations
@@ -96,6 +97,10 @@ def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float
         from runtime.design.analysis_dob import predict_dob
 
         return predict_dob(experiment, cycles, origin_rad, plant)
+    if experiment.preset.repetitive is not None or experiment.preset.ilc is not None:
+        from runtime.design.predicted_learning import predict_learning  # the learning block in the loop model
+
+        return predict_learning(experiment, cycles, origin_rad, plant)
     model = "the given model"
     if plant is None:
         plant, model = prediction_plant(experiment)
