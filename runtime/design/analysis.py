@@ -31,8 +31,6 @@ from runtime.config.schema import PlantParams
 from runtime.design import loopmodel
 
 NOT_COVERED = {
-    "state_feedback": "state feedback with an observer",
-    "robust": "the H-infinity / H2 controller",
     "mimo": "the two-motor MIMO controller",
     "disturbance_observer": "the disturbance observer",
     "repetitive": "the repetitive controller",
@@ -92,6 +90,10 @@ def analyze(experiment: Experiment, plant: PlantParams | None = None, points: in
     reason = not_covered_reason(experiment)
     if reason is not None:
         return LoopAnalysis(experiment.preset.name, covered=False, note=reason)
+    if experiment.preset.state_feedback is not None or experiment.preset.robust is not None:
+        from runtime.design import analysis_statespace  # it imports this module
+
+        return analysis_statespace.analyze_state_space(experiment, plant, points, step_s)
     rig = experiment.rig
     plant = plant or rig.plant
     dt = rig.period_s

@@ -86,6 +86,10 @@ def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float
     reason = not_covered_reason(experiment)
     if reason is not None:
         return Prediction(why_not=reason)
+    if experiment.preset.state_feedback is not None or experiment.preset.robust is not None:
+        from runtime.design import analysis_statespace  # it imports this module
+
+        return analysis_statespace.predict_state_space(experiment, cycles, origin_rad, plant)
     model = "the given model"
     if plant is None:
         plant, model = prediction_plant(experiment)
