@@ -12,9 +12,12 @@ reference response but not the loop.
 
 Covered: the velocity PI(D) and the position/velocity cascade with their feedback, torque,
 measurement and control-action filters and the velocity source (drive or encoder), collocated
-or not. Presets whose controller this model does not hold (state feedback, H-infinity/H2,
-MIMO, disturbance observer, repetitive, ILC) are reported as not covered, with the reason,
-never with numbers of another loop.
+or not. State feedback with a full or reduced-order observer and the H-infinity / H2
+controller: runtime.design.analysis_statespace, each written as the discrete system its block
+computes (lab 8 `lqr-observer`: Ms 23, phase margin 2.7 deg, gain margin 0.4 dB, the
+LQG loop's missing robustness; lab 8b `hinf-mixed`: Ms 1.59, 51 deg, 9.5 dB). Presets whose
+controller this model does not hold (MIMO, disturbance observer, repetitive, ILC) are
+reported as not covered, with the reason, never with numbers of another loop.
 """
 
 from __future__ import annotations
@@ -62,6 +65,9 @@ class LoopAnalysis:
     torque_step: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per N*m added to the command
     omega_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     loop_gain: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))  # L(e^{jw dt})
+    # the reference step (unit of `output`) whose torque command peaks at the torque limit:
+    # a larger one clamps, and the linear step above is not what runs (None: not computed)
+    largest_linear_step: float | None = None
 
     def as_dict(self) -> dict:
         """The numbers (not the curves), for JSON and the console."""
@@ -71,6 +77,8 @@ class LoopAnalysis:
         out["flexible_mode"] = (None if self.flexible_mode is None else
                                 {"frequency_rad_s": self.flexible_mode[0], "damping": self.flexible_mode[1]})
         out["modes"] = [{"frequency_rad_s": w, "damping": z} for w, z in self.modes]
+        if self.largest_linear_step is not None:
+            out["largest_linear_step"] = self.largest_linear_step
         return out
 
 
@@ -245,7 +253,8 @@ def format_analysis(a: LoopAnalysis) -> str:
         return a.note
     def num(value: float | None, unit: str, fmt: str = ".3g") -> str:
         return "-" if value is None else f"{value:{fmt}} {unit}"
-    lines = [f"{a.preset}: the model predicts a {'STABLE' if a.stable else 'UNSTABLE'} loop",
+    lines = [f"{a.preset}: the model predicts a {'STABLE' if a.stable else 'UNSTABLE'} loop"
+             + (f" ({a.note})" if a.note else ""),
              f"  phase margin {num(a.phase_margin_deg, 'deg', '.1f')} at {num(a.gain_crossover_rad_s, 'rad/s')}, "
              f"gain margin {num(a.gain_margin_db, 'dB', '.1f')} at {num(a.phase_crossover_rad_s, 'rad/s')}",
              f"  sensitivity peak Ms {num(a.sensitivity_peak, '', '.2f')}at {num(a.sensitivity_peak_rad_s, 'rad/s')}",
@@ -257,6 +266,10 @@ def format_analysis(a: LoopAnalysis) -> str:
         settled = "settled" if abs(final - 1.0) < 0.02 else f"not settled yet ({final:.3g} per unit)"
         lines.append(f"  reference step of {a.output}: overshoot {max(over, 0.0):.1f} %, after "
                      f"{a.step_time_s[-1]:g} s {settled}")
+    if a.largest_linear_step is not None:
+        unit = "rad/s" if a.output.endswith("_rad_s") else "rad"
+        lines.append(f"  the torque limit clamps reference steps above {a.largest_linear_step:.3g} {unit}: "
+                     "the linear step is then not what runs")
     lines.append("  closed-loop modes (rad/s, damping): "
                  + ", ".join(f"{w:.4g}/{z:.3f}" for w, z in a.modes if w < 3000.0))
     return "\n".join(lines)

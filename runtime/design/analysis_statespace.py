@@ -206,7 +206,7 @@ def analyze_state_space(experiment: Experiment, plant: PlantParams | None = None
     peak = int(np.argmax(sensitivity))
     out, output = controlled_output(experiment)
     reference = np.asarray(closed[out, 0](np.exp(1j * omega * dt))).reshape(-1)
-    t, step, torque_step = _steps(closed, out, dt, step_s)
+    t, step, torque_step, torque_peak = _steps(closed, out, dt, step_s)
     bandwidth = loopmodel.bandwidth_rad_s(reference, omega)
     return LoopAnalysis(
         experiment.preset.name, covered=True, note=kind_words(experiment), stable=loopmodel.is_stable(poles),
@@ -214,7 +214,14 @@ def analyze_state_space(experiment: Experiment, plant: PlantParams | None = None
         sensitivity_peak=float(sensitivity[peak]), sensitivity_peak_rad_s=float(omega[peak]), modes=modes,
         flexible_mode=min(flexible, key=lambda m: m[1]) if flexible else None,
         bandwidth_rad_s=bandwidth if math.isfinite(bandwidth) else None, output=output,
-        step_time_s=t, step=step, torque_step=torque_step, omega_rad_s=omega, loop_gain=loop)
+        step_time_s=t, step=step, torque_step=torque_step, omega_rad_s=omega, loop_gain=loop,
+        largest_linear_step=torque_limit_nm(experiment) / torque_peak if torque_peak > 0.0 else None)
+
+
+def torque_limit_nm(experiment: Experiment) -> float:
+    """The limit the chain clamps the command to (runtime.experiment.ExperimentChain)."""
+    rig_limit = experiment.rig.limits.torque_limit_nm
+    return min(rig_limit, experiment.preset.safety.torque_limit_nm or rig_limit)
 
 
 def controlled_output(experiment: Experiment) -> tuple[int, str]:
@@ -226,17 +233,18 @@ def controlled_output(experiment: Experiment) -> tuple[int, str]:
 
 
 def _steps(closed: control.StateSpace, out: int, dt_s: float, duration_s: float
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The controlled output's response to a unit reference step and to 1 N*m added to the command."""
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The controlled output's response to a unit reference step and to 1 N*m added to the
+    command, and the peak |torque command| of the reference step [N*m per unit]."""
     n = int(round(duration_s / dt_s)) + 1
     t = np.arange(n) * dt_s
     u = np.zeros((3, n))
     u[0] = 1.0
-    step = control.forced_response(closed, T=t, U=u).outputs[out]
+    reference = control.forced_response(closed, T=t, U=u).outputs
     u = np.zeros((3, n))
     u[1] = 1.0
     torque = control.forced_response(closed, T=t, U=u).outputs[out]
-    return t, np.asarray(step), np.asarray(torque)
+    return t, np.asarray(reference[out]), np.asarray(torque), float(np.max(np.abs(reference[4])))
 
 
 def prediction_plant_of(experiment: Experiment) -> tuple[PlantParams, str]:

@@ -22,9 +22,10 @@ and stiction, torque ripple, cogging and imbalance, encoder quantisation, measur
 the higher bending modes, the torque limit (the clamp and the integrator's anti-windup),
 live gain changes (the preset's gains are predicted) and the safe stop after a trip (the
 prediction goes on as if none happened; the lesson windows end before the duration's). Where these matter, measured and predicted differ:
-that difference is the lesson. Controllers the loop model does not hold (state feedback,
-robust, MIMO, DOB, repetitive, ILC: runtime.design.analysis.not_covered_reason) get no
-prediction, and the reason says so.
+that difference is the lesson. State feedback and the robust controller are predicted by
+runtime.design.analysis_statespace (their own closed loop, the same inputs and channels).
+Controllers the loop model does not hold (MIMO, DOB, repetitive, ILC:
+runtime.design.analysis.not_covered_reason) get no prediction, and the reason says so.
 """
 
 from __future__ import annotations
