@@ -99,9 +99,9 @@ def test_a_loop_the_model_calls_unstable_is_called_so() -> None:
     assert min(z for _, z in a.modes) < 0.0
 
 
-def test_a_controller_the_model_does_not_hold_is_refused_not_guessed() -> None:
-    a = analyze(load_preset("lqr-observer"))
-    assert not a.covered and "state feedback" in a.note and a.phase_margin_deg is None
+def test_a_loop_the_model_does_not_hold_is_refused_not_guessed() -> None:
+    a = analyze(load_preset("identify-prbs"))
+    assert not a.covered and "identification run" in a.note and a.phase_margin_deg is None
 
 
 def test_the_margins_of_a_known_loop() -> None:
@@ -123,6 +123,6 @@ def test_analyze_command_prints_and_draws(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr
     assert "phase margin" in out.stdout and "flexible mode" in out.stdout
     assert png.stat().st_size > 20_000
-    refused = subprocess.run([sys.executable, "-m", "runtime.cli", "analyze", "lqr-observer"],
+    refused = subprocess.run([sys.executable, "-m", "runtime.cli", "analyze", "identify-prbs"],
                              capture_output=True, text=True, timeout=300)
-    assert refused.returncode == 2 and "does not hold state feedback" in refused.stdout
+    assert refused.returncode == 2 and "nothing to predict" in refused.stdout

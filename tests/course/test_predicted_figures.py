@@ -35,9 +35,8 @@ pytestmark = pytest.mark.slow
 
 RELATIVE_TOLERANCE = 1e-3  # ideal rig: the linear model is the simulator's (see the docstring)
 COVERED_LABS = ("collocated-pi", "high-gain-paradox", "non-collocated", "lowpass-noise", "notch-prefilter",
-                "notch-control", "shaper-zv", "shaper-zvd", "shaper-ei", "feedforward-snap")
-NOT_COVERED_LABS = {"lqr-observer": "state feedback", "dob-disturbance": "disturbance observer",
-                    "mimo-two-motors": "MIMO", "hinf-mixed": "H-infinity"}
+                "notch-control", "shaper-zv", "shaper-zvd", "shaper-ei", "feedforward-snap", "hinf-mixed")
+NOT_COVERED_LABS = {"dob-disturbance": "disturbance observer", "mimo-two-motors": "MIMO"}
 
 
 def figures(preset: str, *overrides: str, rig: str = "sim-paper") -> dict:
