@@ -24,16 +24,22 @@ pytestmark = pytest.mark.slow
 
 RELATIVE_TOLERANCE = 1e-3
 ABSOLUTE_TOLERANCE = 1e-9  # rad, rad/s: the rounding of an error the integrator makes zero
+H2 = ("hinf-mixed", "robust.type=h2", "reference.value=2.0", "load_torque.value=0.01")
 VARIANTS = [("lqr-observer",), ("lqr-observer", "state_feedback.observer=reduced"),
             ("lqr-observer", "state_feedback.type=poles"),
-            ("hinf-mixed", "robust.type=h2", "reference.value=2.0", "load_torque.value=0.01")]
+            ("hinf-mixed", "controller.velocity_source.type=encoder"), H2]
+_RUNS: dict[tuple[str, ...], dict] = {}
 
 
 def summary(preset: str, *overrides: str) -> dict:
-    code, result = run_headless(preset, rig="sim-paper", overrides=overrides, as_fast_as_possible=True,
-                                out=io.StringIO(), baseline=False)
-    assert code == 0 and not result["tripped"], result["trips"]
-    return result
+    """The summary of one headless run, which must not trip (each case runs once)."""
+    key = (preset, *overrides)
+    if key not in _RUNS:
+        code, result = run_headless(preset, rig="sim-paper", overrides=overrides, as_fast_as_possible=True,
+                                    out=io.StringIO(), baseline=False)
+        assert code == 0 and not result["tripped"], result["trips"]
+        _RUNS[key] = result
+    return _RUNS[key]
 
 
 @pytest.mark.parametrize("case", VARIANTS, ids=lambda case: " ".join(case))
@@ -85,3 +91,11 @@ def test_a_step_below_the_clamp_overshoots_as_predicted_and_the_labs_step_does_n
     assert small == pytest.approx(predicted_pct, rel=1e-4)
     large = summary("lqr-observer")["metrics"]["motor"]["overshoot_pct"]
     assert large < 0.2 * predicted_pct
+
+
+def test_the_h2_designs_2_rad_s_step_is_below_its_clamp_and_overshoots_as_predicted() -> None:
+    preset, *overrides = H2
+    analysis = analyze(load_preset(preset, overrides=tuple(overrides)), points=300)
+    assert analysis.largest_linear_step > 2.0
+    measured = summary(*H2)["metrics"]["motor"]["overshoot_pct"]
+    assert measured == pytest.approx(100.0 * (float(analysis.step.max()) - 1.0), rel=1e-4)
