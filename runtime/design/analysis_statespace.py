@@ -180,10 +180,15 @@ def closed_loop(plant2: control.StateSpace, law: control.StateSpace) -> control.
     return control.ss(a, b, c, d, plant2.dt)
 
 
+def feedback_part(law: control.StateSpace) -> control.StateSpace:
+    """K_y: (pm, wm, pl, wl) -> torque command, the controller with the reference at zero."""
+    return control.ss(law.A, np.asarray(law.B)[:, 1:], law.C, np.asarray(law.D)[:, 1:], law.dt)
+
+
 def loop_gain(plant: PlantParams, law: control.StateSpace, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
     """L(e^{jw dt}) = -K_y P, the loop broken at the torque command (negative-feedback sign)."""
-    feedback = control.ss(law.A, np.asarray(law.B)[:, 1:], law.C, np.asarray(law.D)[:, 1:], dt_s)
-    return -np.asarray(control.series(loopmodel.plant_ss(plant, dt_s), feedback)(np.exp(1j * omega_rad_s * dt_s))).reshape(-1)
+    loop = control.series(loopmodel.plant_ss(plant, dt_s), feedback_part(law))
+    return -np.asarray(loop(np.exp(1j * omega_rad_s * dt_s))).reshape(-1)
 
 
 def analyze_state_space(experiment: Experiment, plant: PlantParams | None = None, points: int = 2000,
@@ -227,7 +232,8 @@ def torque_limit_nm(experiment: Experiment) -> float:
 def controlled_output(experiment: Experiment) -> tuple[int, str]:
     """(index in (pm, wm, pl, wl), channel) of the velocity the controller makes follow r:
     the motor's (state feedback integrates w_m^ - r), or the fed-back side's (robust)."""
-    if experiment.preset.robust is not None and getattr(experiment.preset.controller, "feedback_side", "motor") == "load":
+    load_side = getattr(experiment.preset.controller, "feedback_side", "motor") == "load"
+    if experiment.preset.robust is not None and load_side:
         return 3, "load.velocity_rad_s"
     return 1, "motor.velocity_rad_s"
 

@@ -143,8 +143,7 @@ def test_the_robust_system_is_the_block() -> None:
 def test_margins_agree_with_python_control_and_the_gain_margin_is_the_destabilising_gain(preset: str) -> None:
     e, a = experiment(preset), analysis(preset)
     dt = e.rig.period_s
-    law = ss.controller(e)
-    feedback = control.ss(law.A, np.asarray(law.B)[:, 1:], law.C, np.asarray(law.D)[:, 1:], dt)
+    feedback = ss.feedback_part(ss.controller(e))
     # (its gain margin is not compared: on lab 8's loop python-control reports 0.993 at
     # 248 rad/s, where the phase of L is +70 deg; the destabilising gain below checks ours)
     _, pm, _, _, w_gc, _ = control.stability_margins(-control.series(loopmodel.plant_ss(e.rig.plant, dt), feedback))
@@ -160,8 +159,8 @@ def test_lab_8_lqg_loop_is_fragile_at_the_plant_input() -> None:
     2.7 deg and 0.4 dB at the torque input, Ms 23, though every mode is damped 0.5 or more."""
     a = analysis("lqr-observer")
     assert a.stable and a.sensitivity_peak > 20.0 and a.phase_margin_deg < 3.0 and a.gain_margin_db < 0.5
-    assert min(z for _, z in a.modes) == pytest.approx(lessons._state_feedback_damping(experiment("lqr-observer")),  # noqa: SLF001
-                                                       rel=1e-9)
+    design_damping = lessons._state_feedback_damping(experiment("lqr-observer"))  # noqa: SLF001 - the lesson's figure
+    assert min(z for _, z in a.modes) == pytest.approx(design_damping, rel=1e-9)
     assert a.flexible_mode[0] == pytest.approx(511.0, rel=0.01) and a.flexible_mode[1] > 0.5
 
 
