@@ -164,17 +164,42 @@ def test_lab_8_lqg_loop_is_fragile_at_the_plant_input() -> None:
     assert a.flexible_mode[0] == pytest.approx(511.0, rel=0.01) and a.flexible_mode[1] > 0.5
 
 
+def drive_loop_sensitivity_peak(e: Experiment) -> float:
+    """max |1 / (1 + G K)| of the synthesis on the exact plant's torque -> w_m, built directly
+    (the drive's velocity, no filter): another construction of lab 8b's loop."""
+    design, dt = design_robust(e), e.rig.period_s
+    loop = loopmodel.plant_ss(e.rig.plant, dt)[1, 0] * design.discrete
+    omega = np.logspace(-2, math.log10(math.pi / dt), 4000)
+    return float(np.max(np.abs(1.0 / (1.0 + np.asarray(loop(np.exp(1j * omega * dt))).ravel()))))
+
+
 @pytest.mark.slow
 def test_robust_analysis_is_the_designs_own_check() -> None:
-    """Ms and the least damping of lab 8b's figures (computed from the synthesis on the exact
-    plant, runtime.course.robust) are the analysis': two constructions of one loop."""
+    """Ms and the least damping of the analysis are those of the synthesis closed directly on
+    the exact plant (runtime.design.robust.discrete_closed_loop_poles), and the lesson's."""
     e, a = experiment("hinf-mixed"), analysis("hinf-mixed")
-    assert a.sensitivity_peak == pytest.approx(robust_metric("robust_sensitivity_peak", e), rel=1e-3)
-    assert min(z for _, z in a.modes) == pytest.approx(robust_metric("robust_min_damping", e), rel=1e-9)
+    assert a.sensitivity_peak == pytest.approx(drive_loop_sensitivity_peak(e), rel=1e-3)
+    assert robust_metric("robust_sensitivity_peak", e) == pytest.approx(drive_loop_sensitivity_peak(e), rel=1e-9)
     minimal = discrete_closed_loop_poles(e.rig.plant, design_robust(e))
     got = loop_poles(e)
     assert all(min(abs(got - p)) < 1e-9 for p in minimal)
+    least = min(-np.log(p).real / abs(np.log(p)) for p in minimal.astype(complex) if p.imag > 1e-9)
+    assert min(z for _, z in a.modes) == pytest.approx(least, rel=1e-9)
+    assert robust_metric("robust_min_damping", e) == pytest.approx(least, rel=1e-9)
     assert a.phase_margin_deg == pytest.approx(51.2, abs=0.1) and a.sensitivity_peak < 2.0  # the asked M
+
+
+@pytest.mark.slow
+def test_lab_8b_design_figures_judge_the_loop_that_runs() -> None:
+    """With the encoder's velocity in the loop (a filtered difference, a lag the synthesis
+    did not see) Ms rises from 1.59 to 1.79: the lesson's figure says so (it judged the
+    drive's loop whatever the preset ran, before)."""
+    e = experiment("hinf-mixed", "controller.velocity_source.type=encoder")
+    a = analysis("hinf-mixed", "controller.velocity_source.type=encoder")
+    assert a.sensitivity_peak == pytest.approx(1.79, abs=0.01)
+    assert robust_metric("robust_sensitivity_peak", e) == pytest.approx(a.sensitivity_peak, rel=1e-3)
+    assert robust_metric("robust_sensitivity_peak", e) > 1.1 * drive_loop_sensitivity_peak(e)
+    assert robust_metric("robust_min_damping", e) == pytest.approx(min(z for _, z in a.modes), rel=1e-9)
 
 
 @pytest.mark.parametrize("preset, largest_step", [("lqr-observer", 0.26), ("hinf-mixed", 5.17)])
