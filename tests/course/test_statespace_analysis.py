@@ -14,6 +14,7 @@ from functools import lru_cache
 import control
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from runtime.blocks.statespace import StateSpaceController
 from runtime.config.load import Experiment
@@ -200,6 +201,23 @@ def test_lab_8b_design_figures_judge_the_loop_that_runs() -> None:
     assert robust_metric("robust_sensitivity_peak", e) == pytest.approx(a.sensitivity_peak, rel=1e-3)
     assert robust_metric("robust_sensitivity_peak", e) > 1.1 * drive_loop_sensitivity_peak(e)
     assert robust_metric("robust_min_damping", e) == pytest.approx(min(z for _, z in a.modes), rel=1e-9)
+
+
+def test_lab_8_bandwidth_is_where_the_reference_response_falls_3_db() -> None:
+    """The -3 dB point of r -> w_m solved on the closed loop itself (the integrator makes its
+    low-frequency gain 1): the analysis' bandwidth is it, to its grid's step (0.5 %)."""
+    e = experiment("lqr-observer")
+    a = analyze(e)  # the default 2000 points: the grid's ratio is (pi/dt / 0.1)^(1/2000) = 1.0052
+    dt = e.rig.period_s
+    closed = ss.closed_loop(plant2_ss(e.rig.plant, dt), ss.controller(e))
+
+    def gain(w: float) -> float:
+        return abs(complex(np.asarray(closed[1, 0](np.exp(1j * w * dt))).squeeze()))
+
+    assert gain(0.1) == pytest.approx(1.0, abs=1e-4)
+    w3 = brentq(lambda w: gain(w) - gain(0.1) / math.sqrt(2.0), 1.0, 1.1 * a.bandwidth_rad_s)
+    assert w3 <= a.bandwidth_rad_s <= 1.0052 * w3
+    assert w3 == pytest.approx(79.3, abs=0.5)
 
 
 @pytest.mark.parametrize("preset, largest_step", [("lqr-observer", 0.26), ("hinf-mixed", 5.17)])
