@@ -17,8 +17,13 @@ two-motor modal controller (runtime.design.analysis_mimo: the margins of the mot
 with the second motor's loop closed, the second motor's input and the singular-value peak
 in `kind_figures`). Repetitive control and ILC (runtime.design.analysis_learning): the
 feedback loop underneath, with the learning filter's convergence condition (`learning`).
-Presets whose controller this model does not hold (state feedback, H-infinity/H2) are
-reported as not covered, with the reason, never with numbers of another loop.
+State feedback with a full or reduced-order observer and the H-infinity / H2 controller:
+runtime.design.analysis_statespace, each written as the discrete system its block computes
+(lab 8 `lqr-observer`: Ms 23, phase margin 2.7 deg, gain margin 0.4 dB, the LQG loop's
+missing robustness; lab 8b `hinf-mixed`: Ms 1.59, 51 deg, 9.5 dB). Every controller kind a
+preset can name is covered; a combination a kind's model does not hold (e.g. a DOB beside
+the MIMO controller) and identification runs are reported as not covered, with the
+reason, never with numbers of another loop.
 """
 
 from __future__ import annotations
@@ -33,12 +38,6 @@ import numpy as np
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel
-
-NOT_COVERED = {
-    "state_feedback": "state feedback with an observer",
-    "robust": "the H-infinity / H2 controller",
-}
-
 
 @dataclass(frozen=True)
 class LoopAnalysis:
@@ -68,6 +67,9 @@ class LoopAnalysis:
     # DOB's load-step peak with and without it, the MIMO loop at the second motor's input
     kind_figures: tuple[tuple[str, str, float | None, str], ...] = ()
     learning: object | None = None  # RC, ILC: analysis_learning.Convergence, the learning's condition
+    # the reference step (unit of `output`) whose torque command peaks at the torque limit:
+    # a larger one clamps, and the linear step above is not what runs (None: not computed)
+    largest_linear_step: float | None = None
 
     def as_dict(self) -> dict:
         """The numbers (not the curves), for JSON and the console."""
@@ -79,14 +81,13 @@ class LoopAnalysis:
         out["modes"] = [{"frequency_rad_s": w, "damping": z} for w, z in self.modes]
         out.update({key: {"value": value, "unit": unit} for key, _words, value, unit in self.kind_figures})
         out["learning"] = None if self.learning is None else self.learning.as_dict()
+        if self.largest_linear_step is not None:
+            out["largest_linear_step"] = self.largest_linear_step
         return out
 
 
 def not_covered_reason(experiment: Experiment) -> str | None:
     preset = experiment.preset
-    for name, words in NOT_COVERED.items():
-        if getattr(preset, name, None) is not None:
-            return f"{preset.name}: the loop model does not hold {words} yet; nothing is predicted"
     if preset.kind == "identify":
         return f"{preset.name}: an identification run (open or low-gain loop under excitation); nothing to predict"
     return None
@@ -110,6 +111,10 @@ def analyze(experiment: Experiment, plant: PlantParams | None = None, points: in
         from runtime.design.analysis_dob import analyze_dob
 
         return analyze_dob(experiment, plant, points, step_s)
+    if experiment.preset.state_feedback is not None or experiment.preset.robust is not None:
+        from runtime.design import analysis_statespace  # it imports this module
+
+        return analysis_statespace.analyze_state_space(experiment, plant, points, step_s)
     rig = experiment.rig
     plant = plant or rig.plant
     dt = rig.period_s
@@ -260,22 +265,26 @@ def format_analysis(a: LoopAnalysis) -> str:
     if not a.covered:
         return a.note
     def num(value: float | None, unit: str, fmt: str = ".3g") -> str:
-        return "-" if value is None else f"{value:{fmt}} {unit}"
-    lines = [f"{a.preset}: the model predicts a {'STABLE' if a.stable else 'UNSTABLE'} loop",
+        return "-" if value is None else f"{value:{fmt}} {unit}".rstrip()
+    lines = [f"{a.preset}: the model predicts {'a STABLE' if a.stable else 'an UNSTABLE'} loop",
              f"  phase margin {num(a.phase_margin_deg, 'deg', '.1f')} at {num(a.gain_crossover_rad_s, 'rad/s')}, "
              f"gain margin {num(a.gain_margin_db, 'dB', '.1f')} at {num(a.phase_crossover_rad_s, 'rad/s')}",
-             f"  sensitivity peak Ms {num(a.sensitivity_peak, '', '.2f')}at {num(a.sensitivity_peak_rad_s, 'rad/s')}",
+             f"  sensitivity peak Ms {num(a.sensitivity_peak, '', '.2f')} at {num(a.sensitivity_peak_rad_s, 'rad/s')}",
              f"  bandwidth of {a.output} {num(a.bandwidth_rad_s, 'rad/s')}"]
     if a.note:  # which loop the margins are of, where the controller has more than one input
         lines.insert(1, f"  ({a.note})")
     if a.flexible_mode is not None:
         lines.append(f"  flexible mode {a.flexible_mode[0]:.4g} rad/s, damping {a.flexible_mode[1]:.3g}")
-    lines.extend(f"  {words} {num(value, unit, '.4g')}" for _key, words, value, unit in a.kind_figures)
+    lines.extend(_kind_lines(a.kind_figures))
     if len(a.step):  # every covered loop has integral action: the step settles at 1 per unit
         final, over = float(a.step[-1]), 100.0 * (float(np.max(a.step)) - 1.0)
         settled = "settled" if abs(final - 1.0) < 0.02 else f"not settled yet ({final:.3g} per unit)"
         lines.append(f"  reference step of {a.output}: overshoot {max(over, 0.0):.1f} %, after "
                      f"{a.step_time_s[-1]:g} s {settled}")
+    if a.largest_linear_step is not None:
+        unit = "rad/s" if a.output.endswith("_rad_s") else "rad"
+        lines.append(f"  the torque limit clamps reference steps above {a.largest_linear_step:.3g} {unit}: "
+                     "the linear step is then not what runs")
     lines.append("  closed-loop modes (rad/s, damping): "
                  + ", ".join(f"{w:.4g}/{z:.3f}" for w, z in a.modes if w < 3000.0))
     if a.learning is not None:
@@ -283,3 +292,16 @@ def format_analysis(a: LoopAnalysis) -> str:
 
         lines += format_convergence(a.learning)
     return "\n".join(lines)
+
+
+def _kind_lines(figures: tuple[tuple[str, str, float | None, str], ...]) -> list[str]:
+    """A kind's own figures, one line per figure; words that begin with two spaces go on
+    with the line before ("  at" with a space, others after a comma)."""
+    lines: list[str] = []
+    for _key, words, value, unit in figures:
+        text = f"{words.strip()} {'-' if value is None else f'{value:.4g} {unit}'.rstrip()}"
+        if words.startswith("  ") and lines:
+            lines[-1] += (" " if words.strip().startswith("at") else ", ") + text
+        else:
+            lines.append(f"  {text}")
+    return lines

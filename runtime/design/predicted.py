@@ -25,9 +25,9 @@ prediction goes on as if none happened; the lesson windows end before the durati
 that difference is the lesson. The DOB and the two-motor controller are predicted by their
 own models (runtime.design.analysis_dob, analysis_mimo; an unstable loop there gets no
 prediction, and the reason says so); repetitive control and ILC are
-runtime.design.predicted_learning's. Controllers the loop model does not hold (state
-feedback, robust: runtime.design.analysis.not_covered_reason) get no prediction, and the
-reason says so.
+runtime.design.predicted_learning's; state feedback and the robust controller
+runtime.design.analysis_statespace's (their own closed loop, the same inputs and channels).
+A combination a kind's model does not hold gets no prediction, and the reason says so.
 """
 
 from __future__ import annotations
@@ -101,6 +101,10 @@ def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float
         from runtime.design.predicted_learning import predict_learning  # the learning block in the loop model
 
         return predict_learning(experiment, cycles, origin_rad, plant)
+    if experiment.preset.state_feedback is not None or experiment.preset.robust is not None:
+        from runtime.design import analysis_statespace  # it imports this module
+
+        return analysis_statespace.predict_state_space(experiment, cycles, origin_rad, plant)
     model = "the given model"
     if plant is None:
         plant, model = prediction_plant(experiment)

@@ -36,8 +36,7 @@ pytestmark = pytest.mark.slow
 RELATIVE_TOLERANCE = 1e-3  # ideal rig: the linear model is the simulator's (see the docstring)
 COVERED_LABS = ("collocated-pi", "high-gain-paradox", "non-collocated", "lowpass-noise", "notch-prefilter",
                 "notch-control", "shaper-zv", "shaper-zvd", "shaper-ei", "feedforward-snap", "dob-disturbance",
-                "mimo-two-motors")
-NOT_COVERED_LABS = {"lqr-observer": "state feedback", "hinf-mixed": "H-infinity"}
+                "mimo-two-motors", "hinf-mixed")
 
 
 def figures(preset: str, *overrides: str, rig: str = "sim-paper") -> dict:
@@ -62,15 +61,6 @@ def test_every_signal_figure_measured_agrees_with_its_prediction(preset: str) ->
         assert figure["predicted_on"] == "the plant of rig sim-paper"
         assert math.isfinite(figure["measured"]), name
         assert figure["measured"] == pytest.approx(figure["predicted"], rel=RELATIVE_TOLERANCE, abs=1e-12), name
-
-
-@pytest.mark.parametrize("preset", sorted(NOT_COVERED_LABS))
-def test_a_controller_the_loop_model_does_not_hold_says_why_nothing_is_predicted(preset: str) -> None:
-    """Short runs (0.2 s, the windows are past the end): what matters is the reason."""
-    got = figures(preset, "duration_s=0.2")
-    for name in signal_figure_names(preset):
-        assert got[name]["predicted"] is None
-        assert NOT_COVERED_LABS[preset] in got[name]["why_no_prediction"], got[name]
 
 
 def test_quantised_encoder_noise_is_what_the_linear_model_does_not_predict() -> None:
