@@ -70,6 +70,7 @@ class LoopAnalysis:
     # the reference step (unit of `output`) whose torque command peaks at the torque limit:
     # a larger one clamps, and the linear step above is not what runs (None: not computed)
     largest_linear_step: float | None = None
+    feedback_stable: bool | None = None  # RC, ILC: the feedback loop's own stability, apart from the learning
 
     def as_dict(self) -> dict:
         """The numbers (not the curves), for JSON and the console."""
@@ -266,7 +267,10 @@ def format_analysis(a: LoopAnalysis) -> str:
         return a.note
     def num(value: float | None, unit: str, fmt: str = ".3g") -> str:
         return "-" if value is None else f"{value:{fmt}} {unit}".rstrip()
-    lines = [f"{a.preset}: the model predicts {'a STABLE' if a.stable else 'an UNSTABLE'} loop",
+    headline = "a STABLE loop" if a.stable else "an UNSTABLE loop"
+    if a.learning is not None and not a.stable and not a.learning.converges and a.feedback_stable:
+        headline = "a STABLE feedback loop whose learning does NOT converge"
+    lines = [f"{a.preset}: the model predicts {headline}",
              f"  phase margin {num(a.phase_margin_deg, 'deg', '.1f')} at {num(a.gain_crossover_rad_s, 'rad/s')}, "
              f"gain margin {num(a.gain_margin_db, 'dB', '.1f')} at {num(a.phase_crossover_rad_s, 'rad/s')}",
              f"  sensitivity peak Ms {num(a.sensitivity_peak, '', '.2f')} at {num(a.sensitivity_peak_rad_s, 'rad/s')}",
@@ -300,8 +304,11 @@ def _kind_lines(figures: tuple[tuple[str, str, float | None, str], ...]) -> list
     lines: list[str] = []
     for _key, words, value, unit in figures:
         text = f"{words.strip()} {'-' if value is None else f'{value:.4g} {unit}'.rstrip()}"
-        if words.startswith("  ") and lines:
+        if words.startswith("  ") and lines and len(lines[-1]) + len(text) < 96:
             lines[-1] += (" " if words.strip().startswith("at") else ", ") + text
+        elif words.startswith("  ") and lines:
+            lines.append(f"    {text}")
         else:
             lines.append(f"  {text}")
     return lines
+

@@ -85,7 +85,8 @@ def analyze_learning(experiment: Experiment, plant: PlantParams | None, points: 
         learning = repetitive_convergence(experiment, plant, base.omega_rad_s)
     else:
         learning = ilc_convergence(experiment, plant)
-    return replace(base, preset=experiment.preset.name, stable=base.stable and learning.converges, learning=learning)
+    return replace(base, preset=experiment.preset.name, stable=base.stable and learning.converges, learning=learning,
+                   feedback_stable=base.stable)
 
 
 # ------------------------------------------------------------------ repetitive control
