@@ -6,7 +6,7 @@ general path (`Line.process`: parse into datagrams, ask every ESC's FMMUs, write
 gives the same copies every time, so `CyclicPlan` keeps them: per slave the byte ranges
 between the frame and the ESC memory and the working counter the frame collects. It
 holds while the frame's header (EtherCAT length, command, address, length and flags) and
-every ESC's SyncManager/FMMU configuration (`Esc.generation`) are those it was made for;
+every ESC's SyncManager/FMMU configuration (`Esc.layout_changes`) are those it was made for;
 any other frame, a changed configuration or an armed fault injection takes the general
 path, which makes a new plan.
 
@@ -17,6 +17,7 @@ passes, then the drives' cycle, then every slave's inputs put into the frame.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 
 from runtime.virtual import frames as f
 from runtime.virtual.esc import Esc
@@ -29,11 +30,11 @@ _WKC = struct.Struct("<H")
 class CyclicPlan:
     """The copies and the working counter of one cyclic frame shape."""
 
-    __slots__ = ("key", "escs", "generations", "writes", "reads", "written", "wkc_at", "wkc_add")
+    __slots__ = ("key", "layout_changes", "writes", "reads", "written", "wkc_at", "wkc_add")
 
     def __init__(self, payload: memoryview | bytes, datagram: f.Datagram, escs: list[Esc]) -> None:
         self.key = _KEY.unpack_from(payload, 0)
-        self.escs, self.generations = escs, [e.generation for e in escs]
+        self.layout_changes = Esc.layout_changes  # any SM/FMMU write since makes a new plan
         start, size, cmd = datagram.offset + f.DATAGRAM_HEADER, len(datagram.data), datagram.cmd
         address = datagram.logical_address
         self.writes: list[tuple[bytearray, int, int, int, int]] = []  # (memory, from, to, frame from, frame to)
@@ -60,24 +61,22 @@ class CyclicPlan:
         return cmd in f.LOGICAL and not flags & 0x8000
 
     def matches(self, payload: memoryview) -> bool:
-        """Whether this plan serves `payload`: long enough for its datagram, same frame header,
-        same ESC configurations (a short or malformed frame is the general path's to refuse)."""
-        if len(payload) < self.wkc_at + 2 or _KEY.unpack_from(payload, 0) != self.key:
-            return False
-        for esc, generation in zip(self.escs, self.generations):  # a loop: no comprehension's frame per frame
-            if esc.generation != generation:
-                return False
-        return True
+        """Whether this plan serves `payload`: the same ESC configurations, long enough for its
+        datagram, the same frame header (a short or malformed frame is the general path's to
+        refuse)."""
+        return (Esc.layout_changes == self.layout_changes and len(payload) >= self.wkc_at + 2
+                and _KEY.unpack_from(payload, 0) == self.key)
 
-    def outputs(self, payload: memoryview, now_s: float) -> None:
-        """The frame's outputs into every slave's memory, as the frame passes them."""
+    def serve(self, payload: memoryview, now_s: float, cycle: Callable[[], None]) -> None:
+        """The frame passing the line, in place: every slave's outputs taken from it, the
+        drives' `cycle`, every slave's inputs and the working counter it collected put into
+        it. One call per frame (on a shared machine each call of the cycle runs cold after
+        the drives' sleep, benchmarks/bench_ethercat.py)."""
         for memory, start, end, frame_start, frame_end in self.writes:
             memory[start:end] = payload[frame_start:frame_end]
         for esc in self.written:
             esc.outputs_seen, esc.last_output_s = True, now_s
-
-    def inputs(self, payload: memoryview) -> None:
-        """Every slave's inputs into the frame, and the working counter it collected."""
+        cycle()
         for memory, start, end, frame_start, frame_end in self.reads:
             payload[frame_start:frame_end] = memory[start:end]
         at = self.wkc_at

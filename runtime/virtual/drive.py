@@ -32,6 +32,11 @@ MODE_CST = 10  # 0x6060: cyclic synchronous torque
 INT16_MIN, INT16_MAX = -0x8000, 0x7FFF
 INT32_MIN, INT32_MAX = -0x80000000, 0x7FFFFFFF
 STEP_MEMORY = 256  # state machine answers remembered (state, controlword, previous, 0x605A)
+# the cycle's constants and calls as module globals: one lookup each per frame, not two
+_AL_STATUS, _OP, _FAULT, _ENABLED = esc_mod.AL_STATUS, esc_mod.OP, sm.FAULT, sm.OPERATION_ENABLED
+_NOT_QUICK_STOP = ~sm.QUICK_STOP_BIT
+_STATUSWORD = {state: word | sm.REMOTE for state, word in sm.STATUSWORD.items()}  # 0x6041 of each state, remote
+_floor = math.floor
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +81,7 @@ class PdoLayout:
     def __init__(self, entries: list[Entry]) -> None:
         self.entries = entries
         self.packer = struct.Struct("<" + "".join(e.fmt for e in entries))
+        self.unpack_from, self.pack_into = self.packer.unpack_from, self.packer.pack_into
 
 
 class VirtualDrive:
@@ -114,6 +120,7 @@ class VirtualDrive:
         self._inputs = (o[0x6041][0], o[0x6064][0], o[0x606C][0], o[0x6077][0], o[0x603F][0])
         self._rated, self._quick_stop_option = o[0x6076][0], o[0x605A][0]
         self._counts_per_rad, self._units_per_rad_s = i.counts_per_rev / (2.0 * math.pi), 1.0 / i.velocity_rad_s_per_unit
+        self._direction = i.direction
 
     # -- esc.Application ---------------------------------------------------------------
 
@@ -158,69 +165,73 @@ class VirtualDrive:
         self._compiled_version, self._compiled_generation = self.od.mapping_version, self.esc.generation
 
     def take_outputs(self) -> None:
-        """Read the RxPDO and step the state machine (in OP only)."""
+        """Read the RxPDO and step the state machine (in OP only).
+
+        Written for the cold caches of a shared machine (every attribute, global and call of
+        the cycle costs µs after the drives' sleep, benchmarks/bench_ethercat.py): the
+        state machine's remembered answer looked up here, the torque's arithmetic inline."""
         esc = self.esc
-        if esc.mem[esc_mod.AL_STATUS] & 0x0F != esc_mod.OP:
+        if esc.mem[_AL_STATUS] & 0x0F != _OP:
             self.torque_command_nm = 0.0
             return
         if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
             self._compile()
-        rx = self._rx
         if self._rx_cst:
-            controlword, target, offset, mode = rx.packer.unpack_from(esc.mem, self._rx_start)
+            controlword, target, offset, mode = self._rx.unpack_from(esc.mem, self._rx_start)
             self._controlword.value, self._target.value, self._offset.value, self._mode.value = (
                 controlword, target, offset, mode)
         else:
-            for entry, value in zip(rx.entries, rx.packer.unpack_from(esc.mem, self._rx_start)):
+            rx = self._rx
+            for entry, value in zip(rx.entries, rx.unpack_from(esc.mem, self._rx_start)):
                 entry.value = value
-            controlword = self._controlword.value
+            controlword, target, offset, mode = (self._controlword.value, self._target.value, self._offset.value,
+                                                 self._mode.value)
         before = self.state
-        commanded = controlword & ~sm.QUICK_STOP_BIT if self.quick_stop_held else controlword
-        self.state = self._step(before, commanded, self.previous_controlword, self._quick_stop_option.value)
-        if before == sm.FAULT and self.state != sm.FAULT:
+        key = (before, controlword & _NOT_QUICK_STOP if self.quick_stop_held else controlword,
+               self.previous_controlword, self._quick_stop_option.value)
+        state = self._steps.get(key)
+        if state is None:
+            state = self._step(key)
+        self.state = state
+        if before == _FAULT and state != _FAULT:
             self.error_code = 0
-        self.previous_controlword = controlword
-        mode = self._mode_shown.value = self._mode.value
-        if self.state == sm.OPERATION_ENABLED and mode == MODE_CST:
-            self.torque_command_nm = self._torque_nm(self._target.value + self._offset.value)
+        self.previous_controlword, self._mode_shown.value = controlword, mode
+        if state == _ENABLED and mode == MODE_CST:
+            self.torque_command_nm = self._direction * (target + offset) * self._rated.value * 1e-6
         else:
             self.torque_command_nm = 0.0
 
-    def _step(self, state: str, controlword: int, previous: int, option: int) -> str:
-        """`statemachine.step`, remembered: a pure function the drive asks the same few
-        questions every cycle (bounded, so that a master's random controlwords cannot grow it)."""
-        key = (state, controlword, previous, option)
-        after = self._steps.get(key)
-        if after is None:
-            if len(self._steps) >= STEP_MEMORY:
-                self._steps.clear()
-            after = self._steps[key] = sm.step(state, controlword, previous, option)
+    def _step(self, key: tuple[str, int, int, int]) -> str:
+        """`statemachine.step` of (state, controlword, previous, option), remembered: a pure
+        function the drive asks the same few questions every cycle (bounded, so that a
+        master's random controlwords cannot grow it)."""
+        if len(self._steps) >= STEP_MEMORY:
+            self._steps.clear()
+        after = self._steps[key] = sm.step(*key)
         return after
 
     def give_inputs(self, position_rad: float, velocity_rad_s: float, torque_nm: float) -> None:
         """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""
-        direction = self.identity.direction
+        direction = self._direction
         statusword, position, velocity, torque, error = self._inputs
-        word = statusword.value = sm.STATUSWORD[self.state] | sm.REMOTE
-        counts = direction * math.floor(position_rad * self._counts_per_rad)
+        word = statusword.value = _STATUSWORD[self.state]
+        counts = direction * _floor(position_rad * self._counts_per_rad)
         counts = position.value = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
         units = direction * round(velocity_rad_s * self._units_per_rad_s)
         units = velocity.value = INT32_MAX if units > INT32_MAX else INT32_MIN if units < INT32_MIN else units
         permille = direction * round(torque_nm * 1e6 / self._rated.value)
         permille = torque.value = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
         code = error.value = self.error_code
-        if self._compiled_version != self.od.mapping_version or self._compiled_generation != self.esc.generation:
+        esc = self.esc
+        if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
             self._compile()
         if self._tx_cst:
-            self._tx.packer.pack_into(self.esc.mem, self._tx_start, word, counts, units, permille, code)
+            self._tx.pack_into(esc.mem, self._tx_start, word, counts, units, permille, code)
         else:
-            self._tx.packer.pack_into(self.esc.mem, self._tx_start, *map(_VALUE, self._tx.entries))
-
-    def _torque_nm(self, permille: int) -> float:
-        return self.identity.direction * permille * self._rated.value * 1e-6
+            self._tx.pack_into(esc.mem, self._tx_start, *map(_VALUE, self._tx.entries))
 
     def statusword(self) -> int:
-        return sm.STATUSWORD[self.state] | sm.REMOTE
+        return _STATUSWORD[self.state]
 
     def describe(self) -> dict[str, object]:
         """The drive's state for the control socket and for tests."""

@@ -65,6 +65,10 @@ class Application(Protocol):
 class Esc:
     """The registers and memory of one slave; datagram access through `read`/`write`."""
 
+    # SM/FMMU configurations of every ESC in the process, counted together: a compiled cyclic
+    # frame checks this one number per frame instead of each slave's `generation`
+    layout_changes = 0
+
     def __init__(self, eeprom: bytes, app: Application, layout: MemoryLayout = MemoryLayout(),
                  watchdog_divider: int = STANDARD_WD_DIVIDER, divider_read_only: bool = False) -> None:
         self.eeprom, self.app, self.layout = eeprom, app, layout
@@ -95,6 +99,7 @@ class Esc:
         self._fmmu_cache: dict[int, list[tuple[int, int, int]]] = {}
         self._logical_cache: dict[tuple[int, int, int], tuple[tuple[int, int, int], ...]] = {}
         self.generation = getattr(self, "generation", 0) + 1  # counts SM/FMMU configurations
+        Esc.layout_changes += 1
         self._update_dl_status()
 
     # -- state ---------------------------------------------------------------------
@@ -181,6 +186,7 @@ class Esc:
             self._fmmu_cache.clear()
             self._logical_cache.clear()
             self.generation += 1
+            Esc.layout_changes += 1
         self._after_write(address, end, now_s, area, repeat_before)
         return True
 

@@ -40,10 +40,6 @@ class Faults:
     corrupt_frames: int = 0  # answer the next n frames with a damaged datagram index
     delay_s: float = 0.0  # wait this long before every reply
 
-    def armed(self) -> bool:
-        """Whether a frame-changing fault is pending (the cyclic plan does not inject any)."""
-        return bool(self.drop_frames or self.zero_wkc_frames or self.corrupt_frames)
-
 
 @dataclass
 class Line:
@@ -85,12 +81,12 @@ class Line:
         now_s = time.monotonic() if now_s is None else now_s
         self.frames_seen += 1
         plan, faults = self._plan, self.faults
-        if plan is not None and plan.matches(payload) and not faults.armed():
-            plan.outputs(payload, now_s)
+        # a frame-changing fault pending takes the general path: the plan injects none
+        if plan is not None and plan.matches(payload) and not (
+                faults.drop_frames or faults.zero_wkc_frames or faults.corrupt_frames):
             self.process_data_frames += 1
             self.planned_frames += 1
-            self.cycle()
-            plan.inputs(payload)
+            plan.serve(payload, now_s, self.cycle)
             return True
         datagrams = f.parse_datagrams(payload)
         if faults.drop_frames:
