@@ -164,9 +164,9 @@ def no_io_calls(backend: EtherCatBackend) -> tuple:
     """The backend's bound cyclic calls with pysoem's send and receive left out (the
     receive answering the expected working counter): both drives' outputs packed into
     pysoem's buffers, the inputs read out and decoded, nothing sent."""
-    set_motor, set_load, _, _, get_motor, get_load, timeout_us = backend._io
+    set_outputs, set_motor, set_load, _, _, get_motor, get_load, timeout_us = backend._io
     expected = backend.expected_wkc
-    return set_motor, set_load, lambda: None, lambda _: expected, get_motor, get_load, timeout_us
+    return set_outputs, set_motor, set_load, lambda: None, lambda _: expected, get_motor, get_load, timeout_us
 
 
 def own_work(backend: EtherCatBackend, io: tuple, n: int = 2000) -> list[float]:

@@ -19,6 +19,7 @@ from runtime.backends.pdo import INT16_MAX, INT16_MIN
 GENERIC_FAULT = 0x1000  # reported when bit 3 is set but 0x603F holds 0
 # the cycle's struct calls as module globals: one lookup each per cycle, not two
 _pack_rx, _unpack_tx, _MODE_CST = pdo.pack_rx_fields, pdo.unpack_tx_fields, pdo.MODE_CST
+_pack_both = pdo.pack_two_rx_fields
 
 
 class DriveAxis:
@@ -125,26 +126,32 @@ def exchange(io: tuple, motor: DriveAxis, load: DriveAxis, motor_torque_nm: floa
              expected_wkc: int) -> int:
     """One process-data exchange of both drives; returns the working counter received.
 
-    `io` is the backend's bound calls (set motor and load outputs, send, receive, get
-    motor and load inputs) and the receive timeout, `ethercat.cyclic_calls`. `outputs` and
-    `take_inputs` written out in one frame for both axes: on a shared machine the cycle
-    runs with cold caches after the loop's sleep, where every Python call costs µs
-    (benchmarks/bench_ethercat.py); the rare paths (a reset pulse, a changed statusword)
-    stay the axes' methods. The inputs are taken only when `expected_wkc` came back.
+    `io` is the backend's bound calls and the receive timeout, `ethercat.cyclic_calls`:
+    the setter of both drives' outputs in one copy (None where they do not lie one after
+    the other in the process image), the motor's and the load's output setters, send,
+    receive, the motor's and the load's input getters. `outputs` and `take_inputs` written
+    out in one frame for both axes, both RxPDOs in one struct call and one copy: on a
+    shared machine the cycle runs with cold caches after the loop's sleep, where every
+    Python call costs µs (benchmarks/bench_ethercat.py); the rare paths (a reset pulse, a
+    changed statusword) stay the axes' methods. The inputs are taken only when
+    `expected_wkc` came back.
     """
-    set_motor, set_load, send, receive, get_motor, get_load, timeout_us = io
-    if motor._reset_cycles or not motor._on:
+    set_outputs, set_motor, set_load, send, receive, get_motor, get_load, timeout_us = io
+    if set_outputs is None or motor._reset_cycles or load._reset_cycles:
         set_motor(motor.outputs(motor_torque_nm))
-    else:
-        permille = round(motor_torque_nm * motor._signed_1000 / motor._rated_nm)
-        set_motor(_pack_rx(motor._word, INT16_MAX if permille > INT16_MAX else INT16_MIN
-                                     if permille < INT16_MIN else permille, 0, _MODE_CST))
-    if load._reset_cycles or not load._on:
         set_load(load.outputs(load_torque_nm))
-    else:
-        permille = round(load_torque_nm * load._signed_1000 / load._rated_nm)
-        set_load(_pack_rx(load._word, INT16_MAX if permille > INT16_MAX else INT16_MIN
-                                    if permille < INT16_MIN else permille, 0, _MODE_CST))
+    else:  # `outputs` of both axes: zero torque and the idle controlword while not `_on`
+        motor_permille = round(motor_torque_nm * motor._signed_1000 / motor._rated_nm) if motor._on else 0
+        if motor_permille > INT16_MAX:
+            motor_permille = INT16_MAX
+        elif motor_permille < INT16_MIN:
+            motor_permille = INT16_MIN
+        load_permille = round(load_torque_nm * load._signed_1000 / load._rated_nm) if load._on else 0
+        if load_permille > INT16_MAX:
+            load_permille = INT16_MAX
+        elif load_permille < INT16_MIN:
+            load_permille = INT16_MIN
+        set_outputs(_pack_both(motor._word, motor_permille, 0, _MODE_CST, load._word, load_permille, 0, _MODE_CST))
     send()
     wkc = receive(timeout_us)
     if wkc != expected_wkc:

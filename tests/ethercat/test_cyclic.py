@@ -122,11 +122,16 @@ def test_another_frame_shape_takes_the_general_path() -> None:
 class Wire:
     """The calls `exchange` makes, recorded: what pysoem would copy out and hand back."""
 
-    def __init__(self, motor_inputs: bytes, load_inputs: bytes, wkc: int) -> None:
+    def __init__(self, motor_inputs: bytes, load_inputs: bytes, wkc: int, one_copy: bool = False) -> None:
         self.outputs: dict[str, bytes] = {}
-        self.io = (lambda data: self.outputs.__setitem__("motor", data),
+        self.io = (self._both if one_copy else None, lambda data: self.outputs.__setitem__("motor", data),
                    lambda data: self.outputs.__setitem__("load", data), lambda: None, lambda timeout_us: wkc,
                    lambda: motor_inputs, lambda: load_inputs, 1000)
+
+    def _both(self, data: bytes) -> None:
+        """pysoem's motor setter given both RxPDOs: the load's lie right after the motor's."""
+        self.outputs["motor"], self.outputs["load"] = data[:7], data[7:]
+        assert len(data) == 14
 
 
 def enabled_axis(name: str) -> DriveAxis:
@@ -136,10 +141,11 @@ def enabled_axis(name: str) -> DriveAxis:
     return axis
 
 
-def test_exchange_packs_the_literal_rxpdos() -> None:
+@pytest.mark.parametrize("one_copy", [False, True], ids=["two copies", "one copy"])
+def test_exchange_packs_the_literal_rxpdos(one_copy: bool) -> None:
     motor, load = enabled_axis("motor"), DriveAxis("load", Scaling(20000, 0.17, 1e-4, direction=-1))
     wire = Wire(bytes([0x37, 0x02, 0x10, 0x27, 0, 0, 0xF6, 0xFF, 0xFF, 0xFF, 0x64, 0x00, 0, 0]),
-                bytes([0x50, 0x02]) + bytes(12), wkc=6)
+                bytes([0x50, 0x02]) + bytes(12), wkc=6, one_copy=one_copy)
     assert exchange(wire.io, motor, load, 0.1, 0.05, 6) == 6
     # motor: enable operation, 0.1 / 0.17 N*m = 588 per mille = 0x024C; load not enabled: shutdown, torque 0
     assert wire.outputs == {"motor": bytes([0x0F, 0x00, 0x4C, 0x02, 0x00, 0x00, 0x0A]), "load": SHUTDOWN_OUTPUTS}
@@ -151,16 +157,20 @@ def test_exchange_packs_the_literal_rxpdos() -> None:
     assert wire.outputs["motor"] == bytes([0x0F, 0x00, 0x00, 0x80, 0x00, 0x00, 0x0A])
 
 
-def test_exchange_with_a_wrong_working_counter_keeps_the_last_inputs() -> None:
+@pytest.mark.parametrize("one_copy", [False, True], ids=["two copies", "one copy"])
+def test_exchange_with_a_wrong_working_counter_keeps_the_last_inputs(one_copy: bool) -> None:
     motor, load = enabled_axis("motor"), enabled_axis("load")
-    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x38, 0x02]) + bytes(12), wkc=4)
+    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x38, 0x02]) + bytes(12), wkc=4,
+                one_copy=one_copy)
     assert exchange(wire.io, motor, load, 0.1, 0.1, 6) == 4
     assert (motor.statusword, motor.fault_code, motor.enabled) == (0x0237, 0, True)
 
 
-def test_a_fault_ends_the_enable_and_a_new_enable_waits_for_the_reset() -> None:
+@pytest.mark.parametrize("one_copy", [False, True], ids=["two copies", "one copy"])
+def test_a_fault_ends_the_enable_and_a_new_enable_waits_for_the_reset(one_copy: bool) -> None:
     motor, load = enabled_axis("motor"), enabled_axis("load")
-    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x37, 0x02]) + bytes(12), wkc=6)
+    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x37, 0x02]) + bytes(12), wkc=6,
+                one_copy=one_copy)
     exchange(wire.io, motor, load, 0.1, 0.1, 6)
     assert (motor.fault_code, motor.enabled) == (0x2310, False)
     motor.enabled = True  # the loop enables again without a reset: still no torque, disable voltage
