@@ -113,6 +113,7 @@ class VirtualDrive:
         self.error_code = 0
         self.torque_command_nm = 0.0
         self._compiled_version = self._compiled_generation = -1
+        self._rx_values = self._tx_values = None  # the last cycle's PDO values, not yet in the OD
         self._steps: dict[tuple[str, int, int, int], str] = {}
         o = self.od.objects
         self._controlword, self._mode, self._mode_shown = o[0x6040][0], o[0x6060][0], o[0x6061][0]
@@ -128,6 +129,7 @@ class VirtualDrive:
         return self.od.pdo_size(RX_ASSIGN), self.od.pdo_size(TX_ASSIGN)
 
     def mailbox(self, request: bytes, state: int) -> bytes:
+        self._entries_from_cycle()  # an SDO upload of a mapped object sees the last cycle's value
         if sdoinfo.is_request(request):
             return self.sdo.framed(sdoinfo.answer(self.od, request))
         return self.sdo.handle(request, pdo_config_allowed=state == esc_mod.PREOP)
@@ -152,9 +154,26 @@ class VirtualDrive:
 
     # -- the process data cycle ---------------------------------------------------------------
 
+    def _entries_from_cycle(self) -> None:
+        """The mapped objects' values of the last cycle into the object dictionary. With the
+        CST mapping the cycle keeps them as the two tuples its struct calls give and take,
+        instead of nine attribute stores per frame; every reader of the entries outside the
+        cycle (an SDO access, a new layout) calls this first, so it sees what it saw when
+        the cycle stored them itself."""
+        rx, tx = self._rx_values, self._tx_values
+        if rx is not None:
+            self._controlword.value, self._target.value, self._offset.value, self._mode.value = rx
+            self._mode_shown.value = rx[3]
+            self._rx_values = None
+        if tx is not None:
+            for entry, value in zip(self._inputs, tx):
+                entry.value = value
+            self._tx_values = None
+
     def _compile(self) -> None:
         """The layouts and buffer addresses, built again only after the mapping or the
         SyncManagers changed (per frame only the two precompiled structs run)."""
+        self._entries_from_cycle()
         self._rx = PdoLayout(self.od.assigned_entries(RX_ASSIGN))
         self._tx = PdoLayout(self.od.assigned_entries(TX_ASSIGN))
         self._rx_start, self._tx_start = self.esc.sm_start(2), self.esc.sm_start(3)
@@ -177,15 +196,14 @@ class VirtualDrive:
         if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
             self._compile()
         if self._rx_cst:
-            controlword, target, offset, mode = self._rx.unpack_from(esc.mem, self._rx_start)
-            self._controlword.value, self._target.value, self._offset.value, self._mode.value = (
-                controlword, target, offset, mode)
+            controlword, target, offset, mode = self._rx_values = self._rx.unpack_from(esc.mem, self._rx_start)
         else:
             rx = self._rx
             for entry, value in zip(rx.entries, rx.unpack_from(esc.mem, self._rx_start)):
                 entry.value = value
             controlword, target, offset, mode = (self._controlword.value, self._target.value, self._offset.value,
                                                  self._mode.value)
+            self._mode_shown.value = mode
         before = self.state
         key = (before, controlword & _NOT_QUICK_STOP if self.quick_stop_held else controlword,
                self.previous_controlword, self._quick_stop_option.value)
@@ -195,7 +213,7 @@ class VirtualDrive:
         self.state = state
         if before == _FAULT and state != _FAULT:
             self.error_code = 0
-        self.previous_controlword, self._mode_shown.value = controlword, mode
+        self.previous_controlword = controlword
         if state == _ENABLED and mode == MODE_CST:
             self.torque_command_nm = self._direction * (target + offset) * self._rated.value * 1e-6
         else:
@@ -213,21 +231,24 @@ class VirtualDrive:
     def give_inputs(self, position_rad: float, velocity_rad_s: float, torque_nm: float) -> None:
         """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""
         direction = self._direction
-        statusword, position, velocity, torque, error = self._inputs
-        word = statusword.value = _STATUSWORD[self.state]
+        word = _STATUSWORD[self.state]
         counts = direction * _floor(position_rad * self._counts_per_rad)
-        counts = position.value = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
+        counts = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
         units = direction * round(velocity_rad_s * self._units_per_rad_s)
-        units = velocity.value = INT32_MAX if units > INT32_MAX else INT32_MIN if units < INT32_MIN else units
+        units = INT32_MAX if units > INT32_MAX else INT32_MIN if units < INT32_MIN else units
         permille = direction * round(torque_nm * 1e6 / self._rated.value)
-        permille = torque.value = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
-        code = error.value = self.error_code
+        permille = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
+        code = self.error_code
         esc = self.esc
         if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
             self._compile()
         if self._tx_cst:
+            self._tx_values = word, counts, units, permille, code  # the OD's values (_entries_from_cycle)
             self._tx.pack_into(esc.mem, self._tx_start, word, counts, units, permille, code)
         else:
+            statusword, position, velocity, torque, error = self._inputs
+            statusword.value, position.value, velocity.value, torque.value, error.value = (
+                word, counts, units, permille, code)
             self._tx.pack_into(esc.mem, self._tx_start, *map(_VALUE, self._tx.entries))
 
     def statusword(self) -> int:

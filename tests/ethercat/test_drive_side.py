@@ -89,3 +89,33 @@ def test_an_rx_mapping_in_another_order_is_read_by_its_entries(drive: VirtualDri
     assert drive.state == sm.OPERATION_ENABLED
     cycle(drive, bytes([0x0A, 0x0F, 0x00, 0xF4, 0x01, 0, 0]))  # 500 per mille
     assert drive.torque_command_nm == pytest.approx(0.5 * 0.17)
+
+
+def sdo(drive: VirtualDrive, command: int, index: int, data: bytes = bytes(4)) -> bytes:
+    """One SDO request of subindex 0 through the drive's mailbox, as SOEM pads it; the reply's
+    4 data bytes."""
+    body = struct.pack("<HBHB", 0x2000, command, index, 0) + data
+    reply = drive.mailbox((struct.pack("<HHBB", len(body), 0, 0, 0x03 | 1 << 4) + body).ljust(128, b"\x00"), e.OP)
+    assert reply[9:12] == struct.pack("<HB", index, 0) and reply[8] & 0xE0 != 0x80, reply.hex()  # not an abort
+    return reply[12:16]
+
+
+def test_sdo_uploads_of_mapped_objects_see_the_last_cycle(drive: VirtualDrive) -> None:
+    """The cycle keeps the CST objects' values in the tuples of its struct calls and puts them
+    into the object dictionary only when something reads it (`_entries_from_cycle`): an SDO
+    upload sees each mapped object as of the last cycle, and an SDO download until the next."""
+    for word in (0x06, 0x07, 0x0F):
+        cycle(drive, bytes([word, 0, 0, 0, 0, 0, 0x0A]))
+    cycle(drive, bytes([0x0F, 0x00, 0xF4, 0x01, 0xF6, 0xFF, 0x0A]), math.pi, 2 * math.pi, 0.085)
+    assert sdo(drive, 0x40, 0x6040)[:2] == bytes([0x0F, 0x00])  # controlword
+    assert sdo(drive, 0x40, 0x6071)[:2] == struct.pack("<h", 500)  # target torque
+    assert sdo(drive, 0x40, 0x60B2)[:2] == struct.pack("<h", -10)  # torque offset
+    assert sdo(drive, 0x40, 0x6061)[:1] == bytes([0x0A])  # modes of operation display
+    assert sdo(drive, 0x40, 0x6041)[:2] == bytes([0x37, 0x02])  # statusword: operation enabled, remote
+    assert sdo(drive, 0x40, 0x6064) == struct.pack("<i", 10000)  # half a revolution
+    assert sdo(drive, 0x40, 0x6077)[:2] == struct.pack("<h", 500)  # 0.085 of 0.17 N*m
+    sdo(drive, 0x2B, 0x6071, struct.pack("<hxx", 123))  # a download holds until the next cycle
+    assert sdo(drive, 0x40, 0x6071)[:2] == struct.pack("<h", 123)
+    cycle(drive, bytes([0x0F, 0x00, 0x2C, 0x01, 0x00, 0x00, 0x0A]))  # 300 per mille
+    assert sdo(drive, 0x40, 0x6071)[:2] == struct.pack("<h", 300)
+    assert sdo(drive, 0x40, 0x6071)[:2] == struct.pack("<h", 300)
