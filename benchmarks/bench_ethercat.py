@@ -21,7 +21,7 @@ as the loop process enters it):
 
 What the backend adds over bare pysoem is no system call (both make one sendto and one
 recvfrom per exchange, `strace -f`), no net allocation and no thread hand-off (the
-process has no other Python thread): it is the Python of `ethercat_axis.exchange`, about
+process has no other Python thread): it is the Python of `ethercat_axis.compile_exchange`'s exchange, about
 2 µs hot, which costs 10 to 15 times that as the first thing run after the 1 ms wait. So
 the table times it three ways (hot in a tight loop, paced right after the wait, and once
 more right after that), beside a fixed piece of Python timed the same ways: how much
@@ -54,7 +54,7 @@ from pathlib import Path
 
 from runtime.backends.base import Sensors
 from runtime.backends.ethercat import EtherCatBackend
-from runtime.backends.ethercat_axis import exchange
+from runtime.backends.ethercat_axis import compile_exchange
 from runtime.config.load import load_rig
 from runtime.headless import run_headless
 from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
@@ -109,7 +109,7 @@ def exchanges(backend: EtherCatBackend, seconds: float, wait=sleep_until) -> dic
     thread's CPU time (`time.thread_time`: on a shared machine the wall time also holds
     what the other processes and the drives' wake-up took)."""
     master, timeout_us = backend.master, backend.bus.receive_timeout_us
-    sensors, no_io, motor, load = Sensors(), no_io_calls(backend), backend.motor, backend.load
+    sensors, no_io = Sensors(), no_io_calls(backend)
     costs: dict[str, list[float]] = {k: [] for k in ("bare", "backend", "bare_cpu", "backend_cpu", "between",
                                                      "own_paced", "own_warm", "fixed_paced", "fixed_warm")}
     wall_ns, cpu_ns = time.perf_counter_ns, time.thread_time_ns
@@ -127,8 +127,7 @@ def exchanges(backend: EtherCatBackend, seconds: float, wait=sleep_until) -> dic
             costs["bare_cpu"].append((cpu_end - cpu) / 1000.0)
             continue
         if n % 4 in (2, 3):
-            run = (lambda: exchange(no_io, motor, load, 0.01, 0.0, backend.expected_wkc)) if n % 4 == 2 \
-                else fixed_python
+            run = (lambda: no_io(0.01, 0.0)) if n % 4 == 2 else fixed_python
             kind = "own" if n % 4 == 2 else "fixed"
             for when in ("paced", "warm"):
                 start = wall_ns()
@@ -147,7 +146,7 @@ def exchanges(backend: EtherCatBackend, seconds: float, wait=sleep_until) -> dic
         backend.between_cycles()
         costs["between"].append(_us(start))
     print(f"  working-counter misses of the backend's exchanges: {backend.misses_total}")
-    costs["own"] = own_work(backend, no_io)
+    costs["own"] = own_work(no_io)
     return costs
 
 
@@ -160,22 +159,23 @@ def fixed_python() -> float:
     return total
 
 
-def no_io_calls(backend: EtherCatBackend) -> tuple:
-    """The backend's bound cyclic calls with pysoem's send and receive left out (the
-    receive answering the expected working counter): both drives' outputs packed into
-    pysoem's buffers, the inputs read out and decoded, nothing sent."""
+def no_io_calls(backend: EtherCatBackend):  # noqa: ANN201
+    """The backend's exchange compiled on its bound cyclic calls with pysoem's send and
+    receive left out (the receive answering the expected working counter): both drives'
+    outputs packed into pysoem's buffers, the inputs read out and decoded, nothing sent."""
     set_outputs, set_motor, set_load, _, _, get_motor, get_load, timeout_us = backend._io
     expected = backend.expected_wkc
-    return set_outputs, set_motor, set_load, lambda: None, lambda _: expected, get_motor, get_load, timeout_us
+    io = set_outputs, set_motor, set_load, lambda: None, lambda _: expected, get_motor, get_load, timeout_us
+    return compile_exchange(io, backend.motor, backend.load, expected)
 
 
-def own_work(backend: EtherCatBackend, io: tuple, n: int = 2000) -> list[float]:
+def own_work(no_io, n: int = 2000) -> list[float]:  # noqa: ANN001
     """µs per exchange of what the backend adds around the round trip, without the I/O and
-    hot (in a tight loop): `ethercat_axis.exchange` on `no_io_calls`."""
-    expected, motor, load, costs = backend.expected_wkc, backend.motor, backend.load, []
+    hot (in a tight loop): the exchange compiled on `no_io_calls`."""
+    costs = []
     for _ in range(n):
         start = time.perf_counter_ns()
-        exchange(io, motor, load, 0.01, 0.0, expected)
+        no_io(0.01, 0.0)
         costs.append(_us(start))
     return costs
 

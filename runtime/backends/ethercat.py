@@ -40,7 +40,7 @@ import pysoem
 from runtime.backends import pdo
 from runtime.backends.base import BackendStatus, Sensors
 from runtime.backends.cia402 import error_text
-from runtime.backends.ethercat_axis import DriveAxis, exchange
+from runtime.backends.ethercat_axis import DriveAxis, compile_exchange
 from runtime.backends.ethercat_setup import map_cst, set_sm_watchdog
 from runtime.config.schema import EthercatDrive, EthercatOptions, Rig
 from runtime.errors import BackendError
@@ -65,7 +65,7 @@ def state_name(state: int) -> str:
 
 def cyclic_calls(master: pysoem.CdefMaster, motor: pysoem.CdefSlave, load: pysoem.CdefSlave,
                  receive_timeout_us: int, load_follows_motor: bool = False) -> tuple:
-    """What one exchange calls, bound once (`ethercat_axis.exchange`): set both drives'
+    """What one exchange calls, bound once (`ethercat_axis.compile_exchange`): set both drives'
     outputs in one copy (or None), set the motor's and the load's outputs, send, receive,
     get both drives' inputs, and the receive timeout. The setters and getters of pysoem's
     `output` / `input` properties, taken from the properties themselves: one call each
@@ -168,6 +168,7 @@ class EtherCatBackend:
         self._cyclic_slaves = (master.slaves[self.bus.motor.position - 1], master.slaves[self.bus.load.position - 1])
         self._io = cyclic_calls(master, *self._cyclic_slaves, self.bus.receive_timeout_us,
                                 self.bus.load.position == self.bus.motor.position + 1)
+        self._cycle = compile_exchange(self._io, self.motor, self.load, self.expected_wkc)
         self._exchange(0.0, 0.0)  # first process data: zero torque, drives not enabled
         self._go_op(master)
 
@@ -289,7 +290,7 @@ class EtherCatBackend:
             raise BackendError("cannot write to the EtherCAT drives: the bus is not open (call open() first)")
         if (motor_torque_nm - motor_torque_nm) or (load_torque_nm - load_torque_nm):  # inf - inf, nan - nan: nan
             raise BackendError(f"torque command is not finite: motor {motor_torque_nm!r}, load {load_torque_nm!r} N*m")
-        wkc = exchange(self._io, self.motor, self.load, motor_torque_nm, load_torque_nm, self.expected_wkc)
+        wkc = self._cycle(motor_torque_nm, load_torque_nm)
         if wkc != self.expected_wkc:
             self._missed(wkc)
         else:
@@ -308,7 +309,7 @@ class EtherCatBackend:
 
     def _exchange(self, motor_torque_nm: float, load_torque_nm: float) -> None:
         """An exchange outside the loop's cycle (bring-up, shutdown)."""
-        wkc = exchange(self._io, self.motor, self.load, motor_torque_nm, load_torque_nm, self.expected_wkc)
+        wkc = self._cycle(motor_torque_nm, load_torque_nm)
         if wkc != self.expected_wkc:
             self._missed(wkc)
         else:

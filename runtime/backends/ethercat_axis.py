@@ -12,6 +12,9 @@ reset or re-enable.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 from runtime.backends import cia402, pdo
 from runtime.backends.cia402 import DriveState
 from runtime.backends.pdo import INT16_MAX, INT16_MIN
@@ -122,48 +125,80 @@ class DriveAxis:
         return f"{self.name}: {cia402.describe(self.statusword, self.fault_code)}"
 
 
-def exchange(io: tuple, motor: DriveAxis, load: DriveAxis, motor_torque_nm: float, load_torque_nm: float,
-             expected_wkc: int) -> int:
-    """One process-data exchange of both drives; returns the working counter received.
+def compile_exchange(io: tuple, motor: DriveAxis, load: DriveAxis, expected_wkc: int) -> Callable[[float, float], int]:
+    """`exchange(motor_torque_nm, load_torque_nm)`: one process-data exchange of both drives,
+    returning the working counter received, compiled for these axes and calls.
 
-    `io` is the backend's bound calls and the receive timeout, `ethercat.cyclic_calls`:
-    the setter of both drives' outputs in one copy (None where they do not lie one after
-    the other in the process image), the motor's and the load's output setters, send,
-    receive, the motor's and the load's input getters. `outputs` and `take_inputs` written
-    out in one frame for both axes, both RxPDOs in one struct call and one copy: on a
-    shared machine the cycle runs with cold caches after the loop's sleep, where every
-    Python call costs µs (benchmarks/bench_ethercat.py); the rare paths (a reset pulse, a
-    changed statusword) stay the axes' methods. The inputs are taken only when
-    `expected_wkc` came back.
+    `io` is the backend's bound calls and the receive timeout, `ethercat.cyclic_calls`: the
+    setter of both drives' outputs in one copy (None where they do not lie one after the
+    other in the process image), the motor's and the load's output setters, send, receive,
+    the motor's and the load's input getters. `outputs` and `take_inputs` of both axes in
+    one function, both RxPDOs in one struct call and one copy where it can: on a shared
+    machine the cycle runs with cold caches after the loop's sleep, where every attribute
+    and call costs (benchmarks/bench_ethercat.py), so the axes' fixed unit factors, the
+    timeout and the expected working counter are literals of the code and the calls its
+    globals. The rare paths (a reset pulse, a changed statusword) stay the axes' methods.
+    The inputs are taken only when `expected_wkc` came back.
     """
     set_outputs, set_motor, set_load, send, receive, get_motor, get_load, timeout_us = io
-    if set_outputs is None or motor._reset_cycles or load._reset_cycles:
+    one_copy = ("set_outputs(pack_both(motor._word, motor_permille, 0, {mode}, load._word, load_permille, 0, {mode}))"
+                if set_outputs is not None else
+                "set_motor(pack_rx(motor._word, motor_permille, 0, {mode}))\n"
+                "        set_load(pack_rx(load._word, load_permille, 0, {mode}))")
+    source = _EXCHANGE.format(
+        outputs=one_copy.format(mode=_MODE_CST), timeout_us=int(timeout_us), expected_wkc=int(expected_wkc),
+        low=INT16_MIN, high=INT16_MAX, **_factors("m", motor), **_factors("l", load))
+    namespace = {"motor": motor, "load": load, "set_outputs": set_outputs, "set_motor": set_motor,
+                 "set_load": set_load, "send": send, "receive": receive, "get_motor": get_motor,
+                 "get_load": get_load, "pack_both": _pack_both, "pack_rx": _pack_rx, "unpack_tx": _unpack_tx,
+                 "round": round}
+    exec(compile(source, "<motionbench exchange>", "exec"), namespace)  # noqa: S102 - our own template
+    return namespace["exchange"]
+
+
+def _factors(prefix: str, axis: DriveAxis) -> dict[str, str]:
+    """An axis' unit factors as exact literals (repr of a finite float reads back bit for bit)."""
+    values = {"signed_1000": axis._signed_1000, "rated_nm": axis._rated_nm, "rad_per_count": axis._rad_per_count,
+              "rad_s_per_unit": axis._rad_s_per_unit, "nm_per_permille": axis._nm_per_permille}
+    for name, value in values.items():
+        if not math.isfinite(value):
+            raise ValueError(f"{axis.name} drive: unit factor {name} is {value!r}; the rig's scaling must be finite")
+    return {f"{prefix}_{name}": f"({value!r})" for name, value in values.items()}
+
+
+# `DriveAxis.outputs` (Scaling.torque_permille's arithmetic) and `take_inputs` of both axes
+_EXCHANGE = """
+def exchange(motor_torque_nm, load_torque_nm):
+    if motor._reset_cycles or load._reset_cycles:
         set_motor(motor.outputs(motor_torque_nm))
         set_load(load.outputs(load_torque_nm))
-    else:  # `outputs` of both axes: zero torque and the idle controlword while not `_on`
-        motor_permille = round(motor_torque_nm * motor._signed_1000 / motor._rated_nm) if motor._on else 0
-        if motor_permille > INT16_MAX:
-            motor_permille = INT16_MAX
-        elif motor_permille < INT16_MIN:
-            motor_permille = INT16_MIN
-        load_permille = round(load_torque_nm * load._signed_1000 / load._rated_nm) if load._on else 0
-        if load_permille > INT16_MAX:
-            load_permille = INT16_MAX
-        elif load_permille < INT16_MIN:
-            load_permille = INT16_MIN
-        set_outputs(_pack_both(motor._word, motor_permille, 0, _MODE_CST, load._word, load_permille, 0, _MODE_CST))
+    else:  # zero torque and the idle controlword while an axis is not `_on`
+        motor_permille = round(motor_torque_nm * {m_signed_1000} / {m_rated_nm}) if motor._on else 0
+        if motor_permille > {high}:
+            motor_permille = {high}
+        elif motor_permille < {low}:
+            motor_permille = {low}
+        load_permille = round(load_torque_nm * {l_signed_1000} / {l_rated_nm}) if load._on else 0
+        if load_permille > {high}:
+            load_permille = {high}
+        elif load_permille < {low}:
+            load_permille = {low}
+        {outputs}
     send()
-    wkc = receive(timeout_us)
-    if wkc != expected_wkc:
+    wkc = receive({timeout_us})
+    if wkc != {expected_wkc}:
         return wkc
-    statusword, counts, velocity, torque, motor.error_code = _unpack_tx(get_motor())
+    statusword, counts, velocity, torque, motor.error_code = unpack_tx(get_motor())
     if statusword != motor.statusword:
         motor._status_changed(statusword)
-    motor.position_rad, motor.velocity_rad_s, motor.torque_nm = (
-        counts * motor._rad_per_count, velocity * motor._rad_s_per_unit, torque * motor._nm_per_permille)
-    statusword, counts, velocity, torque, load.error_code = _unpack_tx(get_load())
+    motor.position_rad = counts * {m_rad_per_count}
+    motor.velocity_rad_s = velocity * {m_rad_s_per_unit}
+    motor.torque_nm = torque * {m_nm_per_permille}
+    statusword, counts, velocity, torque, load.error_code = unpack_tx(get_load())
     if statusword != load.statusword:
         load._status_changed(statusword)
-    load.position_rad, load.velocity_rad_s, load.torque_nm = (
-        counts * load._rad_per_count, velocity * load._rad_s_per_unit, torque * load._nm_per_permille)
+    load.position_rad = counts * {l_rad_per_count}
+    load.velocity_rad_s = velocity * {l_rad_s_per_unit}
+    load.torque_nm = torque * {l_nm_per_permille}
     return wkc
+"""
