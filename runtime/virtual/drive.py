@@ -10,7 +10,9 @@ buffer from the shaft it drives. Outputs are ignored outside OP.
 The drive side is written from the standard on its own (its state machine, object
 dictionary, PDO packing and units), not from the master's `cia402` / `pdo` modules,
 so that an end-to-end test catches a misreading on either side. The PDO layout is
-compiled once per mapping change into one `struct.Struct` per direction.
+compiled once per mapping change into one `struct.Struct` per direction; with the CST
+mapping the cycle keeps the mapped objects' values as the tuples of its struct calls
+and puts them into the object dictionary when something reads it (`_entries_from_cycle`).
 """
 
 from __future__ import annotations
@@ -190,11 +192,11 @@ class VirtualDrive:
         the cycle costs µs after the drives' sleep, benchmarks/bench_ethercat.py): the
         state machine's remembered answer looked up here, the torque's arithmetic inline."""
         esc = self.esc
+        if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
+            self._compile()  # in every state: `give_inputs` of the same cycle relies on it
         if esc.mem[_AL_STATUS] & 0x0F != _OP:
             self.torque_command_nm = 0.0
             return
-        if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
-            self._compile()
         if self._rx_cst:
             controlword, target, offset, mode = self._rx_values = self._rx.unpack_from(esc.mem, self._rx_start)
         else:
@@ -229,7 +231,8 @@ class VirtualDrive:
         return after
 
     def give_inputs(self, position_rad: float, velocity_rad_s: float, torque_nm: float) -> None:
-        """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""
+        """Write the TxPDO from the shaft's state (SAFE-OP and OP), after `take_outputs` of the
+        same cycle (which compiles the layout after a change)."""
         direction = self._direction
         word = _STATUSWORD[self.state]
         counts = direction * _floor(position_rad * self._counts_per_rad)
@@ -240,8 +243,6 @@ class VirtualDrive:
         permille = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
         code = self.error_code
         esc = self.esc
-        if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
-            self._compile()
         if self._tx_cst:
             self._tx_values = word, counts, units, permille, code  # the OD's values (_entries_from_cycle)
             self._tx.pack_into(esc.mem, self._tx_start, word, counts, units, permille, code)
