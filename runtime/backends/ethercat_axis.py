@@ -18,6 +18,7 @@ from collections.abc import Callable
 from runtime.backends import cia402, pdo
 from runtime.backends.cia402 import DriveState
 from runtime.backends.pdo import INT16_MAX, INT16_MIN
+from runtime.errors import BackendError
 
 GENERIC_FAULT = 0x1000  # reported when bit 3 is set but 0x603F holds 0
 # the cycle's struct calls as module globals: one lookup each per cycle, not two
@@ -162,7 +163,9 @@ def _factors(prefix: str, axis: DriveAxis) -> dict[str, str]:
               "rad_s_per_unit": axis._rad_s_per_unit, "nm_per_permille": axis._nm_per_permille}
     for name, value in values.items():
         if not math.isfinite(value):
-            raise ValueError(f"{axis.name} drive: unit factor {name} is {value!r}; the rig's scaling must be finite")
+            raise BackendError(f"{axis.name} drive: its unit factor {name} is {value!r}; the rig's ethercat "
+                               f"{axis.name} drive needs a finite, non-zero rated_torque_nm, encoder_counts_per_rev "
+                               "and velocity_rad_s_per_unit")
     return {f"{prefix}_{name}": f"({value!r})" for name, value in values.items()}
 
 
