@@ -10,7 +10,9 @@ buffer from the shaft it drives. Outputs are ignored outside OP.
 The drive side is written from the standard on its own (its state machine, object
 dictionary, PDO packing and units), not from the master's `cia402` / `pdo` modules,
 so that an end-to-end test catches a misreading on either side. The PDO layout is
-compiled once per mapping change into one `struct.Struct` per direction.
+compiled once per mapping change into one `struct.Struct` per direction; with the CST
+mapping the cycle keeps the mapped objects' values as the tuples of its struct calls
+and puts them into the object dictionary when something reads it (`_entries_from_cycle`).
 """
 
 from __future__ import annotations
@@ -32,6 +34,11 @@ MODE_CST = 10  # 0x6060: cyclic synchronous torque
 INT16_MIN, INT16_MAX = -0x8000, 0x7FFF
 INT32_MIN, INT32_MAX = -0x80000000, 0x7FFFFFFF
 STEP_MEMORY = 256  # state machine answers remembered (state, controlword, previous, 0x605A)
+# the cycle's constants and calls as module globals: one lookup each per frame, not two
+_AL_STATUS, _OP, _FAULT, _ENABLED = esc_mod.AL_STATUS, esc_mod.OP, sm.FAULT, sm.OPERATION_ENABLED
+_NOT_QUICK_STOP = ~sm.QUICK_STOP_BIT
+_STATUSWORD = {state: word | sm.REMOTE for state, word in sm.STATUSWORD.items()}  # 0x6041 of each state, remote
+_floor = math.floor
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +83,7 @@ class PdoLayout:
     def __init__(self, entries: list[Entry]) -> None:
         self.entries = entries
         self.packer = struct.Struct("<" + "".join(e.fmt for e in entries))
+        self.unpack_from, self.pack_into = self.packer.unpack_from, self.packer.pack_into
 
 
 class VirtualDrive:
@@ -107,6 +115,7 @@ class VirtualDrive:
         self.error_code = 0
         self.torque_command_nm = 0.0
         self._compiled_version = self._compiled_generation = -1
+        self._rx_values = self._tx_values = None  # the last cycle's PDO values, not yet in the OD
         self._steps: dict[tuple[str, int, int, int], str] = {}
         o = self.od.objects
         self._controlword, self._mode, self._mode_shown = o[0x6040][0], o[0x6060][0], o[0x6061][0]
@@ -114,6 +123,7 @@ class VirtualDrive:
         self._inputs = (o[0x6041][0], o[0x6064][0], o[0x606C][0], o[0x6077][0], o[0x603F][0])
         self._rated, self._quick_stop_option = o[0x6076][0], o[0x605A][0]
         self._counts_per_rad, self._units_per_rad_s = i.counts_per_rev / (2.0 * math.pi), 1.0 / i.velocity_rad_s_per_unit
+        self._direction = i.direction
 
     # -- esc.Application ---------------------------------------------------------------
 
@@ -121,6 +131,7 @@ class VirtualDrive:
         return self.od.pdo_size(RX_ASSIGN), self.od.pdo_size(TX_ASSIGN)
 
     def mailbox(self, request: bytes, state: int) -> bytes:
+        self._entries_from_cycle()  # an SDO upload of a mapped object sees the last cycle's value
         if sdoinfo.is_request(request):
             return self.sdo.framed(sdoinfo.answer(self.od, request))
         return self.sdo.handle(request, pdo_config_allowed=state == esc_mod.PREOP)
@@ -145,9 +156,26 @@ class VirtualDrive:
 
     # -- the process data cycle ---------------------------------------------------------------
 
+    def _entries_from_cycle(self) -> None:
+        """The mapped objects' values of the last cycle into the object dictionary. With the
+        CST mapping the cycle keeps them as the two tuples its struct calls give and take,
+        instead of nine attribute stores per frame; every reader of the entries outside the
+        cycle (an SDO access, a new layout) calls this first, so it sees what it saw when
+        the cycle stored them itself."""
+        rx, tx = self._rx_values, self._tx_values
+        if rx is not None:
+            self._controlword.value, self._target.value, self._offset.value, self._mode.value = rx
+            self._mode_shown.value = rx[3]
+            self._rx_values = None
+        if tx is not None:
+            for entry, value in zip(self._inputs, tx):
+                entry.value = value
+            self._tx_values = None
+
     def _compile(self) -> None:
         """The layouts and buffer addresses, built again only after the mapping or the
         SyncManagers changed (per frame only the two precompiled structs run)."""
+        self._entries_from_cycle()
         self._rx = PdoLayout(self.od.assigned_entries(RX_ASSIGN))
         self._tx = PdoLayout(self.od.assigned_entries(TX_ASSIGN))
         self._rx_start, self._tx_start = self.esc.sm_start(2), self.esc.sm_start(3)
@@ -158,69 +186,74 @@ class VirtualDrive:
         self._compiled_version, self._compiled_generation = self.od.mapping_version, self.esc.generation
 
     def take_outputs(self) -> None:
-        """Read the RxPDO and step the state machine (in OP only)."""
+        """Read the RxPDO and step the state machine (in OP only).
+
+        Written for the cold caches of a shared machine (every attribute, global and call of
+        the cycle costs µs after the drives' sleep, benchmarks/bench_ethercat.py): the
+        state machine's remembered answer looked up here, the torque's arithmetic inline."""
         esc = self.esc
-        if esc.mem[esc_mod.AL_STATUS] & 0x0F != esc_mod.OP:
+        if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
+            self._compile()  # in every state: `give_inputs` of the same cycle relies on it
+        if esc.mem[_AL_STATUS] & 0x0F != _OP:
             self.torque_command_nm = 0.0
             return
-        if self._compiled_version != self.od.mapping_version or self._compiled_generation != esc.generation:
-            self._compile()
-        rx = self._rx
         if self._rx_cst:
-            controlword, target, offset, mode = rx.packer.unpack_from(esc.mem, self._rx_start)
-            self._controlword.value, self._target.value, self._offset.value, self._mode.value = (
-                controlword, target, offset, mode)
+            controlword, target, offset, mode = self._rx_values = self._rx.unpack_from(esc.mem, self._rx_start)
         else:
-            for entry, value in zip(rx.entries, rx.packer.unpack_from(esc.mem, self._rx_start)):
+            rx = self._rx
+            for entry, value in zip(rx.entries, rx.unpack_from(esc.mem, self._rx_start)):
                 entry.value = value
-            controlword = self._controlword.value
+            controlword, target, offset, mode = (self._controlword.value, self._target.value, self._offset.value,
+                                                 self._mode.value)
+            self._mode_shown.value = mode
         before = self.state
-        commanded = controlword & ~sm.QUICK_STOP_BIT if self.quick_stop_held else controlword
-        self.state = self._step(before, commanded, self.previous_controlword, self._quick_stop_option.value)
-        if before == sm.FAULT and self.state != sm.FAULT:
+        key = (before, controlword & _NOT_QUICK_STOP if self.quick_stop_held else controlword,
+               self.previous_controlword, self._quick_stop_option.value)
+        state = self._steps.get(key)
+        if state is None:
+            state = self._step(key)
+        self.state = state
+        if before == _FAULT and state != _FAULT:
             self.error_code = 0
         self.previous_controlword = controlword
-        mode = self._mode_shown.value = self._mode.value
-        if self.state == sm.OPERATION_ENABLED and mode == MODE_CST:
-            self.torque_command_nm = self._torque_nm(self._target.value + self._offset.value)
+        if state == _ENABLED and mode == MODE_CST:
+            self.torque_command_nm = self._direction * (target + offset) * self._rated.value * 1e-6
         else:
             self.torque_command_nm = 0.0
 
-    def _step(self, state: str, controlword: int, previous: int, option: int) -> str:
-        """`statemachine.step`, remembered: a pure function the drive asks the same few
-        questions every cycle (bounded, so that a master's random controlwords cannot grow it)."""
-        key = (state, controlword, previous, option)
-        after = self._steps.get(key)
-        if after is None:
-            if len(self._steps) >= STEP_MEMORY:
-                self._steps.clear()
-            after = self._steps[key] = sm.step(state, controlword, previous, option)
+    def _step(self, key: tuple[str, int, int, int]) -> str:
+        """`statemachine.step` of (state, controlword, previous, option), remembered: a pure
+        function the drive asks the same few questions every cycle (bounded, so that a
+        master's random controlwords cannot grow it)."""
+        if len(self._steps) >= STEP_MEMORY:
+            self._steps.clear()
+        after = self._steps[key] = sm.step(*key)
         return after
 
     def give_inputs(self, position_rad: float, velocity_rad_s: float, torque_nm: float) -> None:
-        """Write the TxPDO from the shaft's state (SAFE-OP and OP)."""
-        direction = self.identity.direction
-        statusword, position, velocity, torque, error = self._inputs
-        word = statusword.value = sm.STATUSWORD[self.state] | sm.REMOTE
-        counts = direction * math.floor(position_rad * self._counts_per_rad)
-        counts = position.value = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
+        """Write the TxPDO from the shaft's state (SAFE-OP and OP), after `take_outputs` of the
+        same cycle (which compiles the layout after a change)."""
+        direction = self._direction
+        word = _STATUSWORD[self.state]
+        counts = direction * _floor(position_rad * self._counts_per_rad)
+        counts = (counts + 0x80000000) % 0x100000000 - 0x80000000  # a 32-bit counter wraps
         units = direction * round(velocity_rad_s * self._units_per_rad_s)
-        units = velocity.value = INT32_MAX if units > INT32_MAX else INT32_MIN if units < INT32_MIN else units
+        units = INT32_MAX if units > INT32_MAX else INT32_MIN if units < INT32_MIN else units
         permille = direction * round(torque_nm * 1e6 / self._rated.value)
-        permille = torque.value = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
-        code = error.value = self.error_code
-        if self._compiled_version != self.od.mapping_version or self._compiled_generation != self.esc.generation:
-            self._compile()
+        permille = INT16_MAX if permille > INT16_MAX else INT16_MIN if permille < INT16_MIN else permille
+        code = self.error_code
+        esc = self.esc
         if self._tx_cst:
-            self._tx.packer.pack_into(self.esc.mem, self._tx_start, word, counts, units, permille, code)
+            self._tx_values = word, counts, units, permille, code  # the OD's values (_entries_from_cycle)
+            self._tx.pack_into(esc.mem, self._tx_start, word, counts, units, permille, code)
         else:
-            self._tx.packer.pack_into(self.esc.mem, self._tx_start, *map(_VALUE, self._tx.entries))
-
-    def _torque_nm(self, permille: int) -> float:
-        return self.identity.direction * permille * self._rated.value * 1e-6
+            statusword, position, velocity, torque, error = self._inputs
+            statusword.value, position.value, velocity.value, torque.value, error.value = (
+                word, counts, units, permille, code)
+            self._tx.pack_into(esc.mem, self._tx_start, *map(_VALUE, self._tx.entries))
 
     def statusword(self) -> int:
-        return sm.STATUSWORD[self.state] | sm.REMOTE
+        return _STATUSWORD[self.state]
 
     def describe(self) -> dict[str, object]:
         """The drive's state for the control socket and for tests."""
