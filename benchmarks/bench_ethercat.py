@@ -160,7 +160,7 @@ def fixed_python() -> float:
 
 
 def no_io_calls(backend: EtherCatBackend):  # noqa: ANN201
-    """The backend's exchange compiled on its bound cyclic calls with pysoem's send and
+    """The backend's exchange built on its bound cyclic calls with pysoem's send and
     receive left out (the receive answering the expected working counter): both drives'
     outputs packed into pysoem's buffers, the inputs read out and decoded, nothing sent."""
     set_outputs, set_motor, set_load, _, _, get_motor, get_load, timeout_us = backend._io
@@ -171,7 +171,7 @@ def no_io_calls(backend: EtherCatBackend):  # noqa: ANN201
 
 def own_work(no_io, n: int = 2000) -> list[float]:  # noqa: ANN001
     """µs per exchange of what the backend adds around the round trip, without the I/O and
-    hot (in a tight loop): the exchange compiled on `no_io_calls`."""
+    hot (in a tight loop): the exchange built on `no_io_calls`."""
     costs = []
     for _ in range(n):
         start = time.perf_counter_ns()

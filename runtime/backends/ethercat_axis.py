@@ -128,37 +128,60 @@ class DriveAxis:
 
 def compile_exchange(io: tuple, motor: DriveAxis, load: DriveAxis, expected_wkc: int) -> Callable[[float, float], int]:
     """`exchange(motor_torque_nm, load_torque_nm)`: one process-data exchange of both drives,
-    returning the working counter received, compiled for these axes and calls.
+    returning the working counter received, built for these axes and calls.
 
     `io` is the backend's bound calls and the receive timeout, `ethercat.cyclic_calls`: the
     setter of both drives' outputs in one copy (None where they do not lie one after the
     other in the process image), the motor's and the load's output setters, send, receive,
-    the motor's and the load's input getters. `outputs` and `take_inputs` of both axes in
-    one function, both RxPDOs in one struct call and one copy where it can: on a shared
+    the motor's and the load's input getters. It is `outputs` and `take_inputs` of both axes
+    in one function, both RxPDOs in one struct call and one copy where it can: on a shared
     machine the cycle runs with cold caches after the loop's sleep, where every attribute
     and call costs (benchmarks/bench_ethercat.py), so the axes' fixed unit factors, the
-    timeout and the expected working counter are literals of the code and the calls its
-    globals. The rare paths (a reset pulse, a changed statusword) stay the axes' methods.
-    The inputs are taken only when `expected_wkc` came back.
+    timeout, the expected working counter and the calls are the closure's own variables,
+    read without an attribute look-up. The rare paths (a reset pulse, a changed statusword)
+    stay the axes' methods. The inputs are taken only when `expected_wkc` came back.
     """
     set_outputs, set_motor, set_load, send, receive, get_motor, get_load, timeout_us = io
-    one_copy = ("set_outputs(pack_both(motor._word, motor_permille, 0, {mode}, load._word, load_permille, 0, {mode}))"
-                if set_outputs is not None else
-                "set_motor(pack_rx(motor._word, motor_permille, 0, {mode}))\n"
-                "        set_load(pack_rx(load._word, load_permille, 0, {mode}))")
-    source = _EXCHANGE.format(
-        outputs=one_copy.format(mode=_MODE_CST), timeout_us=int(timeout_us), expected_wkc=int(expected_wkc),
-        low=INT16_MIN, high=INT16_MAX, **_factors("m", motor), **_factors("l", load))
-    namespace = {"motor": motor, "load": load, "set_outputs": set_outputs, "set_motor": set_motor,
-                 "set_load": set_load, "send": send, "receive": receive, "get_motor": get_motor,
-                 "get_load": get_load, "pack_both": _pack_both, "pack_rx": _pack_rx, "unpack_tx": _unpack_tx,
-                 "round": round}
-    exec(compile(source, "<motionbench exchange>", "exec"), namespace)  # noqa: S102 - our own template
-    return namespace["exchange"]
+    m_signed, m_rated, m_rad, m_rad_s, m_nm = _factors(motor)
+    l_signed, l_rated, l_rad, l_rad_s, l_nm = _factors(load)
+    timeout_us, expected_wkc = int(timeout_us), int(expected_wkc)
+    low, high, mode = INT16_MIN, INT16_MAX, _MODE_CST
+    pack_both, pack_rx, unpack_tx = _pack_both, _pack_rx, _unpack_tx
+
+    def exchange(motor_torque_nm: float, load_torque_nm: float) -> int:
+        if motor._reset_cycles or load._reset_cycles:
+            set_motor(motor.outputs(motor_torque_nm))
+            set_load(load.outputs(load_torque_nm))
+        else:  # zero torque and the idle controlword while an axis is not `_on` (Scaling.torque_permille)
+            motor_permille = round(motor_torque_nm * m_signed / m_rated) if motor._on else 0
+            motor_permille = high if motor_permille > high else low if motor_permille < low else motor_permille
+            load_permille = round(load_torque_nm * l_signed / l_rated) if load._on else 0
+            load_permille = high if load_permille > high else low if load_permille < low else load_permille
+            if set_outputs is not None:
+                set_outputs(pack_both(motor._word, motor_permille, 0, mode, load._word, load_permille, 0, mode))
+            else:
+                set_motor(pack_rx(motor._word, motor_permille, 0, mode))
+                set_load(pack_rx(load._word, load_permille, 0, mode))
+        send()
+        wkc = receive(timeout_us)
+        if wkc != expected_wkc:
+            return wkc
+        statusword, counts, velocity, torque, motor.error_code = unpack_tx(get_motor())
+        if statusword != motor.statusword:
+            motor._status_changed(statusword)
+        motor.position_rad, motor.velocity_rad_s, motor.torque_nm = counts * m_rad, velocity * m_rad_s, torque * m_nm
+        statusword, counts, velocity, torque, load.error_code = unpack_tx(get_load())
+        if statusword != load.statusword:
+            load._status_changed(statusword)
+        load.position_rad, load.velocity_rad_s, load.torque_nm = counts * l_rad, velocity * l_rad_s, torque * l_nm
+        return wkc
+
+    return exchange
 
 
-def _factors(prefix: str, axis: DriveAxis) -> dict[str, str]:
-    """An axis' unit factors as exact literals (repr of a finite float reads back bit for bit)."""
+def _factors(axis: DriveAxis) -> tuple[float, float, float, float, float]:
+    """An axis' fixed unit factors (torque scale, rated torque, rad per count, rad/s per
+    velocity unit, N*m per permille), each checked finite."""
     values = {"signed_1000": axis._signed_1000, "rated_nm": axis._rated_nm, "rad_per_count": axis._rad_per_count,
               "rad_s_per_unit": axis._rad_s_per_unit, "nm_per_permille": axis._nm_per_permille}
     for name, value in values.items():
@@ -166,42 +189,4 @@ def _factors(prefix: str, axis: DriveAxis) -> dict[str, str]:
             raise BackendError(f"{axis.name} drive: its unit factor {name} is {value!r}; the rig's ethercat "
                                f"{axis.name} drive needs a finite, non-zero rated_torque_nm, encoder_counts_per_rev "
                                "and velocity_rad_s_per_unit")
-    return {f"{prefix}_{name}": f"({value!r})" for name, value in values.items()}
-
-
-# `DriveAxis.outputs` (Scaling.torque_permille's arithmetic) and `take_inputs` of both axes
-_EXCHANGE = """
-def exchange(motor_torque_nm, load_torque_nm):
-    if motor._reset_cycles or load._reset_cycles:
-        set_motor(motor.outputs(motor_torque_nm))
-        set_load(load.outputs(load_torque_nm))
-    else:  # zero torque and the idle controlword while an axis is not `_on`
-        motor_permille = round(motor_torque_nm * {m_signed_1000} / {m_rated_nm}) if motor._on else 0
-        if motor_permille > {high}:
-            motor_permille = {high}
-        elif motor_permille < {low}:
-            motor_permille = {low}
-        load_permille = round(load_torque_nm * {l_signed_1000} / {l_rated_nm}) if load._on else 0
-        if load_permille > {high}:
-            load_permille = {high}
-        elif load_permille < {low}:
-            load_permille = {low}
-        {outputs}
-    send()
-    wkc = receive({timeout_us})
-    if wkc != {expected_wkc}:
-        return wkc
-    statusword, counts, velocity, torque, motor.error_code = unpack_tx(get_motor())
-    if statusword != motor.statusword:
-        motor._status_changed(statusword)
-    motor.position_rad = counts * {m_rad_per_count}
-    motor.velocity_rad_s = velocity * {m_rad_s_per_unit}
-    motor.torque_nm = torque * {m_nm_per_permille}
-    statusword, counts, velocity, torque, load.error_code = unpack_tx(get_load())
-    if statusword != load.statusword:
-        load._status_changed(statusword)
-    load.position_rad = counts * {l_rad_per_count}
-    load.velocity_rad_s = velocity * {l_rad_s_per_unit}
-    load.torque_nm = torque * {l_nm_per_permille}
-    return wkc
-"""
+    return tuple(values.values())
