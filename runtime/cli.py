@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -91,6 +92,11 @@ def main(argv: list[str] | None = None) -> int:
         # a run that could not start (a refused --inject, an output it cannot write, a rig that
         # does not come up) exits 2 like any other error of a run, as the README says
         return 2 if args.command == "run" else 1
+    except BrokenPipeError:  # `motionbench analyze X | head`: the reader left; no traceback
+        # whatever ran has cleaned up on its way out (a run's runtime closes in its finally);
+        # stdout goes to /dev/null so that the interpreter's last flush does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # as a tool killed by SIGPIPE
 
 
 def _dispatch(args: argparse.Namespace) -> int:

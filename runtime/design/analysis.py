@@ -88,10 +88,17 @@ class LoopAnalysis:
 
 
 def not_covered_reason(experiment: Experiment) -> str | None:
+    """Why the run's signals are not predicted (None: they are). An identification run's
+    excitation is not a reference the loop model plays; its loop is analysed all the same."""
     preset = experiment.preset
     if preset.kind == "identify":
-        return f"{preset.name}: an identification run (open or low-gain loop under excitation); nothing to predict"
+        return (f"{preset.name}: an identification run (a low-gain loop under excitation); its signals are not "
+                "predicted (`motionbench analyze` gives the loop that holds the operating point)")
     return None
+
+
+HOLDING_LOOP = ("the low-gain loop that holds the operating point; the excitation is added to its torque "
+                "command")
 
 
 def analyze(experiment: Experiment, plant: PlantParams | None = None, points: int = 2000,
@@ -101,9 +108,6 @@ def analyze(experiment: Experiment, plant: PlantParams | None = None, points: in
         from runtime.design import analysis_learning  # the feedback underneath, and the learning's condition
 
         return analysis_learning.analyze_learning(experiment, plant, points, step_s)
-    reason = not_covered_reason(experiment)
-    if reason is not None:
-        return LoopAnalysis(experiment.preset.name, covered=False, note=reason)
     if experiment.preset.mimo is not None:
         from runtime.design.analysis_mimo import analyze_mimo
 
@@ -133,7 +137,8 @@ def analyze(experiment: Experiment, plant: PlantParams | None = None, points: in
     reference = _reference_response(reference_sys, out, dt, omega)
     t, step, torque_step = _steps(reference_sys, closed, out, dt, step_s)
     return LoopAnalysis(
-        experiment.preset.name, covered=True, stable=stable, gain_margin_db=gm, phase_crossover_rad_s=w_pc,
+        experiment.preset.name, covered=True, note=HOLDING_LOOP if experiment.preset.kind == "identify" else "",
+        stable=stable, gain_margin_db=gm, phase_crossover_rad_s=w_pc,
         phase_margin_deg=pm, gain_crossover_rad_s=w_gc, sensitivity_peak=float(sensitivity[peak]),
         sensitivity_peak_rad_s=float(omega[peak]), modes=modes,
         flexible_mode=min(flexible, key=lambda m: m[1]) if flexible else None,

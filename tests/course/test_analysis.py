@@ -99,9 +99,21 @@ def test_a_loop_the_model_calls_unstable_is_called_so() -> None:
     assert min(z for _, z in a.modes) < 0.0
 
 
-def test_a_loop_the_model_does_not_hold_is_refused_not_guessed() -> None:
-    a = analyze(load_preset("identify-prbs"))
-    assert not a.covered and "identification run" in a.note and a.phase_margin_deg is None
+def test_an_identification_run_gives_the_loop_that_holds_its_operating_point() -> None:
+    experiment = load_preset("identify-prbs")
+    a = analyze(experiment)
+    assert a.covered and a.stable and "holds the operating point" in a.note
+    # the PI on the rigid body J: |kp + ki/(jw)| = J w at w^2 = (kp^2 + sqrt(kp^4 + 4 J^2 ki^2)) / (2 J^2);
+    # the shaft, the current loop and the delay move it by a few per cent
+    v, plant = experiment.preset.controller.velocity, experiment.rig.plant
+    inertia = plant.motor_inertia_kg_m2 + plant.total_load_inertia_kg_m2
+    rigid = math.sqrt((v.kp ** 2 + math.sqrt(v.kp ** 4 + 4 * inertia ** 2 * v.ki ** 2)) / (2 * inertia ** 2))
+    assert a.gain_crossover_rad_s == pytest.approx(rigid, rel=0.05)
+
+
+def test_a_combination_no_model_holds_is_refused_not_guessed() -> None:
+    a = analyze(load_preset("dob-disturbance", overrides=("mimo.type=modal", "mimo.twist_damping_nm_s_per_rad=0.1")))
+    assert not a.covered and "nothing is predicted" in a.note and a.phase_margin_deg is None
 
 
 def test_the_margins_of_a_known_loop() -> None:
@@ -123,6 +135,16 @@ def test_analyze_command_prints_and_draws(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr
     assert "phase margin" in out.stdout and "flexible mode" in out.stdout
     assert png.stat().st_size > 20_000
-    refused = subprocess.run([sys.executable, "-m", "runtime.cli", "analyze", "identify-prbs"],
+    refused = subprocess.run([sys.executable, "-m", "runtime.cli", "analyze", "dob-disturbance",
+                              "--set", "mimo.type=modal", "--set", "mimo.twist_damping_nm_s_per_rad=0.1"],
                              capture_output=True, text=True, timeout=300)
-    assert refused.returncode == 2 and "nothing to predict" in refused.stdout
+    assert refused.returncode == 2 and "nothing is predicted" in refused.stdout
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback() -> None:
+    # `motionbench analyze X --json | head -1`: the pipe closes before the output is written
+    reader_gone = subprocess.Popen([sys.executable, "-m", "runtime.cli", "analyze", "ilc-pd", "--json"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    reader_gone.stdout.close()  # nobody reads: the first write that fills nothing raises EPIPE
+    _, err = reader_gone.communicate(timeout=300)
+    assert reader_gone.returncode == 141 and b"Traceback" not in err, err.decode()
