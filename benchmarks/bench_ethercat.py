@@ -21,7 +21,7 @@ as the loop process enters it):
 
 What the backend adds over bare pysoem is no system call (both make one sendto and one
 recvfrom per exchange, `strace -f`), no net allocation and no thread hand-off (the
-process has no other Python thread): it is the Python of `ethercat_axis.compile_exchange`'s exchange, about
+process has no other Python thread): it is the Python of `ethercat_axis.build_exchange`'s exchange, about
 2 µs hot, which costs 10 to 15 times that as the first thing run after the 1 ms wait. So
 the table times it three ways (hot in a tight loop, paced right after the wait, and once
 more right after that), beside a fixed piece of Python timed the same ways: how much
@@ -54,7 +54,7 @@ from pathlib import Path
 
 from runtime.backends.base import Sensors
 from runtime.backends.ethercat import EtherCatBackend
-from runtime.backends.ethercat_axis import compile_exchange
+from runtime.backends.ethercat_axis import build_exchange
 from runtime.config.load import load_rig
 from runtime.headless import run_headless
 from runtime.loop.realtime import enter_realtime, now_ns, sleep_until
@@ -163,10 +163,10 @@ def no_io_calls(backend: EtherCatBackend):  # noqa: ANN201
     """The backend's exchange built on its bound cyclic calls with pysoem's send and
     receive left out (the receive answering the expected working counter): both drives'
     outputs packed into pysoem's buffers, the inputs read out and decoded, nothing sent."""
-    set_outputs, set_motor, set_load, _, _, get_motor, get_load, timeout_us = backend._io
+    set_motor, set_load, _, _, get_motor, get_load, timeout_us = backend._io
     expected = backend.expected_wkc
-    io = set_outputs, set_motor, set_load, lambda: None, lambda _: expected, get_motor, get_load, timeout_us
-    return compile_exchange(io, backend.motor, backend.load, expected)
+    io = set_motor, set_load, lambda: None, lambda _: expected, get_motor, get_load, timeout_us
+    return build_exchange(io, backend.motor, backend.load, expected)
 
 
 def own_work(no_io, n: int = 2000) -> list[float]:  # noqa: ANN001

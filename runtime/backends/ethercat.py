@@ -40,9 +40,9 @@ import pysoem
 from runtime.backends import pdo
 from runtime.backends.base import BackendStatus, Sensors
 from runtime.backends.cia402 import error_text
-from runtime.backends.ethercat_axis import DriveAxis, compile_exchange
+from runtime.backends.ethercat_axis import DriveAxis, build_exchange
 from runtime.backends.ethercat_setup import map_cst, set_sm_watchdog
-from runtime.config.schema import EthercatDrive, EthercatOptions, Rig
+from runtime.config.schema import EthercatDrive, Rig
 from runtime.errors import BackendError
 
 SII_GENERAL, SII_END, SII_START_WORD, COE_SDO_CA = 30, 0xFFFF, 0x40, 0x20
@@ -64,42 +64,16 @@ def state_name(state: int) -> str:
 
 
 def cyclic_calls(master: pysoem.CdefMaster, motor: pysoem.CdefSlave, load: pysoem.CdefSlave,
-                 receive_timeout_us: int, load_follows_motor: bool = False) -> tuple:
-    """What one exchange calls, bound once (`ethercat_axis.compile_exchange`): set both drives'
-    outputs in one copy (or None), set the motor's and the load's outputs, send, receive,
-    get both drives' inputs, and the receive timeout. The setters and getters of pysoem's
-    `output` / `input` properties, taken from the properties themselves: one call each
-    per cycle instead of a property lookup first. `load_follows_motor`: the load drive is
-    the slave right after the motor's on the bus."""
+                 receive_timeout_us: int) -> tuple:
+    """What one exchange calls, bound once (`ethercat_axis.build_exchange`): set the motor's
+    and the load's outputs, send, receive, get both drives' inputs, and the receive timeout.
+    The setters and getters of pysoem's `output` / `input` properties, taken from the
+    properties themselves: one call each per cycle instead of a property lookup first."""
     kind = type(motor)
     bind = lambda function, slave: function.__get__(slave, kind)  # noqa: E731
-    set_motor, set_load = bind(kind.output.fset, motor), bind(kind.output.fset, load)
-    one_copy = _one_copy_setter(motor, load, set_motor, set_load) if load_follows_motor else None
-    return (one_copy, set_motor, set_load, master.send_processdata,
+    return (bind(kind.output.fset, motor), bind(kind.output.fset, load), master.send_processdata,
             master.receive_processdata, bind(kind.input.fget, motor), bind(kind.input.fget, load),
             receive_timeout_us)
-
-
-def _one_copy_setter(motor: pysoem.CdefSlave, load: pysoem.CdefSlave, set_motor, set_load):  # noqa: ANN001, ANN202
-    """The motor's output setter where both drives' RxPDOs go into the process image in one
-    copy through it (the load the slave right after the motor), else None. pysoem's setter
-    copies all the bytes it is given from the motor's outputs on, and SOEM maps the outputs
-    of consecutive slaves one after the other (ecx_config_map_group): so both go in one call.
-    Checked here once with a pattern read back through both slaves' getters (a pysoem that
-    checks the length, or another layout, keeps the two copies)."""
-    if len(motor.output) != pdo.RX_SIZE or len(load.output) != pdo.RX_SIZE:
-        return None
-    before_motor, before_load = motor.output, load.output
-    pattern = bytes(range(1, 2 * pdo.RX_SIZE + 1))
-    try:
-        set_motor(pattern)
-        lands = motor.output == pattern[:pdo.RX_SIZE] and load.output == pattern[pdo.RX_SIZE:]
-    except (ValueError, TypeError, IndexError):  # a setter that refuses more than the slave's bytes
-        lands = False
-    finally:
-        set_motor(before_motor)
-        set_load(before_load)
-    return set_motor if lands else None
 
 
 class EtherCatBackend:
@@ -166,9 +140,8 @@ class EtherCatBackend:
         self._require_state(master, pysoem.SAFEOP_STATE, "after the PDO mapping")
         self.expected_wkc = master.expected_wkc
         self._cyclic_slaves = (master.slaves[self.bus.motor.position - 1], master.slaves[self.bus.load.position - 1])
-        self._io = cyclic_calls(master, *self._cyclic_slaves, self.bus.receive_timeout_us,
-                                self.bus.load.position == self.bus.motor.position + 1)
-        self._cycle = compile_exchange(self._io, self.motor, self.load, self.expected_wkc)
+        self._io = cyclic_calls(master, *self._cyclic_slaves, self.bus.receive_timeout_us)
+        self._cycle = build_exchange(self._io, self.motor, self.load, self.expected_wkc)
         self._exchange(0.0, 0.0)  # first process data: zero torque, drives not enabled
         self._go_op(master)
 

@@ -23,7 +23,6 @@ from runtime.errors import BackendError
 GENERIC_FAULT = 0x1000  # reported when bit 3 is set but 0x603F holds 0
 # the cycle's struct calls as module globals: one lookup each per cycle, not two
 _pack_rx, _unpack_tx, _MODE_CST = pdo.pack_rx_fields, pdo.unpack_tx_fields, pdo.MODE_CST
-_pack_both = pdo.pack_two_rx_fields
 
 
 class DriveAxis:
@@ -126,27 +125,25 @@ class DriveAxis:
         return f"{self.name}: {cia402.describe(self.statusword, self.fault_code)}"
 
 
-def compile_exchange(io: tuple, motor: DriveAxis, load: DriveAxis, expected_wkc: int) -> Callable[[float, float], int]:
+def build_exchange(io: tuple, motor: DriveAxis, load: DriveAxis, expected_wkc: int) -> Callable[[float, float], int]:
     """`exchange(motor_torque_nm, load_torque_nm)`: one process-data exchange of both drives,
     returning the working counter received, built for these axes and calls.
 
     `io` is the backend's bound calls and the receive timeout, `ethercat.cyclic_calls`: the
-    setter of both drives' outputs in one copy (None where they do not lie one after the
-    other in the process image), the motor's and the load's output setters, send, receive,
-    the motor's and the load's input getters. It is `outputs` and `take_inputs` of both axes
-    in one function, both RxPDOs in one struct call and one copy where it can: on a shared
+    motor's and the load's output setters, send, receive, the motor's and the load's input
+    getters. It is `outputs` and `take_inputs` of both axes in one function: on a shared
     machine the cycle runs with cold caches after the loop's sleep, where every attribute
     and call costs (benchmarks/bench_ethercat.py), so the axes' fixed unit factors, the
     timeout, the expected working counter and the calls are the closure's own variables,
     read without an attribute look-up. The rare paths (a reset pulse, a changed statusword)
     stay the axes' methods. The inputs are taken only when `expected_wkc` came back.
     """
-    set_outputs, set_motor, set_load, send, receive, get_motor, get_load, timeout_us = io
+    set_motor, set_load, send, receive, get_motor, get_load, timeout_us = io
     m_signed, m_rated, m_rad, m_rad_s, m_nm = _factors(motor)
     l_signed, l_rated, l_rad, l_rad_s, l_nm = _factors(load)
     timeout_us, expected_wkc = int(timeout_us), int(expected_wkc)
     low, high, mode = INT16_MIN, INT16_MAX, _MODE_CST
-    pack_both, pack_rx, unpack_tx = _pack_both, _pack_rx, _unpack_tx
+    pack_rx, unpack_tx = _pack_rx, _unpack_tx
 
     def exchange(motor_torque_nm: float, load_torque_nm: float) -> int:
         if motor._reset_cycles or load._reset_cycles:
@@ -157,11 +154,8 @@ def compile_exchange(io: tuple, motor: DriveAxis, load: DriveAxis, expected_wkc:
             motor_permille = high if motor_permille > high else low if motor_permille < low else motor_permille
             load_permille = round(load_torque_nm * l_signed / l_rated) if load._on else 0
             load_permille = high if load_permille > high else low if load_permille < low else load_permille
-            if set_outputs is not None:
-                set_outputs(pack_both(motor._word, motor_permille, 0, mode, load._word, load_permille, 0, mode))
-            else:
-                set_motor(pack_rx(motor._word, motor_permille, 0, mode))
-                set_load(pack_rx(load._word, load_permille, 0, mode))
+            set_motor(pack_rx(motor._word, motor_permille, 0, mode))
+            set_load(pack_rx(load._word, load_permille, 0, mode))
         send()
         wkc = receive(timeout_us)
         if wkc != expected_wkc:

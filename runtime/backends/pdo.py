@@ -45,7 +45,6 @@ RX_SIZE = _RX.size  # 7 bytes
 TX_SIZE = _TX.size  # 14 bytes
 # the cycle's own: no dataclass per exchange (controlword, torque, offset, mode) / the TxPDO fields
 pack_rx_fields = _RX.pack
-pack_two_rx_fields = struct.Struct("<" + 2 * _RX.format[1:]).pack  # two drives' RxPDOs one after the other
 unpack_tx_fields = _TX.unpack_from
 INT16_MIN, INT16_MAX = -0x8000, 0x7FFF
 

@@ -118,19 +118,6 @@ def test_enable_sequence_and_torque_moves_the_shaft(bus) -> None:  # noqa: ANN00
     assert backend.cycles == 208
 
 
-def test_both_rxpdos_in_one_copy_reach_each_drive(bus) -> None:  # noqa: ANN001
-    """On the virtual line the load is the slave right after the motor: the exchange sets both
-    drives' outputs in one copy through the motor's setter (`ethercat._one_copy_setter`, checked
-    at bring-up), and each drive still gets its own torque."""
-    backend, drives = bus
-    set_outputs, set_motor = backend._io[:2]
-    assert set_outputs is set_motor  # the one-copy setter was chosen (None: two copies)
-    backend.enable()
-    cycles(backend, 5, motor_nm=0.05, load_nm=-0.03)
-    torques = [d["torque_command_nm"] for d in drives.request("status")["drives"]]
-    assert torques == [pytest.approx(0.05, abs=2e-4), pytest.approx(-0.03, abs=2e-4)]
-
-
 def test_one_missed_working_counter_is_held_several_trip(bus) -> None:  # noqa: ANN001
     backend, drives = bus
     backend.enable()

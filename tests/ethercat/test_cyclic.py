@@ -2,7 +2,7 @@
 
 The line serves the master's process-data frame by a plan made once per frame shape and
 SM/FMMU configuration (runtime/virtual/cyclic.py), in the frame's own buffer; the master
-packs both drives in one compiled function (`ethercat_axis.compile_exchange`). Both must give exactly the
+packs both drives in one compiled function (`ethercat_axis.build_exchange`). Both must give exactly the
 bytes the general paths give, and drop the plan whenever the general path would differ.
 """
 
@@ -12,7 +12,7 @@ import struct
 
 import pytest
 
-from runtime.backends.ethercat_axis import DriveAxis, compile_exchange
+from runtime.backends.ethercat_axis import DriveAxis, build_exchange
 from runtime.backends.pdo import Scaling
 from runtime.config.load import load_rig
 from runtime.virtual import frames as f
@@ -122,16 +122,11 @@ def test_another_frame_shape_takes_the_general_path() -> None:
 class Wire:
     """The calls `exchange` makes, recorded: what pysoem would copy out and hand back."""
 
-    def __init__(self, motor_inputs: bytes, load_inputs: bytes, wkc: int, one_copy: bool = False) -> None:
+    def __init__(self, motor_inputs: bytes, load_inputs: bytes, wkc: int) -> None:
         self.outputs: dict[str, bytes] = {}
-        self.io = (self._both if one_copy else None, lambda data: self.outputs.__setitem__("motor", data),
+        self.io = (lambda data: self.outputs.__setitem__("motor", data),
                    lambda data: self.outputs.__setitem__("load", data), lambda: None, lambda timeout_us: wkc,
                    lambda: motor_inputs, lambda: load_inputs, 1000)
-
-    def _both(self, data: bytes) -> None:
-        """pysoem's motor setter given both RxPDOs: the load's lie right after the motor's."""
-        self.outputs["motor"], self.outputs["load"] = data[:7], data[7:]
-        assert len(data) == 14
 
 
 def enabled_axis(name: str) -> DriveAxis:
@@ -141,52 +136,46 @@ def enabled_axis(name: str) -> DriveAxis:
     return axis
 
 
-@pytest.mark.parametrize("one_copy", [False, True], ids=["two copies", "one copy"])
-def test_exchange_packs_the_literal_rxpdos(one_copy: bool) -> None:
+def test_exchange_packs_the_literal_rxpdos() -> None:
     motor, load = enabled_axis("motor"), DriveAxis("load", Scaling(20000, 0.17, 1e-4, direction=-1))
     wire = Wire(bytes([0x37, 0x02, 0x10, 0x27, 0, 0, 0xF6, 0xFF, 0xFF, 0xFF, 0x64, 0x00, 0, 0]),
-                bytes([0x50, 0x02]) + bytes(12), wkc=6, one_copy=one_copy)
-    assert compile_exchange(wire.io, motor, load, 6)(0.1, 0.05) == 6
+                bytes([0x50, 0x02]) + bytes(12), wkc=6)
+    assert build_exchange(wire.io, motor, load, 6)(0.1, 0.05) == 6
     # motor: enable operation, 0.1 / 0.17 N*m = 588 per mille = 0x024C; load not enabled: shutdown, torque 0
     assert wire.outputs == {"motor": bytes([0x0F, 0x00, 0x4C, 0x02, 0x00, 0x00, 0x0A]), "load": SHUTDOWN_OUTPUTS}
     assert motor.position_rad == pytest.approx(10000 * 2 * 3.141592653589793 / 20000)
     assert (motor.velocity_rad_s, motor.torque_nm) == (pytest.approx(-10e-4), pytest.approx(0.017))
-    compile_exchange(wire.io, motor, load, 6)(1e6, 0.0)
+    build_exchange(wire.io, motor, load, 6)(1e6, 0.0)
     assert wire.outputs["motor"] == bytes([0x0F, 0x00, 0xFF, 0x7F, 0x00, 0x00, 0x0A])  # saturated to INT16
-    compile_exchange(wire.io, motor, load, 6)(-1e6, 0.0)
+    build_exchange(wire.io, motor, load, 6)(-1e6, 0.0)
     assert wire.outputs["motor"] == bytes([0x0F, 0x00, 0x00, 0x80, 0x00, 0x00, 0x0A])
 
 
-@pytest.mark.parametrize("one_copy", [False, True], ids=["two copies", "one copy"])
-def test_exchange_with_a_wrong_working_counter_keeps_the_last_inputs(one_copy: bool) -> None:
+def test_exchange_with_a_wrong_working_counter_keeps_the_last_inputs() -> None:
     motor, load = enabled_axis("motor"), enabled_axis("load")
-    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x38, 0x02]) + bytes(12), wkc=4,
-                one_copy=one_copy)
-    assert compile_exchange(wire.io, motor, load, 6)(0.1, 0.1) == 4
+    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x38, 0x02]) + bytes(12), wkc=4)
+    assert build_exchange(wire.io, motor, load, 6)(0.1, 0.1) == 4
     assert (motor.statusword, motor.fault_code, motor.enabled) == (0x0237, 0, True)
 
 
-@pytest.mark.parametrize("one_copy", [False, True], ids=["two copies", "one copy"])
-def test_a_fault_ends_the_enable_and_a_new_enable_waits_for_the_reset(one_copy: bool) -> None:
+def test_a_fault_ends_the_enable_and_a_new_enable_waits_for_the_reset() -> None:
     motor, load = enabled_axis("motor"), enabled_axis("load")
-    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x37, 0x02]) + bytes(12), wkc=6,
-                one_copy=one_copy)
-    compile_exchange(wire.io, motor, load, 6)(0.1, 0.1)
+    wire = Wire(bytes([0x38, 0x02]) + bytes(10) + bytes([0x10, 0x23]), bytes([0x37, 0x02]) + bytes(12), wkc=6)
+    build_exchange(wire.io, motor, load, 6)(0.1, 0.1)
     assert (motor.fault_code, motor.enabled) == (0x2310, False)
     motor.enabled = True  # the loop enables again without a reset: still no torque, disable voltage
-    compile_exchange(wire.io, motor, load, 6)(0.1, 0.1)
+    build_exchange(wire.io, motor, load, 6)(0.1, 0.1)
     assert not motor.enabled and wire.outputs["motor"] == bytes([0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x0A])
 
 
-@pytest.mark.parametrize("one_copy", [False, True], ids=["two copies", "one copy"])
-def test_compiled_exchange_sends_what_the_axes_methods_send(one_copy: bool) -> None:
+def test_built_exchange_sends_what_the_axes_methods_send() -> None:
     """The exchange's inline arithmetic (the unit factors as literals) against `DriveAxis.outputs`,
     over torques across the range, both signs and directions, saturation included."""
     motor, load = enabled_axis("motor"), DriveAxis("load", Scaling(20000, 0.17, 1e-4, direction=-1))
     load.enabled = True
     load.take_inputs(bytes([0x37, 0x02]) + bytes(12))
-    wire = Wire(bytes([0x37, 0x02]) + bytes(12), bytes([0x37, 0x02]) + bytes(12), wkc=6, one_copy=one_copy)
-    run = compile_exchange(wire.io, motor, load, 6)
+    wire = Wire(bytes([0x37, 0x02]) + bytes(12), bytes([0x37, 0x02]) + bytes(12), wkc=6)
+    run = build_exchange(wire.io, motor, load, 6)
     torques_nm = [step * 0.00061 for step in range(-400, 401)] + [-12.0, -5.571, 5.571, 12.0]  # ±5.57: INT16
     for torque_nm in torques_nm:
         run(torque_nm, -0.7 * torque_nm)
