@@ -224,7 +224,7 @@ def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _prefilter_tf(experiment: Experiment, dt_s: float) -> control.TransferFunction:
+def prefilter_tf(experiment: Experiment, dt_s: float) -> control.TransferFunction:
     from runtime.design.preset_blocks import make_course_filter
 
     return loopmodel.filter_tf(make_course_filter(experiment.preset.prefilter, dt_s), dt_s)
@@ -246,7 +246,7 @@ def _reference_system(experiment: Experiment, plant: PlantParams, spec: loopmode
         out, name = 1, "motor.velocity_rad_s"
     else:
         out, name = 3, "load.velocity_rad_s"
-    reference = control.series(control.ss(path * _prefilter_tf(experiment, dt_s)), closed)
+    reference = control.series(control.ss(path * prefilter_tf(experiment, dt_s)), closed)
     return reference, closed, out, name
 
 

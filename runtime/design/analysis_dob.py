@@ -35,7 +35,7 @@ from runtime.config.schema import PlantParams, StepRef
 from runtime.design import loopmodel, twoinput
 from runtime.design.analysis import LoopAnalysis
 from runtime.design.models import design_plant
-from runtime.design.predicted import Prediction, _channels, _reference_command, plant2_ss, prediction_plant, run_inputs
+from runtime.design.predicted import Prediction, signal_channels, reference_command, plant2_ss, prediction_plant, run_inputs
 from runtime.blocks.filters import lowpass1_alpha
 
 WORDS = "the disturbance observer"
@@ -105,9 +105,9 @@ def analyze_dob(experiment: Experiment, plant: PlantParams | None = None, points
 def _reference_path(experiment: Experiment, spec: loopmodel.LoopSpec, dob: control.StateSpace,
                     dt_s: float) -> control.StateSpace:
     """Reference -> torque at the drive: the prefilter, the PI chain, then the DOB's u_c input."""
-    from runtime.design.analysis import _prefilter_tf  # noqa: PLC0415 - the covered loop's own prefilter
+    from runtime.design.analysis import prefilter_tf  # noqa: PLC0415 - the covered loop's own prefilter
 
-    path = control.ss(loopmodel._velocity_path(spec, dt_s) * _prefilter_tf(experiment, dt_s))  # noqa: SLF001
+    path = control.ss(loopmodel._velocity_path(spec, dt_s) * prefilter_tf(experiment, dt_s))  # noqa: SLF001
     return control.series(path, dob[:, 0])
 
 
@@ -152,7 +152,7 @@ def predict_dob(experiment: Experiment, cycles: int, origin_rad: tuple[float, fl
     spec = loopmodel.loop_spec(experiment.preset, dt)
     dob = experiment_dob_ss(experiment)
     inputs = run_inputs(experiment, t)
-    command = _reference_command(experiment, spec, inputs, t)  # u_c of the references (and feedforward)
+    command = reference_command(experiment, spec, inputs, t)  # u_c of the references (and feedforward)
     drive = twoinput.forced(dob[:, 0], t, command)[0] if np.any(command) else np.zeros(len(t))
     k = controller_with_dob(spec, dob, dt)
     closed = control.feedback(plant2_ss(plant, dt), twoinput.pad_load_row(k), sign=+1)
@@ -161,5 +161,5 @@ def predict_dob(experiment: Experiment, cycles: int, origin_rad: tuple[float, fl
         return Prediction(why_not=unstable)
     y = twoinput.forced(closed, t, np.vstack([drive, inputs.load_nm]))
     torque = drive + twoinput.forced(k, t, y)[0]
-    return Prediction(_channels(experiment, spec, t, y, torque, inputs, origin_rad), model)
+    return Prediction(signal_channels(experiment, spec, t, y, torque, inputs, origin_rad), model)
 

@@ -35,7 +35,7 @@ from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel, twoinput
 from runtime.design.analysis import LoopAnalysis, margins
-from runtime.design.predicted import Prediction, _channels, plant2_ss, prediction_plant, run_inputs
+from runtime.design.predicted import Prediction, signal_channels, plant2_ss, prediction_plant, run_inputs
 
 WORDS = "the two-motor MIMO controller"
 OUTPUT = (3, "load.velocity_rad_s")  # the controlled output the steps show: the load, the lesson's side
@@ -134,9 +134,9 @@ def analyze_mimo(experiment: Experiment, plant: PlantParams | None = None, point
 
 
 def _prefiltered(experiment: Experiment, spec: loopmodel.LoopSpec, dt_s: float) -> control.StateSpace:
-    from runtime.design.analysis import _prefilter_tf  # noqa: PLC0415 - the covered loop's own prefilter
+    from runtime.design.analysis import prefilter_tf  # noqa: PLC0415 - the covered loop's own prefilter
 
-    return control.series(control.ss(_prefilter_tf(experiment, dt_s)), reference_path(experiment, spec, dt_s))
+    return control.series(control.ss(prefilter_tf(experiment, dt_s)), reference_path(experiment, spec, dt_s))
 
 
 def _load_loop_figures(load: np.ndarray, omega: np.ndarray, evaluate: Callable) -> Figures:
@@ -209,6 +209,6 @@ def predict_mimo(experiment: Experiment, cycles: int, origin_rad: tuple[float, f
         return Prediction(why_not=unstable)
     y = twoinput.forced(closed, t, drive + np.vstack([np.zeros(len(t)), inputs.load_nm]))
     torques = drive + twoinput.forced(k, t, y)
-    signals = _channels(experiment, spec, t, y, torques[0], inputs, origin_rad)
+    signals = signal_channels(experiment, spec, t, y, torques[0], inputs, origin_rad)
     signals["load.torque_cmd_nm"] = inputs.load_nm + torques[1]  # the disturbance plus the second motor's share
     return Prediction(signals, model)

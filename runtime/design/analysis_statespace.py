@@ -41,7 +41,7 @@ from runtime.config.schema import PlantParams
 from runtime.design import loopmodel
 from runtime.design.analysis import LoopAnalysis, margins
 from runtime.design.models import design_plant
-from runtime.design.predicted import Prediction, _channels, plant2_ss, prediction_plant, run_inputs
+from runtime.design.predicted import Prediction, signal_channels, plant2_ss, prediction_plant, run_inputs
 
 # sections whose blocks act on the same torque or reference and are not in this model
 _NOT_WITH = ("disturbance_observer", "repetitive", "mimo", "ilc")
@@ -279,4 +279,4 @@ def predict_state_space(experiment: Experiment, cycles: int, origin_rad: tuple[f
     u = np.vstack([inputs.value, inputs.feedforward_nm, inputs.load_nm])
     response = np.asarray(control.forced_response(closed, T=t, U=u, squeeze=False).outputs)
     spec = loopmodel.loop_spec(experiment.preset, dt)  # the baseline's velocity source: what the chain records
-    return Prediction(_channels(experiment, spec, t, response[:4], response[4], inputs, origin_rad), model)
+    return Prediction(signal_channels(experiment, spec, t, response[:4], response[4], inputs, origin_rad), model)

@@ -112,9 +112,9 @@ def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float
     t = np.arange(cycles) * dt
     spec = loopmodel.loop_spec(experiment.preset, dt)
     inputs = run_inputs(experiment, t)
-    command = _reference_command(experiment, spec, inputs, t)
+    command = reference_command(experiment, spec, inputs, t)
     y, torque = _closed_loop_response(plant, spec, dt, t, command, inputs.load_nm)
-    return Prediction(_channels(experiment, spec, t, y, torque, inputs, origin_rad), model)
+    return Prediction(signal_channels(experiment, spec, t, y, torque, inputs, origin_rad), model)
 
 
 def run_inputs(experiment: Experiment, t: np.ndarray) -> _Inputs:
@@ -151,7 +151,7 @@ def _filter_in_place(block: object, x: np.ndarray) -> None:
         x[k] = block.update(float(x[k]))
 
 
-def _reference_command(experiment: Experiment, spec: loopmodel.LoopSpec, inputs: _Inputs,
+def reference_command(experiment: Experiment, spec: loopmodel.LoopSpec, inputs: _Inputs,
                        t: np.ndarray) -> np.ndarray:
     """The torque the references add to the motor command [N*m]: through the velocity PI
     and the torque and control-action filters, as runtime.blocks.cascade and the stages do."""
@@ -214,7 +214,7 @@ def _closed_loop_response(plant: PlantParams, spec: loopmodel.LoopSpec, dt: floa
     return y, command + feedback
 
 
-def _channels(experiment: Experiment, spec: loopmodel.LoopSpec, t: np.ndarray, y: np.ndarray, torque: np.ndarray,
+def signal_channels(experiment: Experiment, spec: loopmodel.LoopSpec, t: np.ndarray, y: np.ndarray, torque: np.ndarray,
               inputs: _Inputs, origin_rad: tuple[float, float]) -> dict[str, np.ndarray]:
     """The recorded channels the lessons read, from the predicted outputs."""
     pm, wm, pl, wl = y

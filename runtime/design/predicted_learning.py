@@ -74,7 +74,7 @@ def _nominal(experiment: Experiment, plant: PlantParams, t: np.ndarray, local: n
     if experiment.preset.load_torque is not None:  # the disturbance runs on the run's clock, not the trial's
         inputs = predicted._Inputs(inputs.value, inputs.rate, inputs.accel, inputs.recorded_position,  # noqa: SLF001
                                    inputs.feedforward_nm, predicted.run_inputs(experiment, t).load_nm)
-    command = predicted._reference_command(experiment, spec, inputs, t)  # noqa: SLF001
+    command = predicted.reference_command(experiment, spec, inputs, t)  # noqa: SLF001
     y, torque = predicted._closed_loop_response(plant, spec, dt, t, command, inputs.load_nm)  # noqa: SLF001
     return spec, inputs, y, torque
 
@@ -113,9 +113,9 @@ def _ilc_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, f
             learner.record(int(k), float(e))
     corrected = predicted._Inputs(inputs.value + correction, inputs.rate, inputs.accel,  # noqa: SLF001
                                   inputs.recorded_position, inputs.feedforward_nm, inputs.load_nm)
-    command = predicted._reference_command(experiment, spec, corrected, t)  # noqa: SLF001
+    command = predicted.reference_command(experiment, spec, corrected, t)  # noqa: SLF001
     y, torque = predicted._closed_loop_response(plant, spec, dt, t, command, inputs.load_nm)  # noqa: SLF001
-    out = predicted._channels(experiment, spec, t, y, torque, corrected, origin_rad)  # noqa: SLF001
+    out = predicted.signal_channels(experiment, spec, t, y, torque, corrected, origin_rad)  # noqa: SLF001
     out["error.position_rad"] = inputs.value - y[0]  # the preset's reference, not the corrected one (publish)
     out["ilc.correction_rad"] = correction
     return out
@@ -169,7 +169,7 @@ def _rc_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, fl
     t = np.arange(cycles) * dt
     spec = loopmodel.loop_spec(without_learning(experiment).preset, dt)
     inputs = predicted.run_inputs(experiment, t)
-    command = predicted._reference_command(experiment, spec, inputs, t)  # noqa: SLF001
+    command = predicted.reference_command(experiment, spec, inputs, t)  # noqa: SLF001
     y0, _ = predicted._closed_loop_response(plant, spec, dt, t, command, inputs.load_nm)  # noqa: SLF001
     em, el = rig_torques(experiment, origin_rad[0] + y0[0], origin_rad[1] + y0[2], y0[1], y0[3])
     k = loopmodel.controller_ss(spec, dt)
@@ -180,7 +180,7 @@ def _rc_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, fl
     y, rc_torque = _run_with_rc(closed, build_repetitive(experiment), experiment.preset.repetitive.start_s,
                                 t, u, inputs.value, spec)
     feedback = np.asarray(control.forced_response(k, T=t, U=y, squeeze=False).outputs)[0]
-    out = predicted._channels(experiment, spec, t, y, command + feedback + rc_torque, inputs, origin_rad)  # noqa: SLF001
+    out = predicted.signal_channels(experiment, spec, t, y, command + feedback + rc_torque, inputs, origin_rad)  # noqa: SLF001
     out["repetitive.torque_nm"] = rc_torque
     return out
 
