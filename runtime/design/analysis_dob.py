@@ -144,9 +144,7 @@ def predict_dob(experiment: Experiment, cycles: int, origin_rad: tuple[float, fl
     reason = twoinput.combination_reason(experiment, "disturbance_observer", WORDS)
     if reason is not None:
         return Prediction(why_not=reason)
-    model = "the given model"
-    if plant is None:
-        plant, model = prediction_plant(experiment)
+    plant, model = prediction_plant(experiment, plant)
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt
     spec = loopmodel.loop_spec(experiment.preset, dt)

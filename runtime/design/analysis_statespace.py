@@ -40,12 +40,8 @@ from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel
 from runtime.design.analysis import LoopAnalysis, margins
-from runtime.design.models import design_plant
+from runtime.design import twoinput
 from runtime.design.predicted import Prediction, signal_channels, plant2_ss, prediction_plant, run_inputs
-
-# sections whose blocks act on the same torque or reference and are not in this model
-_NOT_WITH = ("disturbance_observer", "repetitive", "mimo", "ilc")
-
 
 def kind_words(experiment: Experiment) -> str:
     """The controller this module models for the preset, in words."""
@@ -57,15 +53,9 @@ def kind_words(experiment: Experiment) -> str:
 
 
 def not_modelled_reason(experiment: Experiment) -> str | None:
-    """Why this module does not model the preset's loop, or None."""
-    preset = experiment.preset
-    others = [name for name in _NOT_WITH if getattr(preset, name, None) is not None]
-    if others:
-        return (f"{preset.name}: the loop model does not hold {kind_words(experiment)} together with "
-                f"{others[0]}; nothing is predicted")
-    if preset.kind != "velocity":
-        return f"{preset.name}: {kind_words(experiment)} runs in the place of a velocity loop (kind velocity) only"
-    return None
+    """Why this module does not model the preset's loop (another controller beside it, a
+    kind other than velocity), or None."""
+    return twoinput.combination_reason(experiment, ("state_feedback", "robust"), kind_words(experiment))
 
 
 def controller(experiment: Experiment) -> control.StateSpace:
@@ -253,25 +243,13 @@ def _steps(closed: control.StateSpace, out: int, dt_s: float, duration_s: float
     return t, np.asarray(reference[out]), np.asarray(torque), float(np.max(np.abs(reference[4])))
 
 
-def prediction_plant_of(experiment: Experiment) -> tuple[PlantParams, str]:
-    """The model file the controller was designed on when one is named (the prediction is
-    then what its designer expected), else runtime.design.predicted.prediction_plant's."""
-    preset = experiment.preset
-    section = preset.robust if preset.robust is not None else preset.state_feedback
-    if section.model is not None:
-        return design_plant(section.model, experiment.rig, experiment.preset_path), f"model file {section.model}"
-    return prediction_plant(experiment)
-
-
 def predict_state_space(experiment: Experiment, cycles: int, origin_rad: tuple[float, float] = (0.0, 0.0),
                         plant: PlantParams | None = None) -> Prediction:
     """runtime.design.predicted.predict_signals for a preset with `state_feedback` or `robust`."""
     reason = not_modelled_reason(experiment)
     if reason is not None:
         return Prediction(why_not=reason)
-    model = "the given model"
-    if plant is None:
-        plant, model = prediction_plant_of(experiment)
+    plant, model = prediction_plant(experiment, plant)
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt
     inputs = run_inputs(experiment, t)

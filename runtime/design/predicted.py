@@ -73,10 +73,14 @@ class _Inputs:
     load_nm: np.ndarray
 
 
-def prediction_plant(experiment: Experiment) -> tuple[PlantParams, str]:
-    """(plant, its name): the model file a design of the preset names, else the rig's plant."""
+def prediction_plant(experiment: Experiment, given: PlantParams | None = None) -> tuple[PlantParams, str]:
+    """(plant, its name): `given` when a caller gives one, else the model file a design of
+    the preset names (the robust or state-feedback controller's, the shaper's, the
+    feedforward's: the prediction is then what its designer expected), else the rig's plant."""
+    if given is not None:
+        return given, "the given model"
     preset = experiment.preset
-    for section in (preset.shaper, preset.feedforward):
+    for section in (preset.robust, preset.state_feedback, preset.shaper, preset.feedforward):
         if section is not None and section.model is not None:
             return design_plant(section.model, experiment.rig, experiment.preset_path), f"model file {section.model}"
     return experiment.rig.plant, f"the plant of rig {experiment.rig.name}"
@@ -105,9 +109,7 @@ def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float
         from runtime.design import analysis_statespace  # it imports this module
 
         return analysis_statespace.predict_state_space(experiment, cycles, origin_rad, plant)
-    model = "the given model"
-    if plant is None:
-        plant, model = prediction_plant(experiment)
+    plant, model = prediction_plant(experiment, plant)
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt
     spec = loopmodel.loop_spec(experiment.preset, dt)

@@ -41,9 +41,7 @@ def predict_learning(experiment: Experiment, cycles: int, origin_rad: tuple[floa
     if preset.feedforward is not None or preset.prefilter is not None:
         return predicted.Prediction(why_not=f"{preset.name}: the loop model does not hold a learning controller "
                                             "with a feedforward or prefilter (the correction's path through them)")
-    model = "the given model"
-    if plant is None:
-        plant, model = predicted.prediction_plant(experiment)
+    plant, model = predicted.prediction_plant(experiment, plant)
     if preset.ilc is not None:
         return predicted.Prediction(_ilc_signals(experiment, cycles, origin_rad, plant), model)
     rig = "the rig's ripple, cogging, imbalance and friction along the path predicted without them"

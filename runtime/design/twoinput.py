@@ -25,10 +25,12 @@ ALONE = ("disturbance_observer", "mimo", "state_feedback", "robust", "repetitive
 first two at a time, and none of the others beside it."""
 
 
-def combination_reason(experiment: Experiment, section: str, words: str) -> str | None:
-    """Why the model of `section` does not hold this preset (another controller beside it), or None."""
+def combination_reason(experiment: Experiment, section: str | tuple[str, ...], words: str) -> str | None:
+    """Why the model of `section` (or of any of a tuple of sections, one of which the preset
+    has) does not hold this preset (another controller beside it), or None."""
     preset = experiment.preset
-    others = [name for name in ALONE if name != section and getattr(preset, name, None) is not None]
+    own = (section,) if isinstance(section, str) else section
+    others = [name for name in ALONE if name not in own and getattr(preset, name, None) is not None]
     if others:
         return (f"{preset.name}: the loop model holds {words} alone, not together with {others[0]}; "
                 f"nothing is predicted")
