@@ -119,10 +119,12 @@ def exchanges(backend: EtherCatBackend, seconds: float, wait=sleep_until) -> dic
         deadline += 1_000_000
         wait(deadline)  # absolute deadlines, as the loop keeps them
         if n % 4 == 1:
-            start, cpu = wall_ns(), cpu_ns()
+            cpu = cpu_ns()  # the CPU-time clock (a system call) outside the wall-time one
+            start = wall_ns()
             master.send_processdata()
             master.receive_processdata(timeout_us)
-            cpu_end, end = cpu_ns(), wall_ns()
+            end = wall_ns()
+            cpu_end = cpu_ns()
             costs["bare"].append((end - start) / 1000.0)
             costs["bare_cpu"].append((cpu_end - cpu) / 1000.0)
             continue
@@ -137,9 +139,11 @@ def exchanges(backend: EtherCatBackend, seconds: float, wait=sleep_until) -> dic
             master.receive_processdata(timeout_us)
             continue
         backend.read(sensors)
-        start, cpu = wall_ns(), cpu_ns()
+        cpu = cpu_ns()
+        start = wall_ns()
         backend.write(0.01, 0.0)
-        cpu_end, end = cpu_ns(), wall_ns()
+        end = wall_ns()
+        cpu_end = cpu_ns()
         costs["backend"].append((end - start) / 1000.0)
         costs["backend_cpu"].append((cpu_end - cpu) / 1000.0)
         start = wall_ns()

@@ -194,13 +194,17 @@ class Server:
         buffer = self.buffer
         if size < frames.ETH_HEADER + frames.ECAT_HEADER or buffer[12] != 0x88 or buffer[13] != 0xA4:
             return False
-        start_ns, cpu_ns = time.perf_counter_ns(), time.thread_time_ns()
+        # the CPU-time clock (a system call, not the vDSO's) outside the wall-time one: the wall
+        # time of the work does not hold the cost of measuring its CPU time
+        cpu_ns = time.thread_time_ns()
+        start_ns = time.perf_counter_ns()
         try:
             served = self.line.process_in_place(self.view[frames.ETH_HEADER:size], time.monotonic())
         except frames.FrameError:
             return True  # a real line would drop a malformed frame too
+        work_ns = time.perf_counter_ns() - start_ns
         at = self.frames_timed % WORK_SAMPLES
-        self.cpu_ns[at], self.work_ns[at] = time.thread_time_ns() - cpu_ns, time.perf_counter_ns() - start_ns
+        self.cpu_ns[at], self.work_ns[at] = time.thread_time_ns() - cpu_ns, work_ns
         self.frames_timed += 1
         if not served:
             return True

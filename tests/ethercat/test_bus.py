@@ -116,6 +116,8 @@ def test_enable_sequence_and_torque_moves_the_shaft(bus) -> None:  # noqa: ANN00
             with pytest.raises(BackendError, match="not finite"):
                 backend.write(*torques)
     assert backend.cycles == 208
+    work = drives.request("status")["frame_work_us"]  # what bench_ethercat.py reports of the drives
+    assert work["frames"] >= 208 and 0.0 < work["p50"] <= work["p99"] and 0.0 < work["cpu_p50"] <= work["cpu_p99"]
 
 
 def test_one_missed_working_counter_is_held_several_trip(bus) -> None:  # noqa: ANN001
