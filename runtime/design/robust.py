@@ -205,10 +205,26 @@ def state_space_controller(design: RobustDesign, limit_nm: float) -> StateSpaceC
     return StateSpaceController(k.A, k.B, k.C, d, limit_nm, anti_windup_gain(k.A, k.B, k.C, d))
 
 
+DESIGNS_KEPT = 8  # syntheses remembered per process (design_robust)
+_designs: dict[tuple[str, float, RobustWeights, str], RobustDesign] = {}
+
+
 def design_robust(experiment: Experiment) -> RobustDesign:
-    """The preset's synthesis (build time: python-control and slycot)."""
+    """The preset's synthesis (build time: python-control and slycot, 0.3-0.4 s).
+
+    One run asks for it several times (the controller, the lesson's norm, the analysis and
+    the predicted figures of each side), so a synthesis is kept per process for the same
+    plant numbers, period, weights and method: the inputs it is a function of, whatever
+    file or override they came from. A failed synthesis is not kept."""
     spec, rig = experiment.preset.robust, experiment.rig
     plant = design_plant(spec.model, rig, experiment.preset_path)
     weights = RobustWeights(spec.bandwidth_rad_s, spec.peak_sensitivity, spec.low_frequency_error,
                             spec.control_gain_max, spec.control_rolloff_rad_s, spec.load_torque_nm, spec.q_twist)
-    return synthesise(plant, rig.period_s, weights, spec.type)
+    key = (plant.model_dump_json(), rig.period_s, weights, spec.type)
+    design = _designs.get(key)
+    if design is None:
+        design = synthesise(plant, rig.period_s, weights, spec.type)
+        if len(_designs) >= DESIGNS_KEPT:
+            _designs.pop(next(iter(_designs)))  # the oldest
+        _designs[key] = design
+    return design

@@ -88,3 +88,19 @@ def test_clamped_output_is_the_limit_and_reset_zeroes_the_state(hinf) -> None:
     assert any(v != 0.0 for v in block._x)  # clamped, the state still moves (it follows the applied torque)
     block.reset()
     assert block.output == 0.0 and all(v == 0.0 for v in block._x)
+
+
+def test_one_synthesis_per_design_inputs_in_a_process() -> None:
+    """design_robust keeps a synthesis for the same plant, period, weights and method: a run
+    asks for it from the controller, the lesson and the analysis; any change of its inputs
+    synthesises anew."""
+    from runtime.design.robust import design_robust
+    from runtime.presets import load_preset
+
+    first = design_robust(load_preset("hinf-mixed", sides=False))
+    assert design_robust(load_preset("hinf-mixed", sides=False)) is first
+    for override in ("robust.bandwidth_rad_s=25", "robust.type=h2", "robust.peak_sensitivity=1.8"):
+        other = design_robust(load_preset("hinf-mixed", overrides=(override,), sides=False))
+        assert other is not first, override
+        at = np.exp(1j * np.array([0.01, 0.1, 1.0]))  # the controllers' responses on the unit circle
+        assert not np.allclose(other.discrete(at), first.discrete(at), rtol=1e-3), override
