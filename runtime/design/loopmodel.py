@@ -267,31 +267,6 @@ def min_damping(plant: PlantParams, spec: LoopSpec, dt_s: float) -> float:
     return min((m[1] for m in modes), default=1.0)
 
 
-def resonance_ratio_study(plant: PlantParams, spec: LoopSpec, dt_s: float, ratios: list[float],
-                          target_damping: float, kp_max: float = 0.3) -> list[dict[str, float | None]]:
-    """The same recipe on load inertias Il = Im (r^2 - 1), eq. (4): the collocated PI (ki/kp
-    kept) at the highest gain whose closed-loop modes all keep `target_damping`. Per r: the
-    best damping any gain reaches, the recipe's kp and the load-velocity bandwidth."""
-    ratio = spec.ki / spec.kp if spec.kp > 0 else 0.0
-    gains = np.geomspace(kp_max / 300.0, kp_max, 40)
-    omega = np.geomspace(0.5, 3000.0, 150)
-    rows = []
-    for r in ratios:
-        variant = plant.model_copy(update={"load_inertia_kg_m2": plant.motor_inertia_kg_m2 * (r * r - 1.0),
-                                           "flywheel": None})
-        damping = [min_damping(variant, LoopSpec(**{**spec.__dict__, "kp": float(g), "ki": ratio * float(g)}), dt_s)
-                   for g in gains]
-        ok = [g for g, d in zip(gains, damping) if d >= target_damping]
-        row: dict[str, float | None] = {"r": r, "best_damping": float(max(damping)), "kp": None, "bandwidth_rad_s": None}
-        if ok:
-            kp = float(max(ok))
-            trial = LoopSpec(**{**spec.__dict__, "kp": kp, "ki": ratio * kp})
-            row["kp"] = kp
-            row["bandwidth_rad_s"] = bandwidth_rad_s(velocity_reference_response(variant, trial, dt_s, omega), omega)
-        rows.append(row)
-    return rows
-
-
 def torque_to_velocity_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
     """Motor velocity response to a torque added to the loop's command, loop closed:
     P_wm / (1 - K P)."""
