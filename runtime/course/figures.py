@@ -112,7 +112,7 @@ def trial_figure(metric: Any, value: Any, prediction: Prediction | None, experim
 
 def _prediction(experiment: Experiment, signals: dict) -> Prediction:
     """The predicted signals over the recorded cycles, from where the bench stood at the start."""
-    from runtime.design.predicted import predict_signals  # python-control: only after a lesson run
+    from runtime.design.analysis import predict_signals  # python-control: only after a lesson run
 
     cycles = len(signals["time_s"])
     origin = (float(signals["motor.position_rad"][0]), float(signals["load.position_rad"][0])) if cycles else (0.0, 0.0)

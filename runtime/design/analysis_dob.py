@@ -33,7 +33,7 @@ import numpy as np
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams, StepRef
 from runtime.design import loopmodel, twoinput
-from runtime.design.analysis import LoopAnalysis
+from runtime.design.analysis_result import LoopAnalysis, prefilter_tf
 from runtime.design.models import design_plant
 from runtime.design.predicted import Prediction, signal_channels, reference_command, plant2_ss, prediction_plant, run_inputs
 from runtime.blocks.filters import lowpass1_alpha
@@ -105,7 +105,6 @@ def analyze_dob(experiment: Experiment, plant: PlantParams | None = None, points
 def _reference_path(experiment: Experiment, spec: loopmodel.LoopSpec, dob: control.StateSpace,
                     dt_s: float) -> control.StateSpace:
     """Reference -> torque at the drive: the prefilter, the PI chain, then the DOB's u_c input."""
-    from runtime.design.analysis import prefilter_tf  # noqa: PLC0415 - the covered loop's own prefilter
 
     path = control.ss(loopmodel._velocity_path(spec, dt_s) * prefilter_tf(experiment, dt_s))  # noqa: SLF001
     return control.series(path, dob[:, 0])
@@ -140,7 +139,7 @@ def _figures(experiment: Experiment, plant: PlantParams, spec: loopmodel.LoopSpe
 
 def predict_dob(experiment: Experiment, cycles: int, origin_rad: tuple[float, float] = (0.0, 0.0),
                 plant: PlantParams | None = None) -> Prediction:
-    """The predicted signals of a run with the DOB (runtime.design.predicted.predict_signals)."""
+    """The predicted signals of a run with the DOB (runtime.design.analysis.predict_signals)."""
     reason = twoinput.combination_reason(experiment, "disturbance_observer", WORDS)
     if reason is not None:
         return Prediction(why_not=reason)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.design.analysis import LoopAnalysis
+from runtime.design.analysis_result import LoopAnalysis
 
 
 def save_figure(a: LoopAnalysis, path: Path) -> None:

@@ -43,6 +43,7 @@ import numpy as np
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel
+from runtime.design.learning_blocks import build_ilc, without_learning
 
 _Q_FIR = (0.25, 0.5, 0.25)  # runtime.blocks.repetitive._Q: taps at z^-1, 1, z
 
@@ -67,17 +68,10 @@ class Convergence:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
 
 
-def without_learning(experiment: Experiment) -> Experiment:
-    """The experiment's feedback loop alone (the learning section removed)."""
-    return replace(experiment, preset=experiment.preset.model_copy(update={"repetitive": None, "ilc": None}))
-
-
-def analyze_learning(experiment: Experiment, plant: PlantParams | None, points: int, step_s: float):
-    """The feedback loop's analysis with the learning filter's convergence condition; the
+def with_learning(base, experiment: Experiment, plant: PlantParams | None):  # noqa: ANN001, ANN201
+    """The feedback loop's analysis `base` (runtime.design.analysis.analyze of
+    `without_learning(experiment)`) with the learning filter's convergence condition; the
     loop counts as stable only if the feedback is stable and the learning converges."""
-    from runtime.design.analysis import analyze
-
-    base = analyze(without_learning(experiment), plant, points, step_s)
     if not base.covered:
         return replace(base, preset=experiment.preset.name)
     plant = plant or experiment.rig.plant
@@ -186,26 +180,17 @@ def _poles_with_rc(plant: PlantParams, loop: loopmodel.LoopSpec, c: control.Tran
 # ------------------------------------------------------------ iterative learning control
 
 
-def correction_system(plant: PlantParams, loop: loopmodel.LoopSpec, dt: float) -> control.StateSpace:
-    """From the ILC's correction on the position reference to (pm, wm, pl, wl): through the
-    position gain and the velocity PI with its filters, the loop closed."""
-    closed = control.feedback(loopmodel.plant_ss(plant, dt), loopmodel.controller_ss(loop, dt), sign=+1)
-    path = loopmodel._velocity_path(loop, dt) * loop.position_kp  # noqa: SLF001 - the cascade's reference path
-    return control.series(control.ss(control.minreal(path, verbose=False)), closed)
-
-
 def correction_impulse(plant: PlantParams, loop: loopmodel.LoopSpec, dt: float, samples: int) -> np.ndarray:
     """h[0..samples): the motor position's response to a unit correction at sample 0."""
     u = np.zeros(samples)
     u[0] = 1.0
-    sys = correction_system(plant, loop, dt)
+    sys = loopmodel.correction_system(plant, loop, dt)
     return np.asarray(control.forced_response(sys, T=np.arange(samples) * dt, U=u).outputs)[0]
 
 
 def ilc_convergence(experiment: Experiment, plant: PlantParams) -> Convergence:
     from runtime.design.ilc_lifted import lifted_matrix
     from runtime.design.predicted_learning import first_trial_error
-    from runtime.design.learning_blocks import build_ilc
 
     spec, dt = experiment.preset.ilc, experiment.rig.period_s
     learner = build_ilc(experiment)  # the chain's own law, designed on its own model

@@ -34,7 +34,7 @@ import numpy as np
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel, twoinput
-from runtime.design.analysis import LoopAnalysis, margins
+from runtime.design.analysis_result import LoopAnalysis, margins, prefilter_tf
 from runtime.design.predicted import Prediction, signal_channels, plant2_ss, prediction_plant, run_inputs
 
 WORDS = "the two-motor MIMO controller"
@@ -134,7 +134,6 @@ def analyze_mimo(experiment: Experiment, plant: PlantParams | None = None, point
 
 
 def _prefiltered(experiment: Experiment, spec: loopmodel.LoopSpec, dt_s: float) -> control.StateSpace:
-    from runtime.design.analysis import prefilter_tf  # noqa: PLC0415 - the covered loop's own prefilter
 
     return control.series(control.ss(prefilter_tf(experiment, dt_s)), reference_path(experiment, spec, dt_s))
 
@@ -187,7 +186,7 @@ def _load_step_figures(experiment: Experiment, plant: PlantParams, spec: loopmod
 
 def predict_mimo(experiment: Experiment, cycles: int, origin_rad: tuple[float, float] = (0.0, 0.0),
                  plant: PlantParams | None = None) -> Prediction:
-    """The predicted signals of a run with both motors (runtime.design.predicted.predict_signals)."""
+    """The predicted signals of a run with both motors (runtime.design.analysis.predict_signals)."""
     reason = twoinput.combination_reason(experiment, "mimo", WORDS)
     if reason is not None:
         return Prediction(why_not=reason)

@@ -39,7 +39,7 @@ from runtime.blocks.filters import lowpass1_alpha
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel
-from runtime.design.analysis import LoopAnalysis, margins
+from runtime.design.analysis_result import LoopAnalysis, margins
 from runtime.design import twoinput
 from runtime.design.predicted import Prediction, signal_channels, plant2_ss, prediction_plant, run_inputs
 
@@ -245,7 +245,7 @@ def _steps(closed: control.StateSpace, out: int, dt_s: float, duration_s: float
 
 def predict_state_space(experiment: Experiment, cycles: int, origin_rad: tuple[float, float] = (0.0, 0.0),
                         plant: PlantParams | None = None) -> Prediction:
-    """runtime.design.predicted.predict_signals for a preset with `state_feedback` or `robust`."""
+    """runtime.design.analysis.predict_signals for a preset with `state_feedback` or `robust`."""
     reason = not_modelled_reason(experiment)
     if reason is not None:
         return Prediction(why_not=reason)

@@ -1,15 +1,22 @@
 """The learning controllers' blocks built from a validated preset (repetitive control,
 ILC): the chain's (runtime.stages) and the loop model's (runtime.design.analysis_learning,
 predicted_learning) alike, so that the analysis and the prediction use the very learner the
-run uses, designed on its own model."""
+run uses, designed on its own model; and `without_learning`, the experiment's feedback loop
+that the learning acts through, which both models analyse first."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from runtime.blocks.ilc import IterativeLearning, LiftedLearning
 from runtime.blocks.repetitive import HarmonicCanceller, RepetitiveController
 from runtime.config.load import Experiment
+
+
+def without_learning(experiment: Experiment) -> Experiment:
+    """The experiment's feedback loop alone (the learning section removed)."""
+    return replace(experiment, preset=experiment.preset.model_copy(update={"repetitive": None, "ilc": None}))
 
 
 def build_ilc(experiment: Experiment) -> IterativeLearning:

@@ -267,6 +267,14 @@ def min_damping(plant: PlantParams, spec: LoopSpec, dt_s: float) -> float:
     return min((m[1] for m in modes), default=1.0)
 
 
+def correction_system(plant: PlantParams, loop: LoopSpec, dt: float) -> control.StateSpace:
+    """From the ILC's correction on the position reference to (pm, wm, pl, wl): through the
+    position gain and the velocity PI with its filters, the loop closed."""
+    closed = control.feedback(plant_ss(plant, dt), controller_ss(loop, dt), sign=+1)
+    path = _velocity_path(loop, dt) * loop.position_kp  # the cascade's reference path
+    return control.series(control.ss(control.minreal(path, verbose=False)), closed)
+
+
 def torque_to_velocity_response(plant: PlantParams, spec: LoopSpec, dt_s: float, omega_rad_s: np.ndarray) -> np.ndarray:
     """Motor velocity response to a torque added to the loop's command, loop closed:
     P_wm / (1 - K P)."""

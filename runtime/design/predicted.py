@@ -28,6 +28,10 @@ prediction, and the reason says so); repetitive control and ILC are
 runtime.design.predicted_learning's; state feedback and the robust controller
 runtime.design.analysis_statespace's (their own closed loop, the same inputs and channels).
 A combination a kind's model does not hold gets no prediction, and the reason says so.
+
+`predict_loop` is the velocity PI(D)'s and the cascade's; runtime.design.analysis.predict_signals
+picks the kind's model for any preset. The rest here (the run's inputs, the reference command,
+the two-input plant, the channels) is what every kind's prediction shares.
 """
 
 from __future__ import annotations
@@ -42,7 +46,6 @@ from runtime.blocks.shapers import ShapedReference
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel
-from runtime.design.analysis import not_covered_reason
 from runtime.design.discretisation import discretise
 from runtime.design.feedforward import default_lead_s, model_inverse_feedforward
 from runtime.design.models import design_plant
@@ -86,29 +89,11 @@ def prediction_plant(experiment: Experiment, given: PlantParams | None = None) -
     return experiment.rig.plant, f"the plant of rig {experiment.rig.name}"
 
 
-def predict_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, float] = (0.0, 0.0),
-                    plant: PlantParams | None = None) -> Prediction:
-    """The predicted signals of `cycles` cycles of the run, positions from `origin_rad`
-    (motor, load: where the bench stood at the start)."""
-    reason = not_covered_reason(experiment)
-    if reason is not None:
-        return Prediction(why_not=reason)
-    if experiment.preset.mimo is not None:
-        from runtime.design.analysis_mimo import predict_mimo
-
-        return predict_mimo(experiment, cycles, origin_rad, plant)
-    if experiment.preset.disturbance_observer is not None:
-        from runtime.design.analysis_dob import predict_dob
-
-        return predict_dob(experiment, cycles, origin_rad, plant)
-    if experiment.preset.repetitive is not None or experiment.preset.ilc is not None:
-        from runtime.design.predicted_learning import predict_learning  # the learning block in the loop model
-
-        return predict_learning(experiment, cycles, origin_rad, plant)
-    if experiment.preset.state_feedback is not None or experiment.preset.robust is not None:
-        from runtime.design import analysis_statespace  # it imports this module
-
-        return analysis_statespace.predict_state_space(experiment, cycles, origin_rad, plant)
+def predict_loop(experiment: Experiment, cycles: int, origin_rad: tuple[float, float] = (0.0, 0.0),
+                 plant: PlantParams | None = None) -> Prediction:
+    """The predicted signals of `cycles` cycles of a run of the velocity PI(D) or the
+    cascade with their filters (runtime.design.analysis.predict_signals: every kind),
+    positions from `origin_rad` (motor, load: where the bench stood at the start)."""
     plant, model = prediction_plant(experiment, plant)
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt

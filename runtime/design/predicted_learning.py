@@ -30,7 +30,7 @@ from scipy.signal import fftconvolve
 from runtime.config.load import Experiment
 from runtime.config.schema import PlantParams
 from runtime.design import loopmodel, predicted
-from runtime.design.analysis_learning import correction_system, without_learning
+from runtime.design.learning_blocks import build_ilc, build_repetitive, without_learning
 from runtime.design.discretisation import discretise
 
 
@@ -88,13 +88,12 @@ def first_trial_error(experiment: Experiment, plant: PlantParams) -> np.ndarray:
 
 def _ilc_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, float],
                  plant: PlantParams) -> dict[str, np.ndarray]:
-    from runtime.design.learning_blocks import build_ilc
 
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt
     trial, local, sample = _trial_clock(experiment, t)
     spec, inputs, y, _ = _nominal(experiment, plant, t, local)
-    impulse = _impulse(correction_system(plant, spec, dt), cycles, dt)
+    impulse = _impulse(loopmodel.correction_system(plant, spec, dt), cycles, dt)
     learner = build_ilc(experiment)
     correction = np.zeros(cycles)
     pm_corrected = np.zeros(cycles)
@@ -161,7 +160,6 @@ def _plant_with_extra(plant: PlantParams, dt: float) -> control.StateSpace:
 
 def _rc_signals(experiment: Experiment, cycles: int, origin_rad: tuple[float, float],
                 plant: PlantParams) -> dict[str, np.ndarray]:
-    from runtime.design.learning_blocks import build_repetitive
 
     dt = experiment.rig.period_s
     t = np.arange(cycles) * dt

@@ -88,7 +88,7 @@ def warm_up(experiment: Experiment) -> None:
 
 
 def analyze_not_covered(experiment: Experiment) -> bool:
-    from runtime.design.analysis import not_covered_reason
+    from runtime.design.analysis_result import not_covered_reason
 
     return not_covered_reason(experiment) is not None
 

@@ -17,7 +17,7 @@ import control
 import numpy as np
 
 from runtime.config.load import Experiment
-from runtime.design.analysis import LoopAnalysis, margins
+from runtime.design.analysis_result import LoopAnalysis, margins
 from runtime.design import loopmodel
 
 ALONE = ("disturbance_observer", "mimo", "state_feedback", "robust", "repetitive", "ilc")

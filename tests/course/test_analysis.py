@@ -14,7 +14,8 @@ from numpy.testing import assert_allclose
 
 from runtime.design.filters import notch
 from runtime.design import loopmodel
-from runtime.design.analysis import analyze, loop_gain, margins
+from runtime.design.analysis import analyze, loop_gain
+from runtime.design.analysis_result import margins
 from runtime.presets import load_preset
 
 

@@ -23,7 +23,8 @@ from runtime.blocks.pid import Pid
 from runtime.design import analysis_mimo, loopmodel, twoinput
 from runtime.design.analysis import analyze
 from runtime.design.analysis_dob import controller_with_dob, dob_ss, experiment_dob_ss
-from runtime.design.predicted import plant2_ss, predict_signals
+from runtime.design.analysis import predict_signals
+from runtime.design.predicted import plant2_ss
 from runtime.design.preview import preview
 from runtime.headless import run_headless
 from runtime.presets import load_preset

@@ -29,6 +29,7 @@ from console.prediction import prediction_text
 from runtime.blocks.repetitive import HarmonicCanceller
 from runtime.config.schema import Bounds
 from runtime.design import analysis_learning as al
+from runtime.design.learning_blocks import without_learning
 from runtime.design import loopmodel
 from runtime.design.analysis import analyze, format_analysis
 from runtime.design.ilc_lifted import lifted_matrix
@@ -77,7 +78,7 @@ def test_the_norm_optimal_map_is_symmetric_with_its_closed_form_radius() -> None
     exp = load_preset("ilc-norm-optimal")
     c = analyze(exp, points=300).learning
     dt, n = exp.rig.period_s, build_ilc(exp).samples
-    spec = loopmodel.loop_spec(al.without_learning(exp).preset, dt)
+    spec = loopmodel.loop_spec(without_learning(exp).preset, dt)
     g = lifted_matrix(al.correction_impulse(exp.rig.plant, spec, dt, n), n)
     s = np.linalg.svd(g, compute_uv=False)
     w = 0.01 * float(np.mean(s * s))

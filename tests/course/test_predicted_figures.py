@@ -26,7 +26,7 @@ from runtime.config.load import presets_dir
 from runtime.config.schema import SignalMetric
 from runtime.design.analysis import analyze
 from runtime.design.loopmodel import flexible_mode, loop_spec
-from runtime.design.predicted import predict_signals
+from runtime.design.analysis import predict_signals
 from runtime.design.models import load_plant_params
 from runtime.headless import run_headless
 from runtime.presets import load_preset
