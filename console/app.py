@@ -97,6 +97,10 @@ class ConsoleApp(App[None]):
         Binding("V", "disconnect_viewer", "Viewer off", show=False),
         Binding("q", "quit", "Quit"),
         Binding("escape", "leave_input", "Leave input", show=False),
+        # a priority binding acts as the key is read, before the keys after it go to the
+        # field that had focus: Tab then text in one read (a slow SSH link) lands in the next field
+        Binding("tab", "focus_next", "Next field", show=False, priority=True),
+        Binding("shift+tab", "focus_previous", "Previous field", show=False, priority=True),
         Binding("question_mark,f1", "help", "Help"),
     ]
 

@@ -6,9 +6,11 @@ from __future__ import annotations
 import time
 from typing import Callable
 
-INPUT_ACTIONS = frozenset({"estop", "leave_input"})
-"""The app's actions a key may fire while an input has focus: the E-stop, and Escape
-to leave the input. Everything else (a, x, s, R, q, the tab digits) is text there."""
+INPUT_ACTIONS = frozenset({"estop", "leave_input", "focus_next", "focus_previous"})
+"""The app's actions a key may fire while an input has focus: the E-stop, Escape to
+leave the input, and Tab / shift+Tab to the next / previous field (the start dialog's
+gains and overrides are reached no other way from the keyboard). Everything else (a,
+x, s, R, q, the tab digits) is text there."""
 
 QUIT_CONFIRM_S = 3.0
 """How long a first `q` during a run waits for the second."""

@@ -14,11 +14,12 @@ from textual.screen import ModalScreen
 from textual.widgets import Static
 
 KEY_NAMES = {"ctrl+e": "ctrl+e", "question_mark": "?", "f1": "F1", "escape": "Esc", "space": "space",
-             "ctrl+p": "ctrl+p"}
+             "ctrl+p": "ctrl+p", "tab": "Tab", "shift+tab": "shift+Tab"}
 
 SCREEN_KEYS: dict[str, tuple[tuple[str, str], ...]] = {
     "1 Presets": (("up/down", "choose a preset (its file and checks show beside it)"), ("s", "start it"),
-                  ("Enter", "start dialog: duration and overrides, defaults filled; Enter starts, Esc cancels")),
+                  ("Enter", "start dialog: duration and overrides, defaults filled; Tab to the next field, "
+                            "Enter starts, Esc cancels")),
     "2 Run": (("p", "next group of plots (velocity, position, torque)"), ("x / a", "stop (brake) / abort")),
     "3 Tune": (("up/down", "choose a parameter"), ("Enter", "edit it; Enter again applies the value"),
                ("Esc", "leave the value field, nothing applied")),

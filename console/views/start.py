@@ -93,7 +93,7 @@ class StartDialog(ModalScreen[None]):
 
     def compose(self) -> ComposeResult:
         with VerticalScroll(id="start-box"):
-            yield Static(f"[b]start {self.entry.name}[/b]  Enter starts, Esc cancels", id="start-title")
+            yield Static(f"[b]start {self.entry.name}[/b]  Tab: next field, Enter starts, Esc cancels", id="start-title")
             for path, text in self.fields:
                 yield Static(path)
                 yield Field(text, id=field_id(path))

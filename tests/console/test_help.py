@@ -31,7 +31,8 @@ def test_every_binding_is_in_the_help_with_its_description() -> None:
 
 
 def test_the_palette_has_every_action_of_a_binding() -> None:
-    bound = {b.action for b in ConsoleApp.BINDINGS} - {"leave_input"}  # Escape: a key, not a command
+    # Escape and Tab: keys of a field, not commands
+    bound = {b.action for b in ConsoleApp.BINDINGS} - {"leave_input", "focus_next", "focus_previous"}
     assert {action for _, _, action in COMMANDS} == bound
 
 
@@ -50,6 +51,8 @@ KEY_EFFECTS: dict[str, Callable[[ConsoleApp], bool]] = {
     "f1": lambda app: isinstance(app.screen, HelpScreen),
     "ctrl+p": lambda app: isinstance(app.screen, CommandPalette),
     "q": lambda app: app._exit,
+    "tab": lambda app: app.focused is app.query_one("#preset-detail-scroll"),  # from the preset list
+    "shift+tab": lambda app: app.focused is app.query_one("#preset-detail-scroll"),  # around, backwards
 }
 """What each key of the help does, seen on a console with no runtime (commands say so)."""
 

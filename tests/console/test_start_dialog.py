@@ -5,6 +5,7 @@ Escape cancels, a value the runtime refuses is shown in the runtime's words in t
 from __future__ import annotations
 
 import pytest
+from textual import events
 from textual.widgets import Input
 
 from console.app import ConsoleApp
@@ -40,6 +41,27 @@ async def test_enter_opens_the_dialog_with_the_defaults_and_escape_cancels() -> 
         await pilot.press("escape")
         assert not isinstance(app.screen, StartDialog)
         assert not logged(app, "start")  # nothing was sent
+
+
+async def test_tab_reaches_every_field_also_when_the_keys_come_in_one_read() -> None:
+    """The gains and the other overrides are reached from the keyboard (Tab had no effect in an
+    input: the app refused every action there but the E-stop and Escape), and text typed right
+    behind a Tab, queued in one read as over a slow SSH link, goes to the field Tab moved to."""
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await choose(pilot, app, "velocity-pi")
+        await pilot.press("enter")
+        await pilot.press("tab")
+        assert app.focused is field(app, "controller.velocity.kp")
+        await pilot.press("shift+tab")
+        assert app.focused is field(app, "duration_s")
+        burst = [("tab", "\t")] * 3 + [(c, c) for c in "seed"] + [("equals_sign", "="), ("3", "3")]
+        for key, character in burst:
+            app.post_message(events.Key(key, character))
+        await pilot.pause(0.2)
+        extra = app.screen.query_one("#start-extra", Input)
+        assert app.focused is extra and extra.value == "seed=3"
+        assert field(app, "duration_s").value == "3" and field(app, "controller.velocity.ki").value == "0.3"
 
 
 def test_other_overrides_are_path_value_pairs() -> None:
