@@ -17,6 +17,7 @@ from textual.screen import Screen
 from textual.binding import Binding
 from textual.css.query import NoMatches
 from textual.driver import Driver
+from textual.scrollbar import ScrollBar, ScrollBarRender
 from textual.widgets import ContentSwitcher, Footer, Input, OptionList
 
 from console.collector import IdleCollector, freeze_startup_objects
@@ -33,7 +34,8 @@ from console.views.run import RunView, state_line
 from console.views.start import StartDialog
 from console.views.tune import TuneView
 from console.status import disconnected, parse_status
-from console.terminal import LOCALE_HINT, ascii_only, monochrome, utf8_locale
+from console.terminal import LOCALE_HINT, ascii_only, launch_environ, monochrome, utf8_locale
+from console.widgets.ascii import AsciiScrollBarRender
 from console.widgets.banner import Banner
 from console.widgets.line import Line
 from runtime.config.load import read_checked_experiment
@@ -123,7 +125,7 @@ class ConsoleApp(App[None]):
         self.collector = IdleCollector()
         self.link = Link(self.socket_path, self._on_status) if link else None
         self.demo_on_start = (demo, demo_rounds)  # `motionbench demo NAME`: played once attached
-        self.ascii_only = ascii_only(os.environ)  # no UTF-8 locale, or a vt100: plots and borders in ASCII
+        self.ascii_only = ascii_only(launch_environ())  # no UTF-8 locale, or a vt100: plots and borders in ASCII
 
     def get_driver_class(self) -> type[Driver]:
         """Textual's driver; on Linux the one that takes the terminal's presence answers."""
@@ -160,7 +162,8 @@ class ConsoleApp(App[None]):
             self.add_class("-mono")  # the banner as black on white: grey on grey is unreadable
         if self.ascii_only:
             self.add_class("-ascii")  # ASCII borders, no block-drawn progress bar (app.tcss)
-            if not utf8_locale(os.environ):
+            ScrollBar.renderer = AsciiScrollBarRender  # Textual's own has no setting for its glyphs
+            if not utf8_locale(launch_environ()):
                 self.say(LOCALE_HINT, error=True)
         self._draw_statebar()
         self._start_presence()
@@ -183,6 +186,7 @@ class ConsoleApp(App[None]):
         self.link.presence = self.presence.absence
 
     def on_unmount(self) -> None:
+        ScrollBar.renderer = ScrollBarRender  # a class setting: the next app in this process draws its own
         if self.presence is not None:
             self.presence.stop()
         if self.link is not None:

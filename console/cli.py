@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from console.link import ConsoleError, attach_or_spawn
 from console.presence import raise_thread_priority
-from console.terminal import LOCALE_HINT, prepare_colors, utf8_locale
+from console.terminal import LOCALE_HINT, launch_environ, prepare_colors, utf8_locale
 from runtime.config.load import parse_assignment
 from runtime.errors import ConfigError
 
@@ -27,7 +27,7 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
     """Attach or spawn, then run the app until the operator quits; its preset browser
     checks each preset with `load_preset` (runtime.presets.load_preset)."""
     prepare_colors()  # before textual reads TEXTUAL_COLOR_SYSTEM at its import
-    if not utf8_locale(os.environ):
+    if not utf8_locale(launch_environ()):
         print(f"motionbench console: {LOCALE_HINT}", file=sys.stderr)
     from console.app import ConsoleApp  # textual only once the arguments are good
 

@@ -70,6 +70,36 @@ LOCALE_HINT = ("no UTF-8 locale (LANG/LC_ALL/LC_CTYPE): the console draws in ASC
 """What the console says at start without a UTF-8 locale."""
 
 
+COERCED_LC_CTYPE = ("C.UTF-8", "C.utf8", "UTF-8")
+"""What CPython sets LC_CTYPE to when it starts in the C or POSIX locale (PEP 538)."""
+
+
+def launch_environ(environ: Mapping[str, str] = os.environ,
+                   initial: Path = Path("/proc/self/environ")) -> Mapping[str, str]:
+    """`environ` as the process was started with it, as far as the locale goes.
+
+    CPython started in the POSIX locale (no LANG, LC_ALL or LC_CTYPE: a plain SSH login)
+    sets LC_CTYPE=C.UTF-8 in its own environment (PEP 538), which then reads as a UTF-8
+    terminal though the operator's is not one: the console drew box characters there and
+    never its ASCII. The environment the process was started with (/proc/self/environ,
+    which setenv does not change) tells a value put there by the interpreter from one
+    the operator set; without /proc, `environ` as it is."""
+    value = environ.get("LC_CTYPE")
+    if value not in COERCED_LC_CTYPE or environ.get("LC_ALL"):
+        return environ
+    try:
+        items = initial.read_bytes().decode(errors="replace").split("\0")
+    except OSError:
+        return environ
+    started = dict(item.split("=", 1) for item in items if "=" in item)
+    if started.get("LC_CTYPE") == value:
+        return environ  # the operator's own setting
+    out = {key: text for key, text in environ.items() if key != "LC_CTYPE"}
+    if "LC_CTYPE" in started:
+        out["LC_CTYPE"] = started["LC_CTYPE"]
+    return out
+
+
 def utf8_locale(environ: Mapping[str, str]) -> bool:
     """True if the locale the terminal's programs see is UTF-8 (LC_ALL, then LC_CTYPE, then
     LANG, as setlocale reads them; none set is the POSIX locale, ASCII)."""

@@ -12,6 +12,7 @@ from typing import Callable, Iterator
 import pytest
 
 from console.app import ConsoleApp
+from console.terminal import launch_environ, utf8_locale
 from runtime.config.load import presets_dir
 from runtime.errors import CommandRefused
 from runtime.ipc.client import Probe, RuntimeClient, probe
@@ -23,6 +24,15 @@ TEST_HEARTBEAT_TIMEOUT_S = 2.0
 on a shared 2-core CI machine a loaded moment can stall a heartbeat that long, and a
 flow test must not trip on that. The heartbeat-loss policy itself is tested end to
 end (test_tmux.py) and in tests/runtime/test_serve.py."""
+
+
+@pytest.fixture(autouse=True)
+def utf8_terminal(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pilot tests draw as on a UTF-8 terminal whatever locale the suite was started in:
+    in the POSIX locale the console draws in ASCII (console.terminal.launch_environ), and
+    the snapshots are of the full drawing. test_locale.py sets its own locale over this."""
+    if not utf8_locale(launch_environ()):
+        monkeypatch.setenv("LANG", "C.UTF-8")
 
 
 STARTUP_TIMEOUT_S = 180.0

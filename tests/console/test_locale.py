@@ -3,12 +3,17 @@ to fix it (issue 13.6)."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from console.app import ConsoleApp
 from console.messages import StatusUpdate
 from console.status import parse_status
-from console.terminal import LOCALE_HINT, ascii_only, utf8_locale
+from console.terminal import LOCALE_HINT, ascii_only, launch_environ, utf8_locale
 from tests.console.pilot import logged
 
 
@@ -40,3 +45,35 @@ async def test_a_posix_locale_draws_ascii_and_says_how_to_fix_it(monkeypatch) ->
             await pilot.pause()
         chart = app.query_one("#plot-1").plain()
         assert chart.isascii() and "#" in chart
+
+
+def test_the_locale_cpython_coerced_at_start_is_not_taken_for_the_operators(tmp_path) -> None:
+    started = tmp_path / "environ"
+    started.write_bytes(b"PATH=/usr/bin\0TERM=screen\0")  # a plain SSH login: no locale at all
+    coerced = {"PATH": "/usr/bin", "TERM": "screen", "LC_CTYPE": "C.UTF-8"}  # what os.environ then holds
+    assert not utf8_locale(launch_environ(coerced, started)) and ascii_only(launch_environ(coerced, started))
+    started.write_bytes(b"LC_CTYPE=C.UTF-8\0")  # the operator's own setting stays
+    assert utf8_locale(launch_environ(coerced, started))
+    assert launch_environ(coerced, tmp_path / "no-proc") is coerced
+
+
+def test_a_console_started_without_a_locale_draws_in_ascii() -> None:
+    """End to end: a new interpreter in the POSIX locale (PEP 538 coerces it to C.UTF-8)."""
+    env = {key: value for key, value in os.environ.items() if not key.startswith(("LC_", "LANG"))}
+    probe = "from console.app import ConsoleApp; print(ConsoleApp('/nonexistent.sock', link=False).ascii_only)"
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=120,
+                         cwd=Path(__file__).resolve().parents[2], check=True)
+    assert out.stdout.split()[-1] == "True", out
+
+
+async def test_no_glyph_outside_ascii_on_any_screen_without_a_utf8_locale(monkeypatch) -> None:
+    for name in ("LC_ALL", "LC_CTYPE"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("LANG", "C")
+    app = ConsoleApp("/nonexistent.sock", link=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        for key in ("1", "2", "3", "4", "5", "1", "enter", "escape", "question_mark"):  # the start dialog, the help
+            await pilot.press(key)
+            await pilot.pause()
+            drawn = "".join(segment.text for strip in app.screen._compositor.render_strips() for segment in strip)
+            assert drawn.isascii(), (key, sorted({c for c in drawn if not c.isascii()}))
