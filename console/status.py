@@ -76,6 +76,8 @@ class StatusView:
     demo: dict[str, Any] | None = None  # the runtime's demo, as runtime/demo/runner.py reports it
     envelope: dict[str, Any] | None = None  # min/max per bucket of run time (runtime/envelope.py)
     result: dict[str, Any] | None = None  # the ended run's summary (status run.result)
+    identification: dict[str, Any] | None = None  # an identification's outcome (status run.identification)
+    identifying: bool = False  # its analysis is under way (status run.identification_pending)
     trips: tuple[dict[str, Any], ...] = ()  # this latch's trips, first first (runtime/interlock_table.py)
 
     @property
@@ -107,6 +109,7 @@ def parse_status(status: dict[str, Any]) -> StatusView:
     missing fields read as their defaults, a field that does not validate is left out."""
     reply = read_status(status)
     run = reply.run or RunStatus()
+    extra = run.model_extra or {}  # the parts of a run only some kinds have
     live = reply.live
     recording = reply.recording
     save = recording.save if recording is not None and "save" in recording.model_fields_set else run.save
@@ -123,7 +126,12 @@ def parse_status(status: dict[str, Any]) -> StatusView:
         save=save, viewer_url=recording.viewer_url if recording is not None else None,
         on_console_detach="continue" if reply.on_console_detach == "continue" else "safe_stop",
         demo=reply.demo, trips=tuple(t.model_dump(exclude_unset=True) for t in reply.trips),
-        envelope=reply.envelope, result=run.result)
+        envelope=reply.envelope, result=run.result, identification=_dict(extra.get("identification")),
+        identifying=extra.get("identification_pending") is True)
+
+
+def _dict(value: Any) -> dict[str, Any] | None:
+    return value if isinstance(value, dict) else None
 
 
 def _signals(reply: StatusReply, run: RunStatus) -> dict[str, float]:

@@ -55,7 +55,31 @@ def result_lines(view: StatusView) -> list[str]:
                          f"rms error {_fmt(m.get('rms_error'))}")
     for name, value in (result.get("lesson") or {}).items():
         lines.append(f"  lesson {name}: {_lesson_value(value)} {_unit_of(name)}".rstrip())
+    lines += identification_lines(view)
     recording = result.get("recording")
     lines.append(f"  recording {recording}  (open it: rerun {recording})" if recording else
                  "  not recorded (this console runs with --no-save)")
+    return lines
+
+
+IDENT_SHOWN = ("w_n_rad_s", "w_z_rad_s", "xi_n", "xi_z")
+"""Model (7)'s parameters the result names: the resonance and anti-resonance the labs use."""
+
+
+def identification_lines(view: StatusView) -> list[str]:
+    """What an identification run found and where it was written (the runtime analyses
+    the run after its end: status run.identification, runtime/ident/report.py)."""
+    section = view.identification
+    if section is None:
+        return ["  identifying: FRF and model fits, written next to the recording..."] if view.identifying else []
+    if "error" in section:
+        return [f"  identification FAILED: {section['error']}"]
+    lines = []
+    model = section.get("model_7")
+    if isinstance(model, dict):
+        found = [f"{name} {_fmt(model[name].get('value'))}" for name in IDENT_SHOWN if isinstance(model.get(name), dict)]
+        lines.append("  model (7): " + ", ".join(found))
+    for key, what in (("model_file", "model file"), ("figure", "figure")):
+        if section.get(key):
+            lines.append(f"  {what} {section[key]}")
     return lines

@@ -35,6 +35,26 @@ def test_a_tripped_run_says_so_and_a_running_one_shows_nothing() -> None:
     assert result_lines(parse_status(ended({"computing": True})))[0].endswith("computing its result...")
 
 
+IDENTIFIED = {"periods": 6, "model_7": {"K": {"value": 2046.3, "std": 4e-07}, "w_z_rad_s": {"value": 119.0, "std": 6e-10},
+                                       "w_n_rad_s": {"value": 263.0, "std": 1e-10}, "xi_n": {"value": 0.02, "std": 5e-13}},
+              "model_file": "/data/identify-prbs.model.yaml", "figure": "/data/identify-prbs.fig4.png"}
+"""A status' run.identification as runtime/ident/report.py writes it (abridged)."""
+
+
+def test_an_identification_says_what_it_found_and_where_it_wrote_the_model() -> None:
+    status = ended({**RESULT, "lesson": {}, "recording": "/data/identify-prbs.rrd"})
+    assert result_lines(parse_status(status))[-1].startswith("  recording")  # the run alone: nothing to say
+    status["run"]["identification_pending"] = True
+    assert "  identifying: FRF and model fits, written next to the recording..." in result_lines(parse_status(status))
+    del status["run"]["identification_pending"]
+    status["run"]["identification"] = IDENTIFIED
+    lines = result_lines(parse_status(status))
+    assert "  model (7): w_n_rad_s 263, w_z_rad_s 119, xi_n 0.02" in lines
+    assert "  model file /data/identify-prbs.model.yaml" in lines and "  figure /data/identify-prbs.fig4.png" in lines
+    status["run"]["identification"] = {"error": "the run tripped; nothing identified"}
+    assert "  identification FAILED: the run tripped; nothing identified" in result_lines(parse_status(status))
+
+
 async def test_the_run_screen_shows_the_result_when_the_run_ends() -> None:
     app = ConsoleApp("/nonexistent.sock", link=False)
     async with app.run_test(size=(80, 24)) as pilot:
