@@ -55,6 +55,8 @@ class Trip:
         if self.interlock == "console_heartbeat":  # value: seconds since the last heartbeat
             return (f"{self.interlock}: operator link silent for {self.value:.2f} s (limit {self.threshold:.2f} s) "
                     f"at t={self.time_s:.3f} s (cycle {self.cycle})")
+        if self.interlock == "estop":  # value 1 over threshold 0 is the latch's bookkeeping, not the operator's words
+            return f"estop: E-stop pressed at t={self.time_s:.3f} s (cycle {self.cycle})"
         if self.interlock.startswith("non_finite"):
             return f"{self.interlock}: a value is {self.value} at t={self.time_s:.3f} s (cycle {self.cycle})"
         return (f"{self.interlock}: {self.value:.4g} beyond {self.threshold:.4g} "
