@@ -180,6 +180,8 @@ def _describe_trip(trip: TripRecord) -> str:
     value, threshold = trip.value, trip.threshold
     where = f"at t={float(trip.time_s or 0.0):.3f} s (cycle {'?' if trip.cycle is None else trip.cycle})"
     numbers = value is not None and threshold is not None
+    if name == "estop":  # as runtime.safety.supervisor.Trip.describe says it
+        return f"{name}: E-stop pressed {where}"
     if numbers and name == "console_heartbeat":  # as runtime.safety.supervisor.Trip.describe says it
         return f"{name}: operator link silent for {value:.2f} s (limit {threshold:.2f} s) {where}"
     if numbers:

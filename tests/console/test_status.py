@@ -29,7 +29,7 @@ def test_run_progress_signals_and_first_trip() -> None:
     view = parse_status(status)
     assert view.progress == 0.5 and view.tripped and view.torque_on
     assert view.signals["motor.velocity_rad_s"] == 9.9 and view.signals["reference.velocity_rad_s"] == 10.0
-    assert view.first_fault == "estop: 1 beyond 0 at t=1.250 s (cycle 1250)"
+    assert view.first_fault == "estop: E-stop pressed at t=1.250 s (cycle 1250)"  # a trip without its text
 
 
 @pytest.mark.parametrize("interlocks, rows", [
