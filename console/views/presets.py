@@ -22,6 +22,17 @@ from runtime.config.load import Experiment, get_path, list_presets, read_checked
 from runtime.errors import ConfigError
 
 
+PREVIEW_SECTIONS = ("excitation", "prefilter", "measurement_filter", "control_filter", "shaper", "feedforward",
+                    "disturbance_observer", "state_feedback", "ilc", "repetitive", "mimo", "robust", "baseline",
+                    "variants", "reference", "load_torque", "controller", "safety")
+"""The preset's sections the detail pane shows, in this order: the lab's own part first
+(a notch, a shaper, a learning law, ...; what sets it apart from lab 1), then what every
+preset has. Name, rig, kind, duration and the tunables are shown above them."""
+
+PREVIEW_WIDTH = 46
+"""The YAML's line width: the detail pane's at 80 columns, so that YAML wraps a line
+with its indentation instead of the pane wrapping it to the left edge."""
+
 PresetLoader = Callable[[Path], Experiment]
 """Reads and checks one preset file; raises ConfigError with every problem."""
 
@@ -58,11 +69,11 @@ def _entry(path: Path, name: str, description: str, load: PresetLoader) -> Prese
     except ConfigError as exc:
         return PresetEntry(path, name, "", problems=tuple(exc.problems))  # list_presets' description is the 1st problem
     preset = exp.preset
-    body = preset.model_dump(mode="json", include={"reference", "load_torque", "controller", "safety"},
-                             exclude_none=True)
+    dumped = preset.model_dump(mode="json", include=set(PREVIEW_SECTIONS), exclude_none=True)
+    body = {key: dumped[key] for key in PREVIEW_SECTIONS if dumped.get(key) not in (None, [], {})}
     tunable = tuple((p, b.min, b.max) for p, b in preset.tunable.items())
     return PresetEntry(path, preset.name, preset.description, exp.rig.name, preset.kind, preset.duration_s,
-                       tunable, _start_values(preset), yaml.safe_dump(body, sort_keys=False, default_flow_style=None, width=70))
+                       tunable, _start_values(preset), yaml.safe_dump(body, sort_keys=False, default_flow_style=False, width=PREVIEW_WIDTH))
 
 
 def _start_values(preset: Any) -> tuple[tuple[str, float], ...]:
@@ -130,3 +141,4 @@ class PresetsView(Horizontal):
 
     def _show(self, index: int) -> None:
         self.query_one("#preset-detail", Static).update(describe(self.entries[index]))
+        self.query_one("#preset-detail-scroll", VerticalScroll).scroll_home(animate=False)  # each from its name
