@@ -83,8 +83,11 @@ def format_status(status: dict[str, Any]) -> str:
         lines.append(f"run {run.preset}: {'ended' if run.ended else 'in progress'}, "
                      f"t = {float(reply.live.get('run_time_s', 0.0)):.2f} s"
                      + (f", recording {run.save}" if run.save else ""))
-        for trip in run.trips:
-            lines.append(f"  trip {trip.interlock} at t={float(trip.time_s or 0.0):.3f} s")
+        for trip in run.trips:  # in words where the runtime gave them (Trip.describe)
+            lines.append(f"  trip {trip.text or f'{trip.interlock} at t={float(trip.time_s or 0.0):.3f} s'}")
+    if reply.state == "tripped":
+        lines.append("  latched: torque stays off until `motionbench reset` (refused while the cause is present "
+                     "or the bench moves)")
     demo = reply.demo
     if demo:
         current = demo.get("current") or {}
