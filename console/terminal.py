@@ -65,9 +65,10 @@ def monochrome(environ: Mapping[str, str], no_color: bool = False) -> bool:
     return no_color or "NO_COLOR" in environ or environ.get("TERM", "").split("-")[0] in MONOCHROME_TERMS
 
 
-LOCALE_HINT = ("no UTF-8 locale (LANG/LC_ALL/LC_CTYPE): the console draws in ASCII; for its full "
-               "drawing start it as  LANG=C.UTF-8 motionbench console")
-"""What the console says at start without a UTF-8 locale."""
+LOCALE_HINT = ("no UTF-8 locale: drawing in ASCII. For the full drawing: LANG=C.UTF-8 motionbench "
+               "console (in GNU screen, also screen -U)")
+"""What the console says at start without a UTF-8 locale (two lines at 80 columns: the Run
+view's message line)."""
 
 
 COERCED_LC_CTYPE = ("C.UTF-8", "C.utf8", "UTF-8")

@@ -4,6 +4,7 @@ to fix it (issue 13.6)."""
 from __future__ import annotations
 
 import os
+import textwrap
 import subprocess
 import sys
 from pathlib import Path
@@ -77,3 +78,7 @@ async def test_no_glyph_outside_ascii_on_any_screen_without_a_utf8_locale(monkey
             await pilot.pause()
             drawn = "".join(segment.text for strip in app.screen._compositor.render_strips() for segment in strip)
             assert drawn.isascii(), (key, sorted({c for c in drawn if not c.isascii()}))
+
+
+def test_the_hint_fits_the_run_views_two_message_lines_and_names_screens_own_setting() -> None:
+    assert len(textwrap.wrap(LOCALE_HINT, 78)) <= 2 and "screen -U" in LOCALE_HINT  # screen's window decodes too
