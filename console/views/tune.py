@@ -92,6 +92,7 @@ class TuneView(Vertical):
         if view.tunables != self.tunables:
             self.tunables = view.tunables
             self.predictions.clear()  # they were made beside the loop's earlier values
+            self._prediction("")  # and so was the one on screen: its "now" is no longer now
             self._in_flight = None  # a reply still on its way is kept when it comes
             self._fill()
 

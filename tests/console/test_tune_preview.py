@@ -51,6 +51,9 @@ async def test_typed_value_shows_the_prediction_beside_the_current_loop(make_app
         assert tunable(app, VELOCITY_KP) == 0.04  # typing applies nothing
         await pilot.press("enter")  # predicted stable: applied at once
         await until(pilot, lambda: logged(app, f"{VELOCITY_KP} = 0.05 applied at cycle"), what="applied", timeout_s=PREDICTION_S)
+        await until(pilot, lambda: tunable(app, VELOCITY_KP) == 0.05, what="the new value in the status")
+        await pilot.pause()
+        assert not app.query_one("#tune-prediction").display  # its "now" (kp 0.04) is no longer now
 
 
 async def test_a_value_predicted_unstable_needs_a_second_enter(make_app, runtime: RuntimeProcess) -> None:
