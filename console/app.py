@@ -370,7 +370,10 @@ class ConsoleApp(App[None]):
         if self.save_dir is not None:
             save = str((self.save_dir / f"{entry.name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd").resolve())
         self.query_one(RunView).history.clear()
-        self.send("start", "started {preset}", preset=str(entry.path), set=overrides, save=save)
+        done = "started {preset}"
+        if entry.rig and self.view.rig and entry.rig != self.view.rig:  # the runtime's rig runs it, not the preset's
+            done += f" on {self.view.rig}, this runtime's rig (the preset names {entry.rig})"
+        self.send("start", done, preset=str(entry.path), set=overrides, save=save)
 
     @on(OptionList.OptionSelected, "#preset-list")
     def _open_start_dialog(self, event: OptionList.OptionSelected) -> None:

@@ -92,3 +92,5 @@ async def test_a_refused_value_is_shown_in_the_dialog_and_a_corrected_one_starts
         await until(pilot, lambda: not isinstance(app.screen, StartDialog), what="the dialog to close")
         await until(pilot, lambda: app.view.state == "running", what="the run")
         assert app.view.duration_s == 4.0 and app.active_tab == "run"
+        # the test runtime drives its own rig: the start says which rig runs, not only the preset's
+        assert logged(app, "started velocity-pi on sim-console-test, this runtime's rig (the preset names sim-paper)")
