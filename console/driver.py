@@ -4,11 +4,13 @@ the driver's input thread, and never reach the app as events."""
 
 from __future__ import annotations
 
+import termios
+
 from textual import events
 from textual.drivers.linux_driver import LinuxDriver
 from textual.message import Message
 
-from console.presence import TerminalRoundTrip
+from console.presence import ANSWER_WINDOW_S, TerminalRoundTrip
 from runtime.ipc.priority import raise_heartbeat_thread
 
 
@@ -26,6 +28,17 @@ class PresenceDriver(LinuxDriver):
             self.round_trip.answered()
             return
         super().process_message(message)
+
+    def stop_application_mode(self) -> None:
+        """Before the terminal is handed back: no query left unanswered; where one still
+        is, what came in since the input thread stopped is dropped, not left for the shell."""
+        settled = self.round_trip is None or self.round_trip.quiet(ANSWER_WINDOW_S)
+        super().stop_application_mode()
+        if not settled:
+            try:
+                termios.tcflush(self.fileno, termios.TCIFLUSH)
+            except termios.error:
+                pass
 
     def attach_round_trip(self) -> TerminalRoundTrip:
         """The round trip whose answers this driver takes (started by the caller, in

@@ -95,6 +95,7 @@ class TerminalRoundTrip:
         self.waiting_since: float | None = None  # the first query sent after the last answer
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._query, name="console-presence-query", daemon=True)
+        self.queries = self.answers = 0  # counted, so that quitting can wait for the last answer
 
     def start(self) -> None:
         self._thread.start()
@@ -102,13 +103,27 @@ class TerminalRoundTrip:
     def stop(self) -> None:
         self._stop.set()
 
+    def quiet(self, timeout_s: float) -> bool:
+        """Stop querying and wait, up to `timeout_s`, for the answers still on their way:
+        once the console has quit, an answer would reach the shell as typed text
+        (`^[[10;9R` on the prompt, in front of the next command). True if none is left."""
+        self.stop()
+        deadline = self.clock() + timeout_s
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
+        while self.answers < self.queries and self.clock() < deadline:
+            time.sleep(0.01)
+        return self.answers >= self.queries
+
     def sent(self) -> None:
         """A query is on its way (the query thread)."""
+        self.queries += 1
         if self.waiting_since is None:
             self.waiting_since = self.clock()
 
     def answered(self) -> None:
         """An answer arrived (Textual's input thread)."""
+        self.answers += 1
         self.answered_at = self.clock()
         self.waiting_since = None
 

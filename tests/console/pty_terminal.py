@@ -24,8 +24,8 @@ CPR_QUERY = b"\x1b[6n"
 CPR_ANSWER = b"\x1b[1;1R"
 
 RELAY = r"""
-import os, sys
-master, answers = int(sys.argv[1]), int(sys.argv[2])
+import os, sys, time
+master, answers, delay_s = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
 os.setpriority(os.PRIO_PROCESS, 0, 0)  # sshd's priority: a normal process
 os.set_blocking(answers, False)
 query, answer, tail = %r, %r, b""
@@ -38,6 +38,8 @@ while True:
         break
     seen = tail + data
     count = seen.count(query)
+    if count and delay_s:
+        time.sleep(delay_s)  # a slow link: the answer comes that much later
     for _ in range(count):
         os.write(master, answer)
     if count:
@@ -58,7 +60,8 @@ def _controlling_tty() -> None:
 class FakeTerminal:
     """`command` on a new pty of `rows` x `cols`, drained and answered by a relay process."""
 
-    def __init__(self, command: list[str], env: dict[str, str], cwd: Path, rows: int = 24, cols: int = 80) -> None:
+    def __init__(self, command: list[str], env: dict[str, str], cwd: Path, rows: int = 24, cols: int = 80,
+                 answer_delay_s: float = 0.0) -> None:
         self._master, slave = pty.openpty()
         self._answers_read, answers_write = os.pipe()
         os.set_blocking(self._answers_read, False)
@@ -67,7 +70,8 @@ class FakeTerminal:
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
         try:
             self.relay = subprocess.Popen([sys.executable, "-I", "-S", "-c", RELAY, str(self._master),
-                                           str(answers_write)], pass_fds=(self._master, answers_write))
+                                           str(answers_write), str(answer_delay_s)],
+                                          pass_fds=(self._master, answers_write))
             self.proc = subprocess.Popen(command, stdin=slave, stdout=slave, stderr=slave, env=env, cwd=cwd,
                                          start_new_session=True, preexec_fn=_controlling_tty, close_fds=True)
         except BaseException:
