@@ -72,9 +72,9 @@ async def test_no_glyph_outside_ascii_on_any_screen_without_a_utf8_locale(monkey
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("LANG", "C")
     app = ConsoleApp("/nonexistent.sock", link=False)
-    async with app.run_test(size=(80, 24)) as pilot:
-        for key in ("1", "2", "3", "4", "5", "1", "enter", "escape", "question_mark"):  # the start dialog, the help
-            await pilot.press(key)
+    async with app.run_test(size=(80, 24), notifications=True) as pilot:  # the hint's toast too
+        for key in ("1", "2", "3", "4", "5", "1", "enter", "escape", "question_mark", "escape", "s"):
+            await pilot.press(key)  # every tab, the start dialog, the help, a refusal's notification
             await pilot.pause()
             drawn = "".join(segment.text for strip in app.screen._compositor.render_strips() for segment in strip)
             assert drawn.isascii(), (key, sorted({c for c in drawn if not c.isascii()}))
