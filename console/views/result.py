@@ -23,6 +23,13 @@ def _lesson_value(value: Any) -> str:
     return _fmt(value)
 
 
+def _as_typed(value: Any) -> str:
+    """An override's value as it is typed (YAML): null, true, 20."""
+    if value is None or isinstance(value, bool):
+        return {None: "null", True: "true", False: "false"}[value]
+    return str(value)
+
+
 def _unit_of(name: str) -> str:
     """The unit a lesson metric's name ends with (motor_steady_error_rad_s -> rad/s)."""
     for suffix, unit in (("_rad_s", "rad/s"), ("_rad", "rad"), ("_nm", "N*m"), ("_s", "s"), ("_pct", "%"),
@@ -48,6 +55,11 @@ def result_lines(view: StatusView) -> list[str]:
         lines = [f"TRIPPED {view.preset} after {_fmt(result.get('duration_s'), 's')}: {why}"]
     else:
         lines = [f"FINISHED {view.preset}: {_fmt(result.get('duration_s'), 's')}, {result.get('cycles', 0)} cycles"]
+    overrides = result.get("overrides")
+    shown = {path: value for path, value in overrides.items() if path != "duration_s"} \
+        if isinstance(overrides, dict) else {}  # the duration is on the state line
+    if shown:  # which of two runs of one lab this was (prefilter=null: lab 5's baseline)
+        lines.append("  set " + ", ".join(f"{path}={_as_typed(value)}" for path, value in shown.items()))
     for axis, m in (result.get("metrics") or {}).items():
         if isinstance(m, dict):
             lines.append(f"  {axis:<5} rise {_fmt(m.get('rise_time_s'), 's')}  overshoot "

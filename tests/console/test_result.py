@@ -27,6 +27,13 @@ def test_a_finished_run_shows_metrics_lesson_and_recording() -> None:
     assert lines[-1] == "  recording /data/collocated-pi.rrd  (open it: rerun /data/collocated-pi.rrd)"
 
 
+def test_the_overrides_a_run_was_started_with_are_shown() -> None:
+    lines = result_lines(parse_status(ended({**RESULT, "overrides": {"duration_s": 20, "prefilter": None}})))
+    assert lines[1] == "  set prefilter=null"  # the baseline of lab 5, told from the run with its notch
+    only_duration = ended({**RESULT, "overrides": {"duration_s": 20}})  # on the state line already
+    assert not any(line.startswith("  set") for line in result_lines(parse_status(only_duration)))
+
+
 def test_a_tripped_run_says_so_and_a_running_one_shows_nothing() -> None:
     trip = {"interlock": "estop", "text": "estop: 1 beyond 0 at t=1.000 s (cycle 1000)"}
     lines = result_lines(parse_status(ended({**RESULT, "tripped": True, "trips": [trip]})))
