@@ -23,6 +23,13 @@ def _lesson_value(value: Any) -> str:
     return _fmt(value)
 
 
+def _as_typed(value: Any) -> str:
+    """An override's value as it is typed (YAML): null, true, 20."""
+    if value is None or isinstance(value, bool):
+        return {None: "null", True: "true", False: "false"}[value]
+    return str(value)
+
+
 def _unit_of(name: str) -> str:
     """The unit a lesson metric's name ends with (motor_steady_error_rad_s -> rad/s)."""
     for suffix, unit in (("_rad_s", "rad/s"), ("_rad", "rad"), ("_nm", "N*m"), ("_s", "s"), ("_pct", "%"),
@@ -48,6 +55,11 @@ def result_lines(view: StatusView) -> list[str]:
         lines = [f"TRIPPED {view.preset} after {_fmt(result.get('duration_s'), 's')}: {why}"]
     else:
         lines = [f"FINISHED {view.preset}: {_fmt(result.get('duration_s'), 's')}, {result.get('cycles', 0)} cycles"]
+    overrides = result.get("overrides")
+    shown = {path: value for path, value in overrides.items() if path != "duration_s"} \
+        if isinstance(overrides, dict) else {}  # the duration is on the state line
+    if shown:  # which of two runs of one lab this was (prefilter=null: lab 5's baseline)
+        lines.append("  set " + ", ".join(f"{path}={_as_typed(value)}" for path, value in shown.items()))
     for axis, m in (result.get("metrics") or {}).items():
         if isinstance(m, dict):
             lines.append(f"  {axis:<5} rise {_fmt(m.get('rise_time_s'), 's')}  overshoot "
@@ -55,7 +67,31 @@ def result_lines(view: StatusView) -> list[str]:
                          f"rms error {_fmt(m.get('rms_error'))}")
     for name, value in (result.get("lesson") or {}).items():
         lines.append(f"  lesson {name}: {_lesson_value(value)} {_unit_of(name)}".rstrip())
+    lines += identification_lines(view)
     recording = result.get("recording")
     lines.append(f"  recording {recording}  (open it: rerun {recording})" if recording else
                  "  not recorded (this console runs with --no-save)")
+    return lines
+
+
+IDENT_SHOWN = ("w_n_rad_s", "w_z_rad_s", "xi_n", "xi_z")
+"""Model (7)'s parameters the result names: the resonance and anti-resonance the labs use."""
+
+
+def identification_lines(view: StatusView) -> list[str]:
+    """What an identification run found and where it was written (the runtime analyses
+    the run after its end: status run.identification, runtime/ident/report.py)."""
+    section = view.identification
+    if section is None:
+        return ["  identifying: FRF and model fits, written next to the recording..."] if view.identifying else []
+    if "error" in section:
+        return [f"  identification FAILED: {section['error']}"]
+    lines = []
+    model = section.get("model_7")
+    if isinstance(model, dict):
+        found = [f"{name} {_fmt(model[name].get('value'))}" for name in IDENT_SHOWN if isinstance(model.get(name), dict)]
+        lines.append("  model (7): " + ", ".join(found))
+    for key, what in (("model_file", "model file"), ("figure", "figure")):
+        if section.get(key):
+            lines.append(f"  {what} {section[key]}")
     return lines
