@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import select
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -54,12 +55,12 @@ class DesignWorker:
         """`fn(*args)` in the worker; `fn` must be a module-level function (it is pickled)."""
         with self._lock:
             if self._pool is None:
-                self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_lower_priority)
+                self._pool = _new_pool()
             try:
                 return self._pool.submit(fn, *args)
             except BrokenProcessPool:  # the worker died (killed, out of memory): a new one
                 self._pool.shutdown(wait=False, cancel_futures=True)
-                self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_lower_priority)
+                self._pool = _new_pool()
                 return self._pool.submit(fn, *args)
 
     def warm_up(self, experiment: Experiment) -> None:
@@ -138,13 +139,41 @@ def _warm_up(experiment: Experiment) -> None:
     warm_up(experiment)
 
 
+def _new_pool() -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_set_up_worker,
+                               initargs=(os.getpid(),))
+
+
 def _preload() -> None:
     import runtime.design.preview  # noqa: F401 - python-control, scipy
     import runtime.summary  # noqa: F401
 
 
-def _lower_priority() -> None:
+def _set_up_worker(server_pid: int) -> None:
+    """The worker's start: its priority, and its end with the server's."""
     try:  # absolute: a parent at nice -10 (the presence fallback) must not pass on its share
         os.setpriority(os.PRIO_PROCESS, 0, WORKER_NICE)
     except OSError:
         pass
+    _end_with(server_pid)
+
+
+def _end_with(server_pid: int) -> None:
+    """Exit when the server exits, however it ends.
+
+    A worker waits on its job queue, whose other end a SIGKILLed server (or one the kernel's
+    OOM killer took) never closes: it stayed, one more process after each such end (found
+    in CI, 14 minutes after its server's). The server's pidfd becomes readable at its exit;
+    a thread waits on it without waking."""
+    try:
+        fd = os.pidfd_open(server_pid)
+    except ProcessLookupError:
+        os._exit(0)  # the server is gone already
+    except OSError:
+        return  # no pidfd here (a kernel before 5.3): the worker ends with its queue only
+
+    def wait() -> None:
+        select.select([fd], [], [])
+        os._exit(0)  # no job's result has anyone to go to
+
+    threading.Thread(target=wait, name="motionbench-worker-watch", daemon=True).start()

@@ -5,7 +5,11 @@ GIL of the server's event loop, which answers the console's heartbeat."""
 from __future__ import annotations
 
 import os
+import select
 import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -73,3 +77,38 @@ def test_the_worker_reads_the_run_rows_of_the_server_through_proc() -> None:
     read = rows_for_another_process(path, rows, channels)
     np.testing.assert_array_equal(read["x"], store.signals()["x"])
     store.close()
+
+
+SERVER = """
+import os, sys
+from runtime.worker import DesignWorker
+worker = DesignWorker()
+print(worker.submit(os.getpid).result(300), flush=True)
+sys.stdin.read()  # until the test kills this process
+"""
+
+
+def test_the_worker_ends_when_its_server_is_killed() -> None:
+    """A SIGKILLed server never closes the worker's job queue: the worker watches the
+    server itself (found in CI: a worker alive 14 minutes after its server's SIGKILL)."""
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    server = subprocess.Popen([sys.executable, "-c", SERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              text=True, env=env)
+    worker_pid = None
+    try:
+        worker_pid = int(server.stdout.readline())
+        gone = os.pidfd_open(worker_pid)
+        os.kill(server.pid, signal.SIGKILL)
+        server.wait(30)
+        ended = select.select([gone], [], [], 30)[0]  # readable once the worker has exited
+        os.close(gone)
+        assert ended, f"the design worker (pid {worker_pid}) outlived its killed server"
+    finally:
+        if server.poll() is None:
+            server.kill()
+            server.wait(30)
+        if worker_pid is not None:
+            try:
+                os.kill(worker_pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
