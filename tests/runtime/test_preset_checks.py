@@ -36,3 +36,20 @@ def test_load_preset_keeps_every_config_problem_in_its_order(path: Path) -> None
     config = check_against_rig(exp.preset, exp.rig, str(exp.preset_path))
     full = preset_problems(exp.preset, exp.rig, exp.preset_path)
     assert config and [line for line in full if line in config] == config
+
+
+def test_check_notes_a_pid_filter_that_a_replacing_section_leaves_out() -> None:
+    """lqr-observer's torque filter acts in its PI baseline only: `check` says so, and says
+    nothing of the kind where the filter is in the run's loop."""
+    import subprocess
+    import sys
+
+    def check(*args: str) -> str:
+        done = subprocess.run([sys.executable, "-m", "runtime", "check", *args], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        return done.stdout
+
+    assert ("note: controller.torque_filter acts only with state_feedback: null (a baseline)"
+            in check("lqr-observer"))
+    assert "note:" not in check("lqr-observer", "--set", "state_feedback=null")
+    assert "note:" not in check("velocity-pi")
