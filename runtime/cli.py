@@ -166,13 +166,13 @@ def _copy_presets(folder: Path) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from runtime.design.checks import course_notes
+    from runtime.config.schema import unused_settings
     from runtime.presets import load_preset
 
     exp = load_preset(args.preset, args.rig, tuple(args.overrides))
     print(f"{exp.preset_path}: ok ({exp.preset.kind} experiment on rig {exp.rig.name}, "
           f"{exp.preset.duration_s} s at {1 / exp.rig.period_s:g} Hz)")
-    for note in course_notes(exp.preset):
+    for note in unused_settings(exp.preset):
         print(f"  note: {note}")
     return 0
 

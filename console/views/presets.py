@@ -19,6 +19,7 @@ from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
 from runtime.config.load import Experiment, get_path, list_presets, read_checked_experiment
+from runtime.config.schema import unused_settings
 from runtime.errors import ConfigError
 
 
@@ -51,6 +52,7 @@ class PresetEntry:
     start_values: tuple[tuple[str, float], ...] = ()  # each tunable's value in the preset (the start dialog)
     preview: str = ""
     problems: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()  # settings that do not act in the preset's own run (unused_settings)
 
     @property
     def valid(self) -> bool:
@@ -73,7 +75,8 @@ def _entry(path: Path, name: str, description: str, load: PresetLoader) -> Prese
     body = {key: dumped[key] for key in PREVIEW_SECTIONS if dumped.get(key) not in (None, [], {})}
     tunable = tuple((p, b.min, b.max) for p, b in preset.tunable.items())
     return PresetEntry(path, preset.name, preset.description, exp.rig.name, preset.kind, preset.duration_s,
-                       tunable, _start_values(preset), yaml.safe_dump(body, sort_keys=False, default_flow_style=False, width=PREVIEW_WIDTH))
+                       tunable, _start_values(preset), yaml.safe_dump(body, sort_keys=False, default_flow_style=False, width=PREVIEW_WIDTH),
+                       notes=tuple(unused_settings(preset)))
 
 
 def _start_values(preset: Any) -> tuple[tuple[str, float], ...]:
@@ -96,9 +99,10 @@ def describe(entry: PresetEntry) -> str:
         lines = "\n".join(f"[red]- {_escape(p)}[/red]" for p in entry.problems)
         return f"{head}\n[b red]INVALID: this preset cannot start[/b red]\n{lines}"
     tunables = "\n".join(f"  {p}: [{lo:g}, {hi:g}]" for p, lo, hi in entry.tunable) or "  none"
+    notes = "".join(f"[b]note[/b] {_escape(n)}\n" for n in entry.notes)
     return (f"{head}[b]s[/b] starts; [b]Enter[/b]: duration and overrides first\n"
             f"rig {entry.rig} - kind {entry.kind} - {entry.duration_s:g} s\n"
-            f"[b]tunable live[/b]\n{tunables}\n[b]parameters[/b]\n{_escape(entry.preview)}")
+            f"[b]tunable live[/b]\n{tunables}\n{notes}[b]parameters[/b]\n{_escape(entry.preview)}")
 
 
 def _escape(text: str) -> str:

@@ -852,6 +852,25 @@ class Preset(Strict):
         return self
 
 
+REPLACING_SECTIONS = ("state_feedback", "mimo", "robust")
+"""The sections that run in the place of the controller's velocity PID (runtime/experiment.py)."""
+
+
+def unused_settings(preset: Preset) -> list[str]:
+    """What a preset sets that does not act in its own run, one line per field: not a
+    problem (a baseline without the section runs it), but a student who tunes it would
+    otherwise see nothing change (`motionbench check`, the console's preset detail)."""
+    notes = []
+    for section in REPLACING_SECTIONS:
+        if getattr(preset, section) is None:
+            continue
+        for field in ("feedback_filter", "torque_filter"):
+            if getattr(preset.controller, field) is not None:
+                notes.append(f"controller.{field} acts only with {section}: null (a baseline): "
+                             f"{section} replaces the velocity PID and its filters")
+    return notes
+
+
 def console_detach_policy(preset: Preset | None, rig: Rig) -> str:
     """What a console does when its tmux/screen session loses its last client: the
     experiment's `on_console_detach` if it sets one, else the rig's ("safe_stop" by default).

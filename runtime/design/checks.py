@@ -64,25 +64,6 @@ def check_course(preset: Preset, rig: Rig, path: Path) -> list[str]:
     return problems
 
 
-REPLACING_SECTIONS = ("state_feedback", "mimo", "robust")
-"""The sections that run in the place of the controller's velocity PID (runtime/experiment.py)."""
-
-
-def course_notes(preset: Preset) -> list[str]:
-    """What a preset sets that does not act in its own run, one line per field; not a
-    problem (a baseline run without the section uses it), but a student who tunes it
-    would otherwise see nothing change."""
-    notes = []
-    for section in REPLACING_SECTIONS:
-        if getattr(preset, section) is None:
-            continue
-        for field in ("feedback_filter", "torque_filter"):
-            if getattr(preset.controller, field) is not None:
-                notes.append(f"controller.{field} acts only with {section}: null (a baseline): "
-                             f"{section} replaces the velocity PID and its filters")
-    return notes
-
-
 def _lesson_problems(preset: Preset, source: str) -> list[str]:
     problems = []
     names = set()

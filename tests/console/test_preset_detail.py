@@ -7,7 +7,7 @@ from __future__ import annotations
 from textual.containers import VerticalScroll
 
 from console.app import ConsoleApp
-from console.views.presets import PREVIEW_WIDTH, read_presets
+from console.views.presets import PREVIEW_WIDTH, describe, read_presets
 
 
 def test_the_labs_own_section_comes_first_in_lines_that_fit_the_pane() -> None:
@@ -29,3 +29,12 @@ async def test_each_preset_is_shown_from_its_name() -> None:
         await pilot.press("shift+tab", "down")
         await pilot.pause()
         assert detail.scroll_y == 0
+
+
+def test_a_filter_the_run_leaves_out_is_noted_in_the_detail() -> None:
+    """lqr-observer's and hinf-mixed's torque filters act in their PI baselines only
+    (runtime.config.schema.unused_settings); a preset whose filter is in its loop has no note."""
+    entries = {entry.name: entry for entry in read_presets()}
+    assert "note[/b] controller.torque_filter acts only with state_feedback: null" in describe(entries["lqr-observer"])
+    assert "note[/b] controller.torque_filter acts only with robust: null" in describe(entries["hinf-mixed"])
+    assert entries["velocity-pi"].notes == ()
