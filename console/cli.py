@@ -21,6 +21,35 @@ if TYPE_CHECKING:  # the screens import textual, which must wait for prepare_col
     from console.views.presets import PresetLoader
 
 DEFAULT_SAVE_DIR = Path.home() / "motionbench-recordings"
+DEFAULT_RIG = "sim-paper"  # of a runtime the console starts without --rig
+
+
+def refuse_another_rig(socket_path: Path, asked: str) -> None:
+    """`--rig` names the rig of a runtime the console starts; a runtime already answering
+    drives its own. Attaching to it anyway put a student who asked for the EtherCAT rig on
+    the simulator, said only in the state bar.
+
+    Raises:
+        ConsoleError: the runtime drives another rig (both named, and how to end it), or
+            `asked` is no rig.
+    """
+    from runtime.config.load import load_rig
+    from runtime.errors import MotionbenchError
+    from runtime.ipc.client import RuntimeClient
+
+    try:
+        wanted = load_rig(asked)[0].name
+    except ConfigError as exc:
+        raise ConsoleError("--rig: " + "; ".join(exc.problems)) from None
+    try:
+        with RuntimeClient(socket_path, timeout_s=5.0) as client:
+            driven = str(client.call("status").get("rig") or "")
+    except MotionbenchError as exc:
+        raise ConsoleError(f"the runtime at {socket_path} did not say its rig: {exc}") from None
+    if driven and driven != wanted:
+        raise ConsoleError(f"the runtime at {socket_path} drives rig {driven}, not {wanted} (--rig is the rig of "
+                           f"a runtime the console starts); end it first with `motionbench shutdown` (refused "
+                           f"during a run), or attach to it without --rig")
 
 
 def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
@@ -37,7 +66,10 @@ def run(args: argparse.Namespace, load_preset: PresetLoader) -> int:
         print("motionbench console: " + "; ".join(exc.problems), file=sys.stderr)
         return 2
     try:
-        attached = attach_or_spawn(args.attach, args.rig, spawn=args.attach is None)
+        attached = attach_or_spawn(args.attach, args.rig or DEFAULT_RIG, spawn=args.attach is None)
+        asked = getattr(args, "rig_asked", args.rig)  # a demo's own rig is not the operator's --rig
+        if attached.spawned_pid is None and asked is not None:
+            refuse_another_rig(attached.socket_path, asked)
     except ConsoleError as exc:
         print(f"motionbench console: {exc}", file=sys.stderr)
         return 1

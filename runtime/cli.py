@@ -59,7 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_argument("--rig", default="sim-paper", help="rig file or name (default: sim-paper)")
     serve.add_argument("--socket", type=Path, help="Unix socket path (default: $MOTIONBENCH_SOCKET or per user)")
     console = sub.add_parser("console", help="the operator console: attach to a runtime, or start one")
-    console.add_argument("--rig", default="sim-paper", help="rig of a runtime the console starts (default: sim-paper)")
+    console.add_argument("--rig", help="rig of a runtime the console starts (default: sim-paper); a runtime "
+                                       "already running on another rig is refused, not attached")
     console.add_argument("--attach", type=Path, metavar="SOCKET",
                          help="attach to the runtime at this socket; never start one")
     console.add_argument("--save-dir", type=Path, metavar="DIR",
@@ -129,7 +130,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         if not demo_cli.wants_console(args):
             return demo_cli.run(args)
-    if args.command in ("status", "stop", "estop", "reset"):
+    if args.command in ("status", "stop", "estop", "reset", "shutdown"):
         from runtime import shell
 
         return shell.run(args)

@@ -202,6 +202,7 @@ class CommandHandler:
         if cmd == "heartbeat":
             return self._heartbeat(_as(params, HeartbeatArgs).client)
         if cmd == "shutdown":
+            self._refuse_shutdown_while_moving()
             self.shutdown.set()
             return {}
         if cmd == "start":
@@ -309,6 +310,16 @@ class CommandHandler:
         current = {p: spec["value"] for p, spec in tunable.items()}
         return self.runtime.worker.preview(run.experiment, current, params.path, params.value,
                                            ANALYZE_TIMEOUT_S - 1.0)  # its refusal, not the thread's
+
+    def _refuse_shutdown_while_moving(self) -> None:
+        """The shutdown command (`motionbench shutdown`) ends an idle runtime only; SIGTERM
+        still ends any (the run is safe-stopped as the runtime closes)."""
+        run = self.runtime.run
+        if run is not None and not run.ended.is_set():
+            raise CommandRefused("shutdown refused: a run is in progress; stop it first (motionbench stop)")
+        demo = self.demos.status()
+        if demo is not None and demo.get("state") == "running":
+            raise CommandRefused("shutdown refused: a demo is playing; stop it first (motionbench stop)")
 
     def client_left(self, client_id: str) -> None:
         """A connection closed (CommandServer.on_disconnect): when it was the last console,

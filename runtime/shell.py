@@ -1,4 +1,4 @@
-"""Shell verbs for a second session or a script: status, stop, estop, reset.
+"""Shell verbs for a second session or a script: status, stop, estop, reset, shutdown.
 
 Each talks to the runtime's socket like the console does, with the same refusals, and
 exits 0 when the runtime did it, 2 when it refused (the reason is printed), 1 when no
@@ -20,6 +20,7 @@ VERBS = {
     "stop": "safe stop of the run in progress (a demo's playlist ends too)",
     "estop": "E-stop: safe stop, latched, from any session",
     "reset": "reset a trip (refused while its cause is present or the bench moves)",
+    "shutdown": "end the runtime, e.g. to start one on another rig (refused during a run or a demo)",
 }
 EXIT_OK, EXIT_NO_RUNTIME, EXIT_REFUSED = 0, 1, 2
 
@@ -51,6 +52,9 @@ def run(args: argparse.Namespace, out: TextIO | None = None, err: TextIO | None 
                 _end_demo(client)
                 client.call("stop")
                 print("stop: braking to standstill", file=out)
+            elif args.command == "shutdown":
+                client.call("shutdown")
+                print("shutdown: the runtime ends; the next `motionbench console` starts a new one", file=out)
             else:
                 client.call("reset")
                 print("reset: latch cleared, bench idle", file=out)

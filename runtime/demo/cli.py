@@ -62,5 +62,5 @@ def console_args(args: argparse.Namespace) -> argparse.Namespace:
     if args.as_fast_as_possible:
         raise ConfigError(["--as-fast-as-possible: a demo in the console runs at wall-clock pace (add --headless)"])
     loaded = load_demo(args.name, args.rig, rounds=args.rounds)
-    return argparse.Namespace(rig=args.rig or str(loaded.rig_path), attach=None, save_dir=args.save_dir,
+    return argparse.Namespace(rig=args.rig or str(loaded.rig_path), rig_asked=None, attach=None, save_dir=args.save_dir,
                               no_save=False, overrides=[], demo=str(loaded.path), demo_rounds=args.rounds)

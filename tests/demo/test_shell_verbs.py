@@ -51,3 +51,30 @@ def test_status_stop_estop_reset_end_to_end(served: RuntimeProcess, capsys) -> N
     served.wait_status(lambda s: s["state"] == "running")
     assert main(["stop", "--socket", sock]) == 0
     served.wait_status(lambda s: s["state"] == "idle")
+
+
+def test_shutdown_is_refused_during_a_run_and_ends_an_idle_runtime(served: RuntimeProcess, capsys) -> None:
+    sock = str(served.socket)
+    served.client.call("start", preset="velocity-pi", set={"duration_s": 10.0})
+    served.wait_status(lambda s: s["state"] == "running")
+    assert main(["shutdown", "--socket", sock]) == 2
+    assert "a run is in progress" in capsys.readouterr().err
+    assert served.proc.poll() is None  # the run goes on
+    assert main(["stop", "--socket", sock]) == 0
+    served.wait_status(lambda s: s["state"] == "idle")
+    assert main(["shutdown", "--socket", sock]) == 0
+    assert served.proc.wait(60) == 0  # a clean end: the socket removed
+    assert not served.socket.exists()
+
+
+def test_console_rig_is_not_silently_another_runtimes(served: RuntimeProcess, capsys) -> None:
+    """`motionbench console --rig X` while a runtime on another rig answers: refused, naming
+    both rigs and how to end that runtime, before any screen opens."""
+    from console.cli import refuse_another_rig
+    from console.link import ConsoleError
+
+    with pytest.raises(ConsoleError, match="drives rig sim-console-test, not ethercat-virtual.*motionbench shutdown"):
+        refuse_another_rig(served.socket, "ethercat-virtual")
+    refuse_another_rig(served.socket, str(served.folder / "sim-console-test.yaml"))  # its own rig: attached
+    with pytest.raises(ConsoleError, match="--rig: .*no such rig file"):
+        refuse_another_rig(served.socket, "no-such-rig")
