@@ -16,7 +16,13 @@ import signal
 import sys
 from pathlib import Path
 
-from runtime.config.load import load_rig
+# One BLAS thread, set before numpy loads OpenBLAS: its worker thread spun ~0.1 s of CPU
+# after the plant's start-up algebra (measured per thread), so drives that had answered
+# their first status were not yet idle (tests/ethercat/test_polling_drives.py failed in
+# CI). The drives' cyclic work is scalar; nothing here wants a second BLAS thread.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+from runtime.config.load import load_rig  # noqa: E402 - after the BLAS setting
 from runtime.config.schema import Rig
 from runtime.errors import BackendError
 from runtime.virtual import veth

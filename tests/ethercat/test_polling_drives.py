@@ -49,6 +49,8 @@ def test_polling_drives_keep_real_time_priority_and_serve_a_master(rig_on_pair, 
 def test_idle_polling_drives_do_not_spin(rig_on_pair, start_drives) -> None:  # noqa: ANN001
     drives = start_drives(rig_on_pair(), "--poll-cpu", str(min(os.sched_getaffinity(0))))
     drives.request("status")
+    # one thread: OpenBLAS's worker spun ~0.1 s after the plant's start-up algebra (a CI failure)
+    assert os.listdir(f"/proc/{drives.process.pid}/task") == [str(drives.process.pid)]
     before = _cpu_s(drives.process.pid)
     time.sleep(0.5)  # no master: no frame is due, nothing to poll for
     assert _cpu_s(drives.process.pid) - before < 0.1  # a spinner takes the 0.5 s it gets
